@@ -1,0 +1,31 @@
+# Thin wrapper over scripts/bootstrap, CMake and CTest. See README.md.
+BUILD_DIR ?= build
+JOBS ?= $(shell nproc)
+
+.PHONY: all bootstrap build test demo lint format docs clean
+
+all: build
+
+bootstrap:
+	@scripts/bootstrap
+
+build: bootstrap
+	@cmake --build $(BUILD_DIR) -j $(JOBS)
+
+test: build
+	@cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS)
+
+demo: build
+	@scripts/demo
+
+lint: build
+	@scripts/lint
+
+format:
+	@scripts/lint --fix
+
+docs: build
+	@$(BUILD_DIR)/bin/crane-draw --config deploy/config/crane.yaml --out docs/crane.svg
+
+clean:
+	@rm -rf $(BUILD_DIR)

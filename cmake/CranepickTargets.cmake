@@ -1,0 +1,28 @@
+# Helpers that give every cranepick target the same warnings and every test the same environment.
+
+set(CRANEPICK_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion
+                       -Wnon-virtual-dtor -Wold-style-cast -Woverloaded-virtual)
+
+# cranepick_target(<target>): the project's compile options for one of its own targets.
+function(cranepick_target target)
+  target_compile_options(${target} PRIVATE ${CRANEPICK_WARNINGS})
+  target_compile_features(${target} PUBLIC cxx_std_20)
+endfunction()
+
+# Every test talks DDS over loopback only (DESIGN.md §4) and finds the repository's files.
+set(CRANEPICK_TEST_ENV
+    "CYCLONEDDS_URI=file://${CMAKE_SOURCE_DIR}/deploy/cyclonedds/loopback.xml"
+    "CRANEPICK_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
+    "CRANEPICK_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+
+include(GoogleTest)
+
+# cranepick_gtest(<name> SOURCES ... LIBS ...): one GoogleTest executable, its tests in CTest.
+function(cranepick_gtest name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  cranepick_target(${name})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "${CRANEPICK_TEST_ENV}")
+endfunction()

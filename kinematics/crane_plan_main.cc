@@ -1,0 +1,119 @@
+// crane-plan: plans one pick-and-place waypoint sequence for a grasp and prints the joint
+// configuration the IK finds for each waypoint (the demo until the closed loop exists).
+
+#include <CLI/CLI.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <numbers>
+#include <string>
+#include <vector>
+
+#include "common/config.h"
+#include "kinematics/crane_model.h"
+#include "kinematics/forward_kinematics.h"
+#include "kinematics/ik_solver.h"
+#include "kinematics/waypoints.h"
+
+namespace {
+
+using namespace cranepick::kinematics;  // NOLINT(google-build-using-namespace)
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+JointVector ParsePark(const cranepick::ConfigNode& node) {
+  node.ExpectOnlyKeys({"slew_deg", "boom_deg", "jib_deg", "telescope_m", "rotator_deg"});
+  JointVector q;
+  q << node.Degrees("slew_deg"), node.Degrees("boom_deg"), node.Degrees("jib_deg"),
+      node.Number("telescope_m"), node.Degrees("rotator_deg");
+  return q;
+}
+
+const char* CommandName(GrappleCommand command) {
+  switch (command) {
+    case GrappleCommand::kOpen:
+      return "open";
+    case GrappleCommand::kClose:
+      return "close";
+    case GrappleCommand::kHold:
+      break;
+  }
+  return "hold";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Plan one pick-and-place cycle and solve every waypoint's joint configuration."};
+  std::string crane_file = "deploy/config/crane.yaml";
+  std::string sequencer_file = "deploy/config/sequencer.yaml";
+  std::vector<double> grasp = {1.25, 0.10, 0.04};
+  double yaw_deg = 30.0;
+  double opening = 0.09;
+  double centroid_offset = 0.10;
+  app.add_option("--config", crane_file, "crane model YAML")->check(CLI::ExistingFile);
+  app.add_option("--sequencer", sequencer_file, "sequencer YAML (cell, park)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--grasp", grasp, "grasp centre x y z in W, m")->expected(3);
+  app.add_option("--yaw", yaw_deg, "grasp yaw (closing direction) in W, degrees");
+  app.add_option("--opening", opening, "optimised opening width, m");
+  app.add_option("--centroid-offset", centroid_offset,
+                 "log centroid along the log axis from the grasp centre, m");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    const CraneModel model = LoadCraneModel(crane_file);
+    const auto sequencer = cranepick::ConfigNode::LoadFile(sequencer_file);
+    const CellLayout cell = ParseCellLayout(sequencer.Child("cell"));
+    const JointVector park = ParsePark(sequencer.Child("park"));
+    if (!model.WithinLimits(park)) {
+      sequencer.Child("park").Fail("(configuration)", "is outside the crane's joint limits");
+    }
+    GraspInW request;
+    request.p_WG = Eigen::Vector3d(grasp[0], grasp[1], grasp[2]);
+    request.yaw = yaw_deg * kDeg;
+    request.opening = opening;
+    const double axis = request.yaw + std::numbers::pi / 2.0;
+    request.p_W_centroid =
+        request.p_WG + centroid_offset * Eigen::Vector3d(std::cos(axis), std::sin(axis), 0.0);
+
+    const IkSolver solver(model);
+    const GrapplePose start = ComputeGrapplePose(model, park);
+    const std::vector<Waypoint> plan = PlanPickAndPlace(model, cell, request, start.p_WG);
+
+    std::printf("crane-plan: crane '%s', grasp at (%.3f, %.3f, %.3f) m, yaw %.1f deg, opening %.3f m\n",
+                model.name.c_str(), grasp[0], grasp[1], grasp[2], yaw_deg, opening);
+    std::printf("%-18s %7s %7s %7s %7s %6s %5s | %7s %7s %7s %6s %7s | %6s %6s | %7s %6s %s\n",
+                "waypoint", "x_m", "y_m", "z_m", "yaw", "open", "grip", "slew", "boom", "jib",
+                "tel_m", "rot", "s_boom", "s_jib", "err_mm", "err_deg", "ik");
+    JointVector q = park;
+    std::printf("%-18s %7.3f %7.3f %7.3f %7.1f %6s %5s | %7.1f %7.1f %7.1f %6.3f %7.1f | %6.3f %6.3f | %7s %6s %s\n",
+                "park", start.p_WG.x(), start.p_WG.y(), start.p_WG.z(), start.yaw / kDeg, "-", "-",
+                q[0] / kDeg, q[1] / kDeg, q[2] / kDeg, q[3], q[4] / kDeg,
+                model.boom_cylinder.StrokeFromAngle(q[1]), model.jib_cylinder.StrokeFromAngle(q[2]),
+                "-", "-", "configured");
+    bool all_solved = true;
+    for (const Waypoint& waypoint : plan) {
+      const IkResult result = solver.Solve(waypoint.target, q);
+      all_solved = all_solved && result.status == IkStatus::kSolved;
+      if (result.status == IkStatus::kSolved) q = result.q;
+      const JointVector& shown = result.q;
+      std::printf("%-18s %7.3f %7.3f %7.3f %7.1f %6.3f %5s | %7.1f %7.1f %7.1f %6.3f %7.1f | %6.3f %6.3f | %7.3f %6.3f %s\n",
+                  waypoint.name.c_str(), waypoint.target.p_WG.x(), waypoint.target.p_WG.y(),
+                  waypoint.target.p_WG.z(), waypoint.target.yaw / kDeg, waypoint.opening,
+                  CommandName(waypoint.grapple), shown[0] / kDeg, shown[1] / kDeg,
+                  shown[2] / kDeg, shown[3], shown[4] / kDeg,
+                  model.boom_cylinder.StrokeFromAngle(shown[1]),
+                  model.jib_cylinder.StrokeFromAngle(shown[2]), result.position_error * 1e3,
+                  result.yaw_error / kDeg, std::string(IkStatusName(result.status)).c_str());
+    }
+    std::printf("crane-plan: %zu waypoints, %s\n", plan.size(),
+                all_solved ? "every waypoint solved within the joint limits"
+                           : "some waypoints have no IK solution");
+    return all_solved ? 0 : 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "crane-plan: %s\n", e.what());
+    return 2;
+  }
+}
