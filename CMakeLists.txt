@@ -21,5 +21,5 @@ enable_testing()
 
 add_subdirectory(common)
 add_subdirectory(kinematics)
-#add_subdirectory(bench)
-#add_subdirectory(tests)
+add_subdirectory(bench)
+add_subdirectory(tests)

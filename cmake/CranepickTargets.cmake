@@ -9,11 +9,8 @@ function(cranepick_target target)
   target_compile_features(${target} PUBLIC cxx_std_20)
 endfunction()
 
-# Every test talks DDS over loopback only (DESIGN.md §4) and finds the repository's files.
-set(CRANEPICK_TEST_ENV
-    "CYCLONEDDS_URI=file://${CMAKE_SOURCE_DIR}/deploy/cyclonedds/loopback.xml"
-    "CRANEPICK_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
-    "CRANEPICK_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+# Every test talks DDS over loopback only (DESIGN.md §4).
+set(CRANEPICK_TEST_ENV "CYCLONEDDS_URI=file://${CMAKE_SOURCE_DIR}/deploy/cyclonedds/loopback.xml")
 
 include(GoogleTest)
 
@@ -23,6 +20,8 @@ function(cranepick_gtest name)
   add_executable(${name} ${ARG_SOURCES})
   cranepick_target(${name})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main)
-  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  # Tests find the repository's files and the project's binaries through these.
+  target_compile_definitions(${name} PRIVATE
+    CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CRANEPICK_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "${CRANEPICK_TEST_ENV}")
 endfunction()
