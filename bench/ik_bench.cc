@@ -7,20 +7,21 @@
 // hinge is a joint there and the target frame asks for a plumb grapple at the target yaw. Both
 // solvers thus face one redundant degree of freedom in the boom plane.
 
-#include <CLI/CLI.hpp>
-#include <kdl/chain.hpp>
-#include <kdl/chainfksolverpos_recursive.hpp>
-#include <kdl/chainiksolverpos_nr_jl.hpp>
-#include <kdl/chainiksolvervel_pinv.hpp>
-
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <numbers>
 #include <random>
 #include <string>
 #include <vector>
+
+#include <CLI/CLI.hpp>
+#include <kdl/chain.hpp>
+#include <kdl/chainfksolverpos_recursive.hpp>
+#include <kdl/chainiksolverpos_nr_jl.hpp>
+#include <kdl/chainiksolvervel_pinv.hpp>
 
 #include "kinematics/crane_model.h"
 #include "kinematics/forward_kinematics.h"
@@ -32,17 +33,17 @@ using namespace cranepick::kinematics;  // NOLINT(google-build-using-namespace)
 using Clock = std::chrono::steady_clock;
 
 constexpr double kDeg = std::numbers::pi / 180.0;
-constexpr double kAcceptPosition = 1e-3;     // m, the acceptance figure
-constexpr double kAcceptYaw = 0.1 * kDeg;    // rad
-constexpr int kKdlJoints = 6;                // slew, boom, jib, telescope, hinge, rotator
+constexpr double kAcceptPosition = 1e-3;   // m, the acceptance figure
+constexpr double kAcceptYaw = 0.1 * kDeg;  // rad
+constexpr int kKdlJoints = 6;              // slew, boom, jib, telescope, hinge, rotator
 
 KDL::Chain MakeKdlChain(const CraneModel& model) {
   const CraneGeometry& g = model.geometry;
   const KDL::Vector minus_y(0.0, -1.0, 0.0);
   KDL::Chain chain;
-  chain.addSegment(KDL::Segment(
-      "column", KDL::Joint("slew", KDL::Joint::RotZ),
-      KDL::Frame(KDL::Vector(g.boom_pivot_offset, 0.0, g.column_height))));
+  chain.addSegment(
+      KDL::Segment("column", KDL::Joint("slew", KDL::Joint::RotZ),
+                   KDL::Frame(KDL::Vector(g.boom_pivot_offset, 0.0, g.column_height))));
   chain.addSegment(
       KDL::Segment("boom", KDL::Joint("boom", KDL::Vector::Zero(), minus_y, KDL::Joint::RotAxis),
                    KDL::Frame(KDL::Vector(g.boom_length, 0.0, 0.0))));
@@ -98,7 +99,8 @@ double NormalisedDistance(const CraneModel& model, const JointVector& a, const J
 
 double Percentile(std::vector<double> values, double p) {
   std::sort(values.begin(), values.end());
-  const auto index = static_cast<std::size_t>(p * static_cast<double>(values.size() - 1) + 0.5);
+  const auto index =
+      static_cast<std::size_t>(std::lround(p * static_cast<double>(values.size() - 1)));
   return values[index];
 }
 
@@ -209,8 +211,7 @@ int main(int argc, char** argv) {
         "limit_violations=%d\n",
         targets, static_cast<double>(nlopt_solved) / targets, Percentile(nlopt_us, 0.5),
         Percentile(nlopt_us, 0.99), static_cast<double>(kdl_solved) / targets,
-        Percentile(kdl_us, 0.5), max_position_error * 1e3, max_yaw_error / kDeg,
-        limit_violations);
+        Percentile(kdl_us, 0.5), max_position_error * 1e3, max_yaw_error / kDeg, limit_violations);
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "ik-bench: %s\n", e.what());

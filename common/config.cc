@@ -13,8 +13,9 @@ ConfigError::ConfigError(std::string file, std::string key, std::string problem)
       key_(std::move(key)),
       problem_(std::move(problem)) {}
 
-ConfigNode::ConfigNode(YAML::Node node, std::shared_ptr<const std::string> file, std::string path)
-    : node_(std::move(node)), file_(std::move(file)), path_(std::move(path)) {}
+ConfigNode::ConfigNode(const YAML::Node& node, std::shared_ptr<const std::string> file,
+                       std::string path)
+    : node_(node), file_(std::move(file)), path_(std::move(path)) {}
 
 ConfigNode ConfigNode::LoadFile(const std::filesystem::path& file) {
   std::ifstream in(file);
@@ -31,8 +32,9 @@ ConfigNode ConfigNode::Parse(const std::string& text, const std::string& source)
   try {
     root = YAML::Load(text);
   } catch (const YAML::Exception& e) {
-    throw ConfigError(source, "(document)",
-                      "is not valid YAML: " + e.msg + " at line " + std::to_string(e.mark.line + 1));
+    throw ConfigError(
+        source, "(document)",
+        "is not valid YAML: " + e.msg + " at line " + std::to_string(e.mark.line + 1));
   }
   if (!root.IsMap()) {
     throw ConfigError(source, "(document)", "must be a YAML mapping");

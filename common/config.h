@@ -4,8 +4,6 @@
 /// Validated YAML configuration. Every module reads its part of `deploy/config/*.yaml` through
 /// ConfigNode, so every configuration error names the file, the key and what was wrong.
 
-#include <yaml-cpp/yaml.h>
-
 #include <filesystem>
 #include <initializer_list>
 #include <memory>
@@ -13,6 +11,8 @@
 #include <string>
 #include <string_view>
 #include <vector>
+
+#include <yaml-cpp/yaml.h>
 
 namespace cranepick {
 
@@ -70,7 +70,7 @@ class ConfigNode {
   const std::string& path() const { return path_; }
 
  private:
-  ConfigNode(YAML::Node node, std::shared_ptr<const std::string> file, std::string path);
+  ConfigNode(const YAML::Node& node, std::shared_ptr<const std::string> file, std::string path);
   std::string KeyPath(std::string_view key) const;
   YAML::Node Required(std::string_view key) const;
 

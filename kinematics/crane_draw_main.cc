@@ -1,8 +1,6 @@
 // crane-draw: draws the crane model's side view and its grapple workspace as SVG, from the same
 // forward kinematics the IK uses (docs/crane.svg is made by `make docs`).
 
-#include <CLI/CLI.hpp>
-
 #include <cmath>
 #include <cstdio>
 #include <exception>
@@ -10,6 +8,8 @@
 #include <numbers>
 #include <sstream>
 #include <string>
+
+#include <CLI/CLI.hpp>
 
 #include "kinematics/crane_model.h"
 #include "kinematics/forward_kinematics.h"
@@ -31,8 +31,8 @@ struct Px {
 Px ToPx(double r, double z) { return {kOriginX + kScale * r, kOriginY - kScale * z}; }
 
 void Line(std::ostream& svg, Px a, Px b, const char* style) {
-  svg << "<line x1='" << a.x << "' y1='" << a.y << "' x2='" << b.x << "' y2='" << b.y
-      << "' style='" << style << "'/>\n";
+  svg << "<line x1='" << a.x << "' y1='" << a.y << "' x2='" << b.x << "' y2='" << b.y << "' style='"
+      << style << "'/>\n";
 }
 
 void Text(std::ostream& svg, Px at, const std::string& text, int size = 13) {
@@ -51,8 +51,8 @@ std::string Fixed(double value, int digits = 2) {
 /// Slew-plane coordinates of a point of W at slew 0.
 Px PlanePx(const Eigen::Vector3d& p_W) { return ToPx(p_W.x(), p_W.z()); }
 
-void DrawCrane(std::ostream& svg, const CraneModel& model, const JointVector& q,
-               const char* style) {
+void DrawCrane(std::ostream& svg, const CraneModel& model, const JointVector& q, const char* style,
+               const char* cylinder) {
   const CraneGeometry& g = model.geometry;
   const Px base = ToPx(0.0, 0.0);
   const Px pivot = ToPx(g.boom_pivot_offset, g.column_height);
@@ -72,15 +72,17 @@ void DrawCrane(std::ostream& svg, const CraneModel& model, const JointVector& q,
   Line(svg, jib_end, PlanePx(tip), "stroke:#777;stroke-width:4");
   Line(svg, PlanePx(tip), PlanePx(centre), "stroke:#444;stroke-width:2;stroke-dasharray:4,3");
 
-  // Cylinders between their anchors, each in its parent's and child's frames.
-  const auto anchor = [](double r0, double z0, double angle, const Eigen::Vector2d& a) {
-    return ToPx(r0 + a.x() * std::cos(angle) - a.y() * std::sin(angle),
-                z0 + a.x() * std::sin(angle) + a.y() * std::cos(angle));
+  // Cylinders between their anchors, each anchor on a bracket from its link's axis.
+  const auto anchor = [&svg](double r0, double z0, double angle, const Eigen::Vector2d& a) {
+    const double c = std::cos(angle);
+    const double s = std::sin(angle);
+    const Px on_axis = ToPx(r0 + a.x() * c, z0 + a.x() * s);
+    const Px at = ToPx(r0 + a.x() * c - a.y() * s, z0 + a.x() * s + a.y() * c);
+    Line(svg, on_axis, at, "stroke:#555;stroke-width:2");
+    return at;
   };
-  const char* cylinder = "stroke:#c0392b;stroke-width:5";
   Line(svg, anchor(g.boom_pivot_offset, g.column_height, 0.0, model.boom_cylinder.a_parent()),
-       anchor(g.boom_pivot_offset, g.column_height, boom, model.boom_cylinder.b_child()),
-       cylinder);
+       anchor(g.boom_pivot_offset, g.column_height, boom, model.boom_cylinder.b_child()), cylinder);
   Line(svg, anchor(r2, z2, boom, model.jib_cylinder.a_parent()),
        anchor(r2, z2, jib, model.jib_cylinder.b_child()), cylinder);
 
@@ -93,8 +95,10 @@ void DrawCrane(std::ostream& svg, const CraneModel& model, const JointVector& q,
   const Px c = PlanePx(centre);
   const double pivot_z = centre.z() + model.grapple.pivot_height;
   const double half = model.grapple.pivot_spacing / 2.0;
-  Line(svg, ToPx(centre.x() - half, pivot_z), PlanePx(tips.p_W_second), "stroke:#2c3e50;stroke-width:3");
-  Line(svg, ToPx(centre.x() + half, pivot_z), PlanePx(tips.p_W_first), "stroke:#2c3e50;stroke-width:3");
+  Line(svg, ToPx(centre.x() - half, pivot_z), PlanePx(tips.p_W_second),
+       "stroke:#2c3e50;stroke-width:3");
+  Line(svg, ToPx(centre.x() + half, pivot_z), PlanePx(tips.p_W_first),
+       "stroke:#2c3e50;stroke-width:3");
   svg << "<circle cx='" << c.x << "' cy='" << c.y << "' r='4' fill='#27ae60'/>\n";
 }
 
@@ -112,14 +116,24 @@ int main(int argc, char** argv) {
     std::ostringstream svg;
     svg << "<svg xmlns='http://www.w3.org/2000/svg' width='900' height='720' "
            "viewBox='0 0 900 720'>\n<rect width='900' height='720' fill='white'/>\n";
-    Text(svg, {20, 28}, "cranepick crane model '" + model.name +
-                            "': side view in the slew plane (r, z), and the reach of G", 16);
+    Text(svg, {20, 28},
+         "cranepick crane model '" + model.name +
+             "': side view in the slew plane (r, z), and the reach of G",
+         16);
     Line(svg, ToPx(-0.3, 0.0), ToPx(2.3, 0.0), "stroke:#8d6e63;stroke-width:2");
-    for (int i = 0; i <= 22; ++i) {
-      const double r = 0.1 * i - 0.2;
-      if (i % 5 == 3) Text(svg, {ToPx(r, 0.0).x - 8, kOriginY + 20}, Fixed(r, 1), 11);
+    Line(svg, ToPx(-0.2, -0.1), ToPx(-0.2, 1.8), "stroke:#999;stroke-width:1");
+    for (int i = 0; i <= 4; ++i) {
+      const double r = 0.5 * i;
+      Line(svg, ToPx(r, 0.0), ToPx(r, -0.02), "stroke:#555;stroke-width:1");
+      Text(svg, {ToPx(r, 0.0).x - 8, kOriginY + 20}, Fixed(r, 1), 11);
+    }
+    for (int i = 0; i <= 3; ++i) {
+      const double z = 0.5 * i;
+      Line(svg, ToPx(-0.2, z), ToPx(-0.18, z), "stroke:#555;stroke-width:1");
+      Text(svg, {ToPx(-0.2, z).x - 26, ToPx(-0.2, z).y + 4}, Fixed(z, 1), 11);
     }
     Text(svg, {ToPx(2.0, 0.0).x, kOriginY + 36}, "r (m)", 12);
+    Text(svg, {ToPx(-0.2, 1.8).x - 10, ToPx(-0.2, 1.8).y - 6}, "z (m)", 12);
 
     // Workspace of G: the reachable (r, z) region, sampled over boom, jib and telescope.
     svg << "<g fill='#aed6f1'>\n";
@@ -147,12 +161,16 @@ int main(int argc, char** argv) {
     JointVector folded = JointVector::Zero();
     folded[1] = 45.0 * kDeg;
     folded[2] = -95.0 * kDeg;
-    DrawCrane(svg, model, folded, "stroke:#b0b0b0;stroke-width:7;stroke-linecap:round");
-    DrawCrane(svg, model, stretched, "stroke:#f39c12;stroke-width:8;stroke-linecap:round");
+    DrawCrane(svg, model, folded, "stroke:#c8c8c8;stroke-width:7;stroke-linecap:round",
+              "stroke:#e6b0aa;stroke-width:5");
+    DrawCrane(svg, model, stretched, "stroke:#f39c12;stroke-width:8;stroke-linecap:round",
+              "stroke:#c0392b;stroke-width:5");
 
     const CraneGeometry& g = model.geometry;
     int line = 0;
-    const auto legend = [&](const std::string& text) { Text(svg, {560, 60.0 + 18 * line++}, text); };
+    const auto legend = [&](const std::string& text) {
+      Text(svg, {560, 60.0 + 18 * line++}, text);
+    };
     legend("column height " + Fixed(g.column_height) + " m, pivot offset " +
            Fixed(g.boom_pivot_offset) + " m");
     legend("boom " + Fixed(g.boom_length) + " m, jib " + Fixed(g.jib_length) + " m + telescope " +
@@ -167,7 +185,8 @@ int main(int argc, char** argv) {
     }
     legend("orange: boom 10, jib -35 deg, tel " + Fixed(tel.max * 0.5) + " m");
     legend("grey: boom 45, jib -95 deg (park pose)");
-    legend("red: cylinders; blue: reach of G; green: G");
+    legend("red: cylinders; blue: reach of G (floor ignored)");
+    legend("green: grapple centre G");
     svg << "</svg>\n";
     std::ofstream file(out);
     file << svg.str();

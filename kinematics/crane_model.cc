@@ -9,7 +9,7 @@ namespace cranepick::kinematics {
 namespace {
 
 constexpr std::array<std::string_view, kNumJoints> kJointNames = {"slew", "boom", "jib",
-                                                                   "telescope", "rotator"};
+                                                                  "telescope", "rotator"};
 
 bool IsPrismatic(int joint) { return joint == static_cast<int>(Joint::kTelescope); }
 
@@ -20,8 +20,8 @@ std::string Format(double value) {
 }
 
 CraneGeometry ParseGeometry(const ConfigNode& node) {
-  node.ExpectOnlyKeys({"column_height_m", "boom_pivot_offset_m", "boom_length_m", "jib_length_m",
-                       "hang_length_m"});
+  node.ExpectOnlyKeys(
+      {"column_height_m", "boom_pivot_offset_m", "boom_length_m", "jib_length_m", "hang_length_m"});
   CraneGeometry geometry;
   geometry.column_height = node.Positive("column_height_m");
   geometry.boom_pivot_offset = node.NumberIn("boom_pivot_offset_m", 0.0, 10.0);
@@ -98,8 +98,8 @@ IkSettings ParseIk(const ConfigNode& node, const std::array<JointLimits, kNumJoi
   ik.max_attempts = node.Integer("max_attempts", 1, 1000);
   ik.default_budget = node.NumberIn("default_budget_ms", 0.01, 60000.0) / 1000.0;
   const ConfigNode weights = node.Child("redundancy_weights");
-  weights.ExpectOnlyKeys({kJointNames[0], kJointNames[1], kJointNames[2], kJointNames[3],
-                          kJointNames[4]});
+  weights.ExpectOnlyKeys(
+      {kJointNames[0], kJointNames[1], kJointNames[2], kJointNames[3], kJointNames[4]});
   for (int i = 0; i < kNumJoints; ++i) {
     // Relative weights; dividing by the range squared makes them independent of joint units.
     const double range = limits[i].max - limits[i].min;
@@ -138,8 +138,8 @@ CraneModel ParseCraneModel(const ConfigNode& root) {
   model.geometry = ParseGeometry(root.Child("geometry"));
 
   const ConfigNode joints = root.Child("joints");
-  joints.ExpectOnlyKeys({kJointNames[0], kJointNames[1], kJointNames[2], kJointNames[3],
-                         kJointNames[4]});
+  joints.ExpectOnlyKeys(
+      {kJointNames[0], kJointNames[1], kJointNames[2], kJointNames[3], kJointNames[4]});
   for (int i = 0; i < kNumJoints; ++i) {
     model.limits[i] = ParseJoint(joints.Child(kJointNames[i]), i);
   }

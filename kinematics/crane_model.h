@@ -2,14 +2,15 @@
 
 /// @file
 /// The crane model: geometry, joint limits and rates, grapple and cylinder geometry of the 1:5
-/// forestry loader crane, loaded from `deploy/config/crane.yaml`. See docs/crane.md for the drawing.
-
-#include <Eigen/Core>
+/// forestry loader crane, loaded from `deploy/config/crane.yaml`. See docs/crane.md for the
+/// drawing.
 
 #include <array>
 #include <filesystem>
 #include <string>
 #include <string_view>
+
+#include <Eigen/Core>
 
 #include "common/config.h"
 #include "kinematics/cylinder_map.h"

@@ -1,14 +1,15 @@
 // crane-plan: plans one pick-and-place waypoint sequence for a grasp and prints the joint
 // configuration the IK finds for each waypoint (the demo until the closed loop exists).
 
-#include <CLI/CLI.hpp>
-
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <exception>
 #include <numbers>
 #include <string>
 #include <vector>
+
+#include <CLI/CLI.hpp>
 
 #include "common/config.h"
 #include "kinematics/crane_model.h"
@@ -52,6 +53,7 @@ int main(int argc, char** argv) {
   double yaw_deg = 30.0;
   double opening = 0.09;
   double centroid_offset = 0.10;
+  double budget_ms = 50.0;
   app.add_option("--config", crane_file, "crane model YAML")->check(CLI::ExistingFile);
   app.add_option("--sequencer", sequencer_file, "sequencer YAML (cell, park)")
       ->check(CLI::ExistingFile);
@@ -60,6 +62,8 @@ int main(int argc, char** argv) {
   app.add_option("--opening", opening, "optimised opening width, m");
   app.add_option("--centroid-offset", centroid_offset,
                  "log centroid along the log axis from the grasp centre, m");
+  app.add_option("--budget-ms", budget_ms, "IK time budget per waypoint, ms")
+      ->check(CLI::PositiveNumber);
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -82,31 +86,38 @@ int main(int argc, char** argv) {
     const GrapplePose start = ComputeGrapplePose(model, park);
     const std::vector<Waypoint> plan = PlanPickAndPlace(model, cell, request, start.p_WG);
 
-    std::printf("crane-plan: crane '%s', grasp at (%.3f, %.3f, %.3f) m, yaw %.1f deg, opening %.3f m\n",
-                model.name.c_str(), grasp[0], grasp[1], grasp[2], yaw_deg, opening);
+    std::printf(
+        "crane-plan: crane '%s', grasp at (%.3f, %.3f, %.3f) m, yaw %.1f deg, opening %.3f m\n",
+        model.name.c_str(), grasp[0], grasp[1], grasp[2], yaw_deg, opening);
     std::printf("%-18s %7s %7s %7s %7s %6s %5s | %7s %7s %7s %6s %7s | %6s %6s | %7s %6s %s\n",
                 "waypoint", "x_m", "y_m", "z_m", "yaw", "open", "grip", "slew", "boom", "jib",
                 "tel_m", "rot", "s_boom", "s_jib", "err_mm", "err_deg", "ik");
     JointVector q = park;
-    std::printf("%-18s %7.3f %7.3f %7.3f %7.1f %6s %5s | %7.1f %7.1f %7.1f %6.3f %7.1f | %6.3f %6.3f | %7s %6s %s\n",
-                "park", start.p_WG.x(), start.p_WG.y(), start.p_WG.z(), start.yaw / kDeg, "-", "-",
-                q[0] / kDeg, q[1] / kDeg, q[2] / kDeg, q[3], q[4] / kDeg,
-                model.boom_cylinder.StrokeFromAngle(q[1]), model.jib_cylinder.StrokeFromAngle(q[2]),
-                "-", "-", "configured");
+    std::printf(
+        "%-18s %7.3f %7.3f %7.3f %7.1f %6s %5s | %7.1f %7.1f %7.1f %6.3f %7.1f | %6.3f %6.3f | %7s "
+        "%6s %s\n",
+        "park", start.p_WG.x(), start.p_WG.y(), start.p_WG.z(), start.yaw / kDeg, "-", "-",
+        q[0] / kDeg, q[1] / kDeg, q[2] / kDeg, q[3], q[4] / kDeg,
+        model.boom_cylinder.StrokeFromAngle(q[1]), model.jib_cylinder.StrokeFromAngle(q[2]), "-",
+        "-", "configured");
     bool all_solved = true;
     for (const Waypoint& waypoint : plan) {
-      const IkResult result = solver.Solve(waypoint.target, q);
+      const IkResult result =
+          solver.Solve(waypoint.target, q,
+                       std::chrono::duration_cast<std::chrono::nanoseconds>(
+                           std::chrono::duration<double, std::milli>(budget_ms)));
       all_solved = all_solved && result.status == IkStatus::kSolved;
       if (result.status == IkStatus::kSolved) q = result.q;
       const JointVector& shown = result.q;
-      std::printf("%-18s %7.3f %7.3f %7.3f %7.1f %6.3f %5s | %7.1f %7.1f %7.1f %6.3f %7.1f | %6.3f %6.3f | %7.3f %6.3f %s\n",
-                  waypoint.name.c_str(), waypoint.target.p_WG.x(), waypoint.target.p_WG.y(),
-                  waypoint.target.p_WG.z(), waypoint.target.yaw / kDeg, waypoint.opening,
-                  CommandName(waypoint.grapple), shown[0] / kDeg, shown[1] / kDeg,
-                  shown[2] / kDeg, shown[3], shown[4] / kDeg,
-                  model.boom_cylinder.StrokeFromAngle(shown[1]),
-                  model.jib_cylinder.StrokeFromAngle(shown[2]), result.position_error * 1e3,
-                  result.yaw_error / kDeg, std::string(IkStatusName(result.status)).c_str());
+      std::printf(
+          "%-18s %7.3f %7.3f %7.3f %7.1f %6.3f %5s | %7.1f %7.1f %7.1f %6.3f %7.1f | %6.3f %6.3f | "
+          "%7.3f %6.3f %s\n",
+          waypoint.name.c_str(), waypoint.target.p_WG.x(), waypoint.target.p_WG.y(),
+          waypoint.target.p_WG.z(), waypoint.target.yaw / kDeg, waypoint.opening,
+          CommandName(waypoint.grapple), shown[0] / kDeg, shown[1] / kDeg, shown[2] / kDeg,
+          shown[3], shown[4] / kDeg, model.boom_cylinder.StrokeFromAngle(shown[1]),
+          model.jib_cylinder.StrokeFromAngle(shown[2]), result.position_error * 1e3,
+          result.yaw_error / kDeg, std::string(IkStatusName(result.status)).c_str());
     }
     std::printf("crane-plan: %zu waypoints, %s\n", plan.size(),
                 all_solved ? "every waypoint solved within the joint limits"

@@ -4,9 +4,9 @@
 /// Maps between the angle of a cylinder-driven revolute joint and its cylinder's stroke, the
 /// quantity the PLC's linear displacement sensors measure.
 
-#include <Eigen/Core>
-
 #include <string>
+
+#include <Eigen/Core>
 
 namespace cranepick::kinematics {
 
@@ -23,8 +23,8 @@ class CylinderMap {
   CylinderMap() = default;
   /// Anchors in m; `closed_length` the pin-to-pin length fully retracted; `max_stroke` in m;
   /// [q_min, q_max] the joint's range in rad, which picks the branch of the inverse map.
-  CylinderMap(const Eigen::Vector2d& a_parent, const Eigen::Vector2d& b_child,
-              double closed_length, double max_stroke, double q_min, double q_max);
+  CylinderMap(const Eigen::Vector2d& a_parent, const Eigen::Vector2d& b_child, double closed_length,
+              double max_stroke, double q_min, double q_max);
 
   /// Stroke (m) at joint angle q (rad). Not clamped to [0, max_stroke].
   double StrokeFromAngle(double q) const;

@@ -67,8 +67,8 @@ GrapplePose ComputeGrapplePoseAndJacobian(const CraneModel& model, const JointVe
   const double cos_slew = std::cos(q[kSlew]);
   const double sin_slew = std::sin(q[kSlew]);
   GrapplePose pose;
-  pose.p_WG = Eigen::Vector3d(tip.r * cos_slew, tip.r * sin_slew,
-                              tip.z - model.geometry.hang_length);
+  pose.p_WG =
+      Eigen::Vector3d(tip.r * cos_slew, tip.r * sin_slew, tip.z - model.geometry.hang_length);
   pose.yaw = WrapAngle(q[kSlew] + q[kRotator]);
   if (jacobian != nullptr) {
     // ∂(r, z)/∂q in the slew plane; x = r cos(slew), y = r sin(slew).
@@ -119,13 +119,14 @@ JawTips ComputeJawTips(const CraneModel& model, const JointVector& q, double ope
   const GrappleGeometry& grapple = model.grapple;
   if (!std::isfinite(opening) || opening < grapple.min_opening || opening > grapple.max_opening) {
     std::ostringstream message;
-    message << "opening " << opening << " m is outside the grapple's range ["
-            << grapple.min_opening << ", " << grapple.max_opening << "] m";
+    message << "opening " << opening << " m is outside the grapple's range [" << grapple.min_opening
+            << ", " << grapple.max_opening << "] m";
     throw std::invalid_argument(message.str());
   }
   // Each tip lies on a circle of radius jaw_length about its pivot.
   const double half_offset = (opening - grapple.pivot_spacing) / 2.0;
-  const double drop = std::sqrt(grapple.jaw_length * grapple.jaw_length - half_offset * half_offset);
+  const double drop =
+      std::sqrt(grapple.jaw_length * grapple.jaw_length - half_offset * half_offset);
   const double tip_z = grapple.pivot_height - drop;
   const Eigen::Isometry3d X_WG = GrappleFrame(model, q);
   JawTips tips;

@@ -8,7 +8,8 @@
 /// plane (radial r, height z) the boom pivot sits at (boom_pivot_offset, column_height); the
 /// boom makes angle q_boom with the horizontal (up positive); the jib makes q_jib with the boom;
 /// the telescope extends the jib by q_tel. So with φ = q_boom + q_jib and L = jib_length + q_tel,
-///   r_T = offset + boom_length·cos q_boom + L·cos φ,   z_T = column_height + boom_length·sin q_boom + L·sin φ.
+///   r_T = offset + boom_length·cos q_boom + L·cos φ,   z_T = column_height + boom_length·sin
+///   q_boom + L·sin φ.
 /// The boom tip T is at (r_T cos q_slew, r_T sin q_slew, z_T). The grapple hangs plumb, so its
 /// centre is G = T − hang_length·ẑ, and its closing direction x_G is horizontal at yaw
 /// q_slew + q_rotator from W's x axis.

@@ -1,7 +1,5 @@
 #include "kinematics/ik_solver.h"
 
-#include <nlopt.hpp>
-
 #include <array>
 #include <cmath>
 #include <limits>
@@ -11,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include <nlopt.hpp>
+
 namespace cranepick::kinematics {
 
 namespace {
@@ -19,7 +19,7 @@ using Clock = std::chrono::steady_clock;
 
 constexpr int kSlew = static_cast<int>(Joint::kSlew);
 constexpr int kRotator = static_cast<int>(Joint::kRotator);
-constexpr unsigned kN = kNumJoints;
+constexpr std::size_t kN = kNumJoints;
 // Yaw residuals are scaled by this length so that position and yaw weigh alike in least squares.
 constexpr double kYawLength = 1.0;  // m per rad
 // Inner tolerances sit well below the acceptance tolerances of IkSettings.
@@ -73,13 +73,14 @@ double TaskLeastSquares(unsigned n, const double* x, double* grad, void* data) {
   TaskResidual(4, residual.data(), n, x, grad != nullptr ? jacobian.data() : nullptr, data);
   residual[3] *= kYawLength;
   if (grad != nullptr) {
-    for (unsigned j = 0; j < kN; ++j) {
+    for (std::size_t j = 0; j < kN; ++j) {
       grad[j] = residual[0] * jacobian[j] + residual[1] * jacobian[kN + j] +
-                residual[2] * jacobian[2 * kN + j] + kYawLength * residual[3] * jacobian[3 * kN + j];
+                residual[2] * jacobian[2 * kN + j] +
+                kYawLength * residual[3] * jacobian[3 * kN + j];
     }
   }
-  return 0.5 * (residual[0] * residual[0] + residual[1] * residual[1] +
-                residual[2] * residual[2] + residual[3] * residual[3]);
+  return 0.5 * (residual[0] * residual[0] + residual[1] * residual[1] + residual[2] * residual[2] +
+                residual[3] * residual[3]);
 }
 
 void Check(double value, const char* field) {
@@ -95,7 +96,7 @@ double NearestEquivalent(double angle, double period, double near, const JointLi
   const double k = std::round((near - angle) / period);
   double best = limits.Clamp(near);
   double best_distance = std::numeric_limits<double>::infinity();
-  for (double dk = -2.0; dk <= 2.0; dk += 1.0) {
+  for (int dk = -2; dk <= 2; ++dk) {
     const double candidate = angle + (k + dk) * period;
     if (limits.Contains(candidate) && std::abs(candidate - near) < best_distance) {
       best = candidate;
@@ -111,8 +112,8 @@ JointVector AimStart(const CraneModel& model, const IkTarget& target, JointVecto
   const double bearing = std::atan2(target.p_WG.y(), target.p_WG.x());
   start[kSlew] =
       NearestEquivalent(bearing, 2.0 * std::numbers::pi, start[kSlew], model.limit(Joint::kSlew));
-  start[kRotator] = NearestEquivalent(target.yaw - start[kSlew], std::numbers::pi,
-                                      start[kRotator], model.limit(Joint::kRotator));
+  start[kRotator] = NearestEquivalent(target.yaw - start[kSlew], std::numbers::pi, start[kRotator],
+                                      model.limit(Joint::kRotator));
   return start;
 }
 

@@ -89,8 +89,8 @@ std::vector<Waypoint> PlanPickAndPlace(const CraneModel& model, const CellLayout
   plan.push_back(At("descend_container", at_height(place_xy, release_z), place_yaw, closed));
   plan.push_back(At("release", at_height(place_xy, release_z), place_yaw, grasp.opening,
                     GrappleCommand::kOpen));
-  plan.push_back(At("lift_container", at_height(place_xy, cell.safe_height), place_yaw,
-                    grasp.opening));
+  plan.push_back(
+      At("lift_container", at_height(place_xy, cell.safe_height), place_yaw, grasp.opening));
   return plan;
 }
 
@@ -100,8 +100,8 @@ CellLayout ParseCellLayout(const ConfigNode& node) {
   cell.safe_height = node.Positive("safe_height_m");
   const ConfigNode container = node.Child("container");
   container.ExpectOnlyKeys({"x_m", "y_m", "z_m", "yaw_deg"});
-  cell.p_W_container = Eigen::Vector3d(container.Number("x_m"), container.Number("y_m"),
-                                       container.Number("z_m"));
+  cell.p_W_container =
+      Eigen::Vector3d(container.Number("x_m"), container.Number("y_m"), container.Number("z_m"));
   cell.container_yaw = container.Degrees("yaw_deg");
   cell.release_height = node.Positive("release_height_m");
   if (cell.p_W_container.z() + cell.release_height >= cell.safe_height) {

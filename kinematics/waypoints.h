@@ -4,10 +4,10 @@
 /// Waypoint geometry of one pick-and-place cycle, as the paper's motion sequencer builds it:
 /// sideways motion only at a safe height, descent only over the pick point or the container.
 
-#include <Eigen/Core>
-
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "kinematics/crane_model.h"
 #include "kinematics/ik_solver.h"
@@ -24,10 +24,10 @@ struct CellLayout {
 
 /// One grasp as detection reports it, in W.
 struct GraspInW {
-  Eigen::Vector3d p_WG = Eigen::Vector3d::Zero();         ///< grasp centre, m
-  double yaw = 0.0;                                       ///< closing direction, rad
-  double opening = 0.0;                                   ///< optimised opening width, m
-  Eigen::Vector3d p_W_centroid = Eigen::Vector3d::Zero(); ///< log's mask centroid, m
+  Eigen::Vector3d p_WG = Eigen::Vector3d::Zero();          ///< grasp centre, m
+  double yaw = 0.0;                                        ///< closing direction, rad
+  double opening = 0.0;                                    ///< optimised opening width, m
+  Eigen::Vector3d p_W_centroid = Eigen::Vector3d::Zero();  ///< log's mask centroid, m
 };
 
 enum class GrappleCommand { kHold, kOpen, kClose };

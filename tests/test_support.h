@@ -3,9 +3,9 @@
 // Helpers shared by cranepick's tests: repository paths and scratch files.
 
 #include <cstdlib>
-#include <iterator>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <stdexcept>
 #include <string>
 
@@ -17,7 +17,9 @@ inline std::filesystem::path SourceDir() { return CRANEPICK_SOURCE_DIR; }
 /// Where the project's executables are built.
 inline std::filesystem::path BinDir() { return CRANEPICK_BIN_DIR; }
 
-inline std::filesystem::path RepoFile(const std::string& relative) { return SourceDir() / relative; }
+inline std::filesystem::path RepoFile(const std::string& relative) {
+  return SourceDir() / relative;
+}
 
 /// A file in a fresh scratch directory that is removed with the object.
 class ScratchFile {

@@ -1,10 +1,10 @@
 #include "common/config.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <numbers>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 
 #include "tests/test_support.h"
 
@@ -26,7 +26,8 @@ std::string ErrorOf(Action action) {
 }
 
 TEST(ConfigNode, ReadsNumbersAndConvertsDegrees) {
-  const ConfigNode root = ConfigNode::Parse("a: {b: 2.5, angle_deg: 90, n: 3, xs: [1, 2]}", "t.yaml");
+  const ConfigNode root =
+      ConfigNode::Parse("a: {b: 2.5, angle_deg: 90, n: 3, xs: [1, 2]}", "t.yaml");
   const ConfigNode a = root.Child("a");
   EXPECT_EQ(a.Number("b"), 2.5);
   EXPECT_NEAR(a.Degrees("angle_deg"), std::numbers::pi / 2.0, 1e-15);
@@ -47,7 +48,9 @@ TEST(ConfigNode, ErrorsNameFileKeyAndProblem) {
               AllOf(HasSubstr("joints.boom.big"), HasSubstr("[0, 10]"), HasSubstr("11")));
   EXPECT_THAT(ErrorOf([&] { boom.Integer("n", 0, 5); }), HasSubstr("must be an integer"));
   EXPECT_THAT(ErrorOf([&] { boom.Child("max"); }), HasSubstr("must be a mapping"));
-  EXPECT_THAT(ErrorOf([&] { boom.ExpectOnlyKeys({"max", "neg", "big"}); }),
+  EXPECT_THAT(ErrorOf([&] {
+                boom.ExpectOnlyKeys({"max", "neg", "big"});
+              }),
               AllOf(HasSubstr("joints.boom.n"), HasSubstr("not a known key")));
 }
 
@@ -61,9 +64,9 @@ TEST(ConfigNode, FileErrorsNameTheFile) {
   EXPECT_THAT(ErrorOf([] { ConfigNode::LoadFile("/nonexistent/crane.yaml"); }),
               AllOf(HasSubstr("/nonexistent/crane.yaml"), HasSubstr("cannot be opened")));
   const testing::ScratchFile broken("broken.yaml", "a: 1\nb: [1, 2\n");
-  EXPECT_THAT(ErrorOf([&] { ConfigNode::LoadFile(broken.path()); }),
-              AllOf(HasSubstr(broken.path().string()), HasSubstr("not valid YAML"),
-                    HasSubstr("line")));
+  EXPECT_THAT(
+      ErrorOf([&] { ConfigNode::LoadFile(broken.path()); }),
+      AllOf(HasSubstr(broken.path().string()), HasSubstr("not valid YAML"), HasSubstr("line")));
   const testing::ScratchFile list("list.yaml", "- 1\n- 2\n");
   EXPECT_THAT(ErrorOf([&] { ConfigNode::LoadFile(list.path()); }),
               HasSubstr("must be a YAML mapping"));

@@ -1,9 +1,9 @@
 #include "kinematics/crane_model.h"
 
+#include <numbers>
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-
-#include <numbers>
 
 #include "tests/kinematics/kinematics_test_support.h"
 
@@ -11,9 +11,9 @@ namespace cranepick::kinematics {
 namespace {
 
 using ::testing::AllOf;
-using ::testing::HasSubstr;
 using testing::DefaultCrane;
 using testing::EditedCraneYaml;
+using ::testing::HasSubstr;
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
@@ -81,9 +81,9 @@ TEST(CraneModel, RejectsCylindersThatCannotDriveTheirJointRange) {
                         "closed_length_m: 0.32\n    stroke_m: 0.20"),
               AllOf(HasSubstr("cylinders.boom"), HasSubstr("outside the cylinder's")));
   // A jib range that drives its cylinder through dead centre.
-  EXPECT_THAT(LoadError("jib:       {min_deg: -115, max_deg: 0,",
-                        "jib:       {min_deg: -179, max_deg: 0,"),
-              AllOf(HasSubstr("cylinders.jib"), HasSubstr("dead centre")));
+  EXPECT_THAT(
+      LoadError("jib:       {min_deg: -115, max_deg: 0,", "jib:       {min_deg: -179, max_deg: 0,"),
+      AllOf(HasSubstr("cylinders.jib"), HasSubstr("dead centre")));
 }
 
 }  // namespace

@@ -1,11 +1,11 @@
 #include "kinematics/cylinder_map.h"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <numbers>
 #include <random>
 #include <stdexcept>
+
+#include <gtest/gtest.h>
 
 #include "tests/kinematics/kinematics_test_support.h"
 
@@ -54,8 +54,9 @@ TEST(CylinderMap, StrokeRateMatchesFiniteDifferences) {
   for (int i = 0; i < 100; ++i) {
     const double q = limits.min + 0.01 + unit(rng) * (limits.max - limits.min - 0.02);
     const double h = 1e-6;
-    const double numeric = (model.jib_cylinder.StrokeFromAngle(q + h) -
-                            model.jib_cylinder.StrokeFromAngle(q - h)) / (2 * h);
+    const double numeric =
+        (model.jib_cylinder.StrokeFromAngle(q + h) - model.jib_cylinder.StrokeFromAngle(q - h)) /
+        (2 * h);
     EXPECT_NEAR(model.jib_cylinder.StrokeRate(q), numeric, 1e-8);
   }
 }

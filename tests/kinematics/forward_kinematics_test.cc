@@ -1,11 +1,11 @@
 #include "kinematics/forward_kinematics.h"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <numbers>
 #include <random>
 #include <stdexcept>
+
+#include <gtest/gtest.h>
 
 #include "tests/kinematics/kinematics_test_support.h"
 

@@ -1,14 +1,14 @@
 #include "kinematics/ik_solver.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <numbers>
 #include <random>
 #include <stdexcept>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 
 #include "tests/kinematics/kinematics_test_support.h"
 
@@ -34,6 +34,10 @@ double SeedCost(const CraneModel& model, const JointVector& q, const JointVector
   return d.dot(model.ik.redundancy_weights.cwiseProduct(d));
 }
 
+// Correctness tests give the solver far more time than it needs (it takes tens of microseconds)
+// so that a loaded CI machine cannot turn them into timing tests.
+constexpr std::chrono::nanoseconds kAmpleBudget = 1s;
+
 class IkSolverTest : public ::testing::Test {
  protected:
   CraneModel model_ = testing::DefaultCrane();
@@ -53,7 +57,7 @@ TEST_F(IkSolverTest, RoundTripsTenThousandRandomConfigurationsFromFarSeeds) {
       seed = testing::RandomConfiguration(model_, rng);
     }
     const GrapplePose pose = ComputeGrapplePose(model_, q_true);
-    const IkResult result = solver_.Solve({pose.p_WG, pose.yaw}, seed);
+    const IkResult result = solver_.Solve({pose.p_WG, pose.yaw}, seed, kAmpleBudget);
     ASSERT_TRUE(model_.WithinLimits(result.q)) << "joint-limit violation at target " << n;
     if (result.status != IkStatus::kSolved) continue;
     ++solved;
@@ -74,13 +78,13 @@ TEST_F(IkSolverTest, RoundTripsTenThousandRandomConfigurationsFromFarSeeds) {
 TEST_F(IkSolverTest, TargetsOutsideTheWorkspaceAreUnreachable) {
   const JointVector seed = JointVector::Zero();
   const IkTarget targets[] = {
-      {{5.0, 0.0, 0.5}, 0.0},     // far beyond the reach
-      {{0.0, 0.0, 3.0}, 0.0},     // high above the crane
-      {{1.0, 0.0, -1.0}, 0.0},    // deep below the floor
-      {{-1.2, 0.01, 0.3}, 0.0},   // behind the crane, inside the slew stop's gap
+      {{5.0, 0.0, 0.5}, 0.0},    // far beyond the reach
+      {{0.0, 0.0, 3.0}, 0.0},    // high above the crane
+      {{1.0, 0.0, -1.0}, 0.0},   // deep below the floor
+      {{-1.2, 0.01, 0.3}, 0.0},  // behind the crane, inside the slew stop's gap
   };
   for (const IkTarget& target : targets) {
-    const IkResult result = solver_.Solve(target, seed, 1s);
+    const IkResult result = solver_.Solve(target, seed, kAmpleBudget);
     EXPECT_EQ(result.status, IkStatus::kUnreachable) << target.p_WG.transpose();
     EXPECT_GT(result.position_error, model_.ik.position_tolerance);
     EXPECT_TRUE(model_.WithinLimits(result.q));
@@ -94,7 +98,7 @@ TEST_F(IkSolverTest, UnreachableResidualIsTheNearestReachablePoint) {
   // Straight out along x at the boom pivot's height, 3 m away: the nearest reachable G is the
   // farthest one along x, found here by sampling the boom plane densely.
   const IkTarget target{{3.0, 0.0, 0.43}, 0.0};
-  const IkResult result = solver_.Solve(target, JointVector::Zero(), 1s);
+  const IkResult result = solver_.Solve(target, JointVector::Zero(), kAmpleBudget);
   ASSERT_EQ(result.status, IkStatus::kUnreachable);
   double nearest = std::numeric_limits<double>::infinity();
   const JointLimits& boom = model_.limit(Joint::kBoom);
@@ -117,7 +121,7 @@ TEST_F(IkSolverTest, StaysAtTheSeedWhenTheSeedAlreadySolves) {
   for (int n = 0; n < 200; ++n) {
     const JointVector q = testing::RandomConfiguration(model_, rng);
     const GrapplePose pose = ComputeGrapplePose(model_, q);
-    const IkResult result = solver_.Solve({pose.p_WG, pose.yaw}, q);
+    const IkResult result = solver_.Solve({pose.p_WG, pose.yaw}, q, kAmpleBudget);
     ASSERT_EQ(result.status, IkStatus::kSolved);
     EXPECT_LT((result.q - q).norm(), 1e-6);
   }
@@ -134,10 +138,11 @@ TEST_F(IkSolverTest, ResolvesTheRedundancyNearTheSeed) {
     const JointVector q_true = testing::RandomConfiguration(model_, rng);
     JointVector seed = q_true;
     for (int i = 0; i < kNumJoints; ++i) {
-      seed[i] = model_.limits[i].Clamp(q_true[i] + noise(rng) * (model_.limits[i].max - model_.limits[i].min));
+      seed[i] = model_.limits[i].Clamp(q_true[i] +
+                                       noise(rng) * (model_.limits[i].max - model_.limits[i].min));
     }
     const GrapplePose pose = ComputeGrapplePose(model_, q_true);
-    const IkResult result = solver_.Solve({pose.p_WG, pose.yaw}, seed);
+    const IkResult result = solver_.Solve({pose.p_WG, pose.yaw}, seed, kAmpleBudget);
     ASSERT_EQ(result.status, IkStatus::kSolved);
     if (SeedCost(model_, result.q, seed) <= SeedCost(model_, q_true, seed) + 1e-9) ++closer;
   }
@@ -150,7 +155,7 @@ TEST_F(IkSolverTest, YawIsTakenModuloHalfATurn) {
   q[1] = 30 * kDeg;
   q[2] = -60 * kDeg;
   const GrapplePose pose = ComputeGrapplePose(model_, q);
-  const IkResult result = solver_.Solve({pose.p_WG, pose.yaw + std::numbers::pi}, q);
+  const IkResult result = solver_.Solve({pose.p_WG, pose.yaw + std::numbers::pi}, q, kAmpleBudget);
   ASSERT_EQ(result.status, IkStatus::kSolved);
   EXPECT_LT(result.yaw_error, 1e-6);
 }

@@ -15,7 +15,8 @@ inline CraneModel DefaultCrane() {
 
 /// The default crane.yaml text with `from` replaced by `to` (exactly once).
 inline std::string EditedCraneYaml(const std::string& from, const std::string& to) {
-  std::string text = cranepick::testing::ReadFile(cranepick::testing::RepoFile("deploy/config/crane.yaml"));
+  std::string text =
+      cranepick::testing::ReadFile(cranepick::testing::RepoFile("deploy/config/crane.yaml"));
   const auto at = text.find(from);
   if (at == std::string::npos || text.find(from, at + 1) != std::string::npos) {
     throw std::runtime_error("crane.yaml does not contain '" + from + "' exactly once");

@@ -1,11 +1,12 @@
 #include "kinematics/waypoints.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-
+#include <chrono>
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 
 #include "tests/kinematics/kinematics_test_support.h"
 
@@ -45,7 +46,8 @@ TEST_F(WaypointsTest, SidewaysOnlyAtSafeHeightDescentOnlyOverPickOrContainer) {
     const Eigen::Vector3d& to = w.target.p_WG;
     const bool sideways = (to.head<2>() - from.head<2>()).norm() > 1e-9;
     if (sideways) {
-      EXPECT_NEAR(from.z(), cell_.safe_height, 1e-12) << "sideways from below safe height: " << w.name;
+      EXPECT_NEAR(from.z(), cell_.safe_height, 1e-12)
+          << "sideways from below safe height: " << w.name;
       EXPECT_NEAR(to.z(), cell_.safe_height, 1e-12) << "sideways to below safe height: " << w.name;
     }
     if (to.z() < cell_.safe_height - 1e-9) {
@@ -101,8 +103,9 @@ TEST_F(WaypointsTest, EveryWaypointOfTheDefaultCellHasAnIkSolution) {
   const IkSolver solver(model_);
   JointVector q;
   q << -90 * kDeg, 45 * kDeg, -95 * kDeg, 0.0, 0.0;
-  for (const Waypoint& w : PlanPickAndPlace(model_, cell_, grasp_, ComputeGrapplePose(model_, q).p_WG)) {
-    const IkResult result = solver.Solve(w.target, q);
+  for (const Waypoint& w :
+       PlanPickAndPlace(model_, cell_, grasp_, ComputeGrapplePose(model_, q).p_WG)) {
+    const IkResult result = solver.Solve(w.target, q, std::chrono::seconds(1));
     ASSERT_EQ(result.status, IkStatus::kSolved) << w.name;
     q = result.q;
   }
@@ -131,7 +134,8 @@ TEST_F(WaypointsTest, BadInputsThrowNamingTheField) {
 }
 
 TEST(CellLayout, ParsesAndValidatesTheSequencerConfig) {
-  const auto root = ConfigNode::LoadFile(cranepick::testing::RepoFile("deploy/config/sequencer.yaml"));
+  const auto root =
+      ConfigNode::LoadFile(cranepick::testing::RepoFile("deploy/config/sequencer.yaml"));
   const CellLayout cell = ParseCellLayout(root.Child("cell"));
   EXPECT_DOUBLE_EQ(cell.safe_height, 0.55);
   EXPECT_DOUBLE_EQ(cell.p_W_container.y(), 1.30);
