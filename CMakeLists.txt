@@ -21,5 +21,6 @@ enable_testing()
 
 add_subdirectory(common)
 add_subdirectory(kinematics)
+add_subdirectory(plc)
 add_subdirectory(bench)
 add_subdirectory(tests)

@@ -132,7 +132,8 @@ bool CraneModel::WithinLimits(const JointVector& q, double slack) const {
 }
 
 CraneModel ParseCraneModel(const ConfigNode& root) {
-  root.ExpectOnlyKeys({"name", "geometry", "joints", "grapple", "cylinders", "ik"});
+  // `hydraulics` belongs to the PLC emulator (plc/emulator/emulator_config.h).
+  root.ExpectOnlyKeys({"name", "geometry", "joints", "grapple", "cylinders", "ik", "hydraulics"});
   CraneModel model;
   model.name = root.String("name");
   model.geometry = ParseGeometry(root.Child("geometry"));

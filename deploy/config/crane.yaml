@@ -46,3 +46,23 @@ ik:
   default_budget_ms: 5
   # Relative cost of moving each joint, over its range, when the IK resolves the redundancy.
   redundancy_weights: {slew: 1.0, boom: 2.0, jib: 1.0, telescope: 0.5, rotator: 0.2}
+
+# The hydraulics and the PLC that drives them (plc-emulator; plc/REGISTERS.md). Per axis, in
+# SI joint units (rad or m) and sensor units: slew and rotator angle (rad), boom and jib cylinder
+# stroke (m), telescope stroke (m), grapple opening (m).
+hydraulics:
+  scan_rate_hz: 1000         # PLC scan
+  watchdog_ms: 200           # valves close when no fresh write arrives for this long
+  noise_seed: 1              # sensor noise is pseudo-random but reproducible
+  axes:
+    # kp: proportional gain, valve opening per joint unit of error; deadband: valve opening that
+    # moves nothing (spool overlap); valve_time_constant_ms: first-order valve lag;
+    # extend/retract_speed: sensor units per second at full opening (retracting is faster: the
+    # rod side has the smaller area); noise, quantum: sensor noise sigma and resolution;
+    # in_position: tolerance in joint units for the in-position bit.
+    slew:      {kp: 15, deadband: 0.03, valve_time_constant_ms: 30, extend_speed: 0.55, retract_speed: 0.55, noise: 0.0003, quantum: 0.0001, in_position: 0.006}
+    boom:      {kp: 20, deadband: 0.03, valve_time_constant_ms: 30, extend_speed: 0.06, retract_speed: 0.075, noise: 0.0001, quantum: 0.0001, in_position: 0.006}
+    jib:       {kp: 20, deadband: 0.03, valve_time_constant_ms: 30, extend_speed: 0.08, retract_speed: 0.10, noise: 0.0001, quantum: 0.0001, in_position: 0.006}
+    telescope: {kp: 40, deadband: 0.03, valve_time_constant_ms: 30, extend_speed: 0.15, retract_speed: 0.18, noise: 0.0001, quantum: 0.0001, in_position: 0.005}
+    rotator:   {kp: 10, deadband: 0.03, valve_time_constant_ms: 30, extend_speed: 1.0, retract_speed: 1.0, noise: 0.0005, quantum: 0.0002, in_position: 0.02}
+    grapple:   {kp: 30, deadband: 0.03, valve_time_constant_ms: 30, extend_speed: 0.20, retract_speed: 0.25, noise: 0.0002, quantum: 0.0001, in_position: 0.01}

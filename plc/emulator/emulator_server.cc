@@ -1,0 +1,188 @@
+#include "plc/emulator/emulator_server.h"
+
+// Boost 1.74's asio uses std::exchange without including <utility>.
+#include <utility>
+
+#include <boost/asio.hpp>
+
+#include <array>
+#include <chrono>
+#include <stdexcept>
+#include <vector>
+
+namespace cranepick::plc {
+
+namespace asio = boost::asio;
+using asio::ip::tcp;
+
+namespace {
+
+/// One client connection: read, split into ADUs, serve each, write the answers, read again.
+class Session : public std::enable_shared_from_this<Session> {
+ public:
+  Session(tcp::socket socket, PlcCore& core, int id, std::atomic<int>& connections)
+      : socket_(std::move(socket)), core_(core), id_(id), connections_(connections) {
+    ++connections_;
+  }
+  ~Session() {
+    core_.Disconnected(id_);
+    --connections_;
+  }
+  Session(const Session&) = delete;
+  Session& operator=(const Session&) = delete;
+
+  void Start() {
+    boost::system::error_code ignored;
+    socket_.set_option(tcp::no_delay(true), ignored);
+    Read();
+  }
+  void Close() {
+    boost::system::error_code ignored;
+    socket_.close(ignored);
+  }
+
+ private:
+  void Read() {
+    socket_.async_read_some(asio::buffer(input_),
+                            [self = shared_from_this()](const boost::system::error_code& error,
+                                                        std::size_t size) {
+                              if (error) return;  // closed or reset: the session ends
+                              self->Serve(size);
+                            });
+  }
+
+  void Serve(std::size_t size) {
+    splitter_.Append(std::span<const std::uint8_t>(input_.data(), size));
+    output_.clear();
+    while (auto next = splitter_.Next()) {
+      if (std::holds_alternative<modbus::FramingError>(*next)) {
+        Close();  // not a Modbus/TCP stream: nothing sensible to answer
+        return;
+      }
+      const auto& adu = std::get<std::vector<std::uint8_t>>(*next);
+      modbus::DecodedRequest decoded = modbus::DecodeRequest(adu);
+      if (const auto* request = std::get_if<modbus::Request>(&decoded)) {
+        modbus::EncodeResponse(request->header, core_.Handle(id_, request->pdu), output_);
+      } else if (const auto* reject = std::get_if<modbus::ExceptionReply>(&decoded)) {
+        modbus::EncodeResponse(reject->header, reject->exception, output_);
+      } else {
+        Close();
+        return;
+      }
+    }
+    if (output_.empty()) {
+      Read();
+      return;
+    }
+    asio::async_write(socket_, asio::buffer(output_),
+                      [self = shared_from_this()](const boost::system::error_code& error,
+                                                  std::size_t /*size*/) {
+                        if (!error) self->Read();
+                      });
+  }
+
+  tcp::socket socket_;
+  PlcCore& core_;
+  const int id_;
+  std::atomic<int>& connections_;
+  std::array<std::uint8_t, 1024> input_{};
+  modbus::FrameSplitter splitter_;
+  std::vector<std::uint8_t> output_;
+};
+
+}  // namespace
+
+struct EmulatorServer::Impl {
+  Impl(PlcCore& plc, const std::string& address, std::uint16_t requested_port) : core(plc) {
+    boost::system::error_code error;
+    const auto ip = asio::ip::make_address(address, error);
+    if (error) throw std::runtime_error("plc-emulator: bad listen address '" + address + "'");
+    const tcp::endpoint endpoint(ip, requested_port);
+    acceptor.open(endpoint.protocol());
+    acceptor.set_option(tcp::acceptor::reuse_address(true));
+    acceptor.bind(endpoint, error);
+    if (error) {
+      throw std::runtime_error("plc-emulator: cannot listen on " + address + ":" +
+                               std::to_string(requested_port) + ": " + error.message());
+    }
+    acceptor.listen();
+    port = acceptor.local_endpoint().port();
+  }
+
+  void Accept(std::atomic<int>& connections) {
+    acceptor.async_accept([this, &connections](const boost::system::error_code& error,
+                                               tcp::socket socket) {
+      if (error) return;  // acceptor closed
+      auto session = std::make_shared<Session>(std::move(socket), core, next_id++, connections);
+      sessions.push_back(session);
+      session->Start();
+      Accept(connections);
+    });
+  }
+
+  PlcCore& core;
+  asio::io_context io;
+  tcp::acceptor acceptor{io};
+  std::vector<std::weak_ptr<Session>> sessions;
+  int next_id = 1;
+  std::uint16_t port = 0;
+  std::thread thread;
+};
+
+EmulatorServer::EmulatorServer(PlcCore& core, const std::string& address, std::uint16_t port)
+    : impl_(std::make_unique<Impl>(core, address, port)) {}
+
+EmulatorServer::~EmulatorServer() { Stop(); }
+
+void EmulatorServer::Start() {
+  impl_->Accept(connections_);
+  impl_->thread = std::thread([this] { impl_->io.run(); });
+}
+
+void EmulatorServer::Stop() {
+  if (!impl_->thread.joinable()) return;
+  asio::post(impl_->io, [this] {
+    boost::system::error_code ignored;
+    impl_->acceptor.close(ignored);
+    for (auto& weak : impl_->sessions) {
+      if (auto session = weak.lock()) session->Close();
+    }
+  });
+  impl_->thread.join();
+}
+
+std::uint16_t EmulatorServer::port() const { return impl_->port; }
+
+ScanRunner::ScanRunner(PlcCore& core, double speed) : core_(core), speed_(speed) {
+  if (!(speed > 0.0)) throw std::invalid_argument("scan runner speed must be positive");
+}
+
+ScanRunner::~ScanRunner() { Stop(); }
+
+void ScanRunner::Start() {
+  running_ = true;
+  thread_ = std::thread([this] {
+    using Clock = std::chrono::steady_clock;
+    const auto period = std::chrono::duration_cast<Clock::duration>(
+        std::chrono::duration<double>(core_.config().scan_period / speed_));
+    auto next = Clock::now();
+    while (running_) {
+      core_.Step();
+      ++scans_;
+      next += period;
+      const auto now = Clock::now();
+      if (now > next + period) {
+        ++overruns_;
+        next = now;  // late: do not try to catch up with a burst of scans
+      }
+      std::this_thread::sleep_until(next);
+    }
+  });
+}
+
+void ScanRunner::Stop() {
+  running_ = false;
+  if (thread_.joinable()) thread_.join();
+}
+
+}  // namespace cranepick::plc

@@ -1,0 +1,99 @@
+#pragma once
+
+/// @file
+/// The emulated crane PLC: register bank, scan logic (linear setpoint interpolation and one
+/// proportional loop per axis), hydraulic axes, watchdog and faults. Deterministic: it advances
+/// only when Step() is called, in simulated time, so tests and the world can drive it at any
+/// speed. Thread-safe: the Modbus server and the scan runner call it from their own threads.
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <mutex>
+#include <optional>
+#include <vector>
+
+#include "common/config.h"
+#include "kinematics/crane_model.h"
+#include "plc/emulator/hydraulic_axis.h"
+#include "plc/modbus.h"
+#include "plc/registers.h"
+
+namespace cranepick::plc {
+
+/// Everything the PLC needs to know about one axis.
+struct AxisConfig {
+  HydraulicAxisParams hydraulics;
+  SensorMap sensor;
+  double min = 0.0;       ///< joint limits: setpoints outside are refused (exception 3)
+  double max = 0.0;
+  double max_rate = 0.0;  ///< the interpolation's rate limit, joint units/s
+};
+
+struct PlcConfig {
+  std::array<AxisConfig, kNumAxes> axes;
+  double scan_period = 1e-3;  ///< s
+  double watchdog = 0.2;      ///< s
+  std::uint64_t noise_seed = 1;
+};
+
+/// The PLC configuration of a crane: limits, rates and cylinder maps from the crane model, the
+/// `hydraulics` section from the same crane.yaml. Throws ConfigError naming file, key, problem.
+PlcConfig MakePlcConfig(const kinematics::CraneModel& model, const ConfigNode& crane_yaml);
+PlcConfig LoadPlcConfig(const std::filesystem::path& crane_yaml);
+
+class PlcCore final {
+ public:
+  /// Starts with the axes at `initial` (joint units), disabled, setpoints equal to `initial`.
+  PlcCore(PlcConfig config, const AxisValues& initial);
+  PlcCore(const PlcCore&) = delete;
+  PlcCore& operator=(const PlcCore&) = delete;
+
+  /// One scan of config.scan_period simulated seconds.
+  void Step();
+
+  /// Serves one Modbus request from connection `connection` (any id the server chooses).
+  modbus::ResponsePdu Handle(int connection, const modbus::RequestPdu& request);
+  /// The connection is gone: it loses the write lease if it held it.
+  void Disconnected(int connection);
+
+  /// The emergency-stop input: while set, valves are closed; a reset after it is released
+  /// clears the fault.
+  void SetEmergencyStop(bool active);
+
+  Feedback feedback() const;
+  Command command() const;
+  /// True (noise-free) joint values, for the simulated world.
+  AxisValues true_joints() const;
+  double time() const;
+  const PlcConfig& config() const { return config_; }
+
+ private:
+  std::optional<modbus::ExceptionCode> Write(int connection, std::uint16_t address,
+                                             const std::vector<std::uint16_t>& values);
+  std::optional<modbus::ExceptionCode> ReadHolding(std::uint16_t address, std::uint16_t count,
+                                                   std::vector<std::uint16_t>& out) const;
+  void HoldAtMeasured();
+  void UpdateFeedback();
+
+  const PlcConfig config_;
+  mutable std::mutex mutex_;
+  std::vector<HydraulicAxis> axes_;
+  CommandRegisters command_registers_{};
+  Command command_;
+  FeedbackRegisters feedback_registers_{};
+  Feedback feedback_;
+  AxisValues reference_{};
+  double time_ = 0.0;
+  double last_fed_ = 0.0;  // time of the last accepted write with a fresh heartbeat
+  std::optional<int> writer_;
+  bool enabled_ = false;
+  bool watchdog_tripped_ = false;
+  bool limit_fault_ = false;
+  bool estop_input_ = false;
+  bool estop_latched_ = false;
+  std::uint16_t fault_axis_ = 0xffff;
+  std::uint32_t scans_ = 0;
+};
+
+}  // namespace cranepick::plc

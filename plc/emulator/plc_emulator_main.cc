@@ -1,0 +1,64 @@
+// plc-emulator: the crane's PLC and hydraulics, emulated, serving Modbus/TCP (plc/REGISTERS.md).
+
+#include <CLI/CLI.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <exception>
+#include <numbers>
+#include <thread>
+#include <vector>
+
+#include "plc/emulator/emulator_server.h"
+#include "plc/emulator/plc_core.h"
+
+namespace {
+std::atomic<bool> g_stop{false};
+void OnSignal(int /*signal*/) { g_stop = true; }
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Emulated crane PLC: hydraulic axes, P-loops with linear interpolation, watchdog."};
+  std::string config = "deploy/config/crane.yaml";
+  std::string listen = "127.0.0.1";
+  std::uint16_t port = 5020;
+  double speed = 1.0;
+  std::vector<double> initial = {0, 20, -60, 0, 0, 0.1};
+  app.add_option("--config", config, "crane model YAML (with its hydraulics section)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--listen", listen, "address to listen on (loopback unless told otherwise)");
+  app.add_option("--port", port, "TCP port (0: any free port, printed at start)");
+  app.add_option("--speed", speed, "simulated time per real time")->check(CLI::PositiveNumber);
+  app.add_option("--initial", initial,
+                 "initial slew_deg boom_deg jib_deg telescope_m rotator_deg grapple_m")
+      ->expected(6);
+  CLI11_PARSE(app, argc, argv);
+  try {
+    constexpr double kDeg = std::numbers::pi / 180.0;
+    const cranepick::plc::AxisValues start = {initial[0] * kDeg, initial[1] * kDeg,
+                                              initial[2] * kDeg, initial[3],
+                                              initial[4] * kDeg, initial[5]};
+    cranepick::plc::PlcCore core(cranepick::plc::LoadPlcConfig(config), start);
+    cranepick::plc::EmulatorServer server(core, listen, port);
+    cranepick::plc::ScanRunner runner(core, speed);
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+    runner.Start();
+    server.Start();
+    std::printf("plc-emulator: listening on %s:%u, scan %.0f Hz, speed %.2f\n", listen.c_str(),
+                server.port(), 1.0 / core.config().scan_period, speed);
+    std::fflush(stdout);
+    while (!g_stop) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    server.Stop();
+    runner.Stop();
+    std::printf("plc-emulator: stopped after %llu scans (%llu overruns)\n",
+                static_cast<unsigned long long>(runner.scans()),
+                static_cast<unsigned long long>(runner.overruns()));
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "plc-emulator: %s\n", e.what());
+    return 2;
+  }
+}

@@ -1,0 +1,87 @@
+// plc-cli: a hand tool for the PLC link. Connects, enables, moves the crane to a configuration,
+// prints the feedback, and holds there until interrupted (or for --seconds).
+
+#include <CLI/CLI.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <exception>
+#include <numbers>
+#include <thread>
+#include <vector>
+
+#include "plc/client.h"
+#include "plc/emulator/plc_core.h"
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+void OnSignal(int /*signal*/) { g_stop = true; }
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+void Print(const char* what, const cranepick::plc::Feedback& f) {
+  std::printf("plc-cli: %s status=0x%04x joints(deg,m)= %.2f %.2f %.2f %.3f %.2f %.3f\n", what,
+              f.status, f.joint[0] / kDeg, f.joint[1] / kDeg, f.joint[2] / kDeg, f.joint[3],
+              f.joint[4] / kDeg, f.joint[5]);
+  std::fflush(stdout);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Move the crane through the PLC link and hold."};
+  std::string config = "deploy/config/crane.yaml";
+  cranepick::plc::ClientOptions options;
+  std::vector<double> target;
+  double seconds = 0.0;
+  app.add_option("--config", config, "crane model YAML (for the joint limits)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--host", options.host, "PLC address");
+  app.add_option("--port", options.port, "PLC port");
+  app.add_option("--rate", options.rate_hz, "cycle rate, Hz");
+  app.add_option("--target", target,
+                 "slew_deg boom_deg jib_deg telescope_m rotator_deg grapple_m")
+      ->expected(6);
+  app.add_option("--seconds", seconds, "hold this long, then stop (0: until interrupted)");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    const cranepick::plc::PlcConfig plc = cranepick::plc::LoadPlcConfig(config);
+    for (int i = 0; i < cranepick::plc::kNumAxes; ++i) {
+      options.min[i] = plc.axes[i].min;
+      options.max[i] = plc.axes[i].max;
+    }
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+    cranepick::plc::Client client(options);
+    if (const std::string error = client.Configure(); !error.empty()) {
+      std::fprintf(stderr, "plc-cli: %s\n", error.c_str());
+      return 1;
+    }
+    if (const std::string error = client.Activate(); !error.empty()) {
+      std::fprintf(stderr, "plc-cli: %s\n", error.c_str());
+      return 1;
+    }
+    Print("active", client.LatestFeedback()->feedback);
+    if (!target.empty()) {
+      client.SetTarget({target[0] * kDeg, target[1] * kDeg, target[2] * kDeg, target[3],
+                        target[4] * kDeg, target[5]});
+      std::printf("plc-cli: moving\n");
+      std::fflush(stdout);
+    }
+    const auto start = std::chrono::steady_clock::now();
+    while (!g_stop && (seconds <= 0.0 || std::chrono::steady_clock::now() - start <
+                                             std::chrono::duration<double>(seconds))) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      if (const auto sample = client.LatestFeedback()) Print("feedback", sample->feedback);
+    }
+    client.Deactivate();
+    client.Shutdown();
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "plc-cli: %s\n", e.what());
+    return 2;
+  }
+}
