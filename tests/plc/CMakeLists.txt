@@ -5,3 +5,16 @@ cranepick_gtest(plc_test
 # Client and emulator over loopback TCP, with real processes for the watchdog case.
 cranepick_gtest(plc_link_test SOURCES plc_link_test.cc LIBS cranepick_plc_emulator)
 add_dependencies(plc_link_test plc-cli)
+
+# Interoperability with libmodbus, an independent Modbus implementation.
+cranepick_gtest(plc_libmodbus_test SOURCES libmodbus_interop_test.cc
+  LIBS cranepick_plc_emulator PkgConfig::MODBUS)
+
+# A bounded libFuzzer run of the decoder.
+if(TARGET modbus-fuzz)
+  add_test(NAME modbus_fuzz_bounded
+           COMMAND ${CMAKE_BINARY_DIR}/bin/modbus-fuzz -runs=300000 -max_total_time=30
+                   -max_len=300 -seed=1)
+  set_tests_properties(modbus_fuzz_bounded PROPERTIES ENVIRONMENT "${CRANEPICK_TEST_ENV}"
+                       TIMEOUT 120)
+endif()
