@@ -1,0 +1,129 @@
+"""Evaluation of a model on a dataset with the metrics of :mod:`metrics`.
+
+    cd model && /usr/bin/python3 -m cranepick_model.evaluate --weights weights/default --data DIR \
+        [--split validation_0] [--engine opencv|torch] [--limit N] [--json OUT]
+
+``--weights`` is an exported weights folder (manifest.json + graphs, run through OpenCV DNN, the
+runtime's own path) or, with ``--engine torch``, a folder or file holding model.pt / checkpoint.pt.
+The last line printed is ``eval: images=N grasp_acc=A inst_iou=I fgbg_iou=F``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+
+from . import metrics, runtime
+
+
+def pipeline_for(weights: str, engine: str):
+    if engine == "opencv":
+        manifest = runtime.load_manifest(weights)
+        return runtime.Pipeline(manifest, runtime.OpenCVEngine(weights, manifest))
+    from .export import load_network
+    from .manifest import build_manifest
+
+    path = weights
+    if os.path.isdir(weights):
+        for name in ("model.pt", "checkpoint.pt"):
+            if os.path.isfile(os.path.join(weights, name)):
+                path = os.path.join(weights, name)
+                break
+        else:
+            raise FileNotFoundError(f"{weights}: no model.pt or checkpoint.pt in this folder")
+    net, _ = load_network(path)
+    return runtime.Pipeline(build_manifest(net.cfg), runtime.TorchEngine(net))
+
+
+def evaluate_items(pipeline, items, progress: bool = False) -> dict:
+    """Runs the pipeline on dataset items (dicts, see data.py) and returns the metrics summary."""
+    ev = metrics.Evaluation()
+    iterator = items
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(items, unit="img", file=sys.stderr, dynamic_ncols=True)
+    t0 = time.time()
+    for item in iterator:
+        out = pipeline(item["rgb"], item["depth"])
+        masks = out["masks"]
+        if len(masks) < len(out["grasps"]):
+            pad = np.zeros((len(out["grasps"]) - len(masks),) + masks.shape[1:], bool)
+            masks = np.concatenate([masks, pad])
+        ev.add(pred_grasps=out["grasps"], pred_scores=out["scores"], pred_masks=masks,
+               pred_foreground=out["foreground"], gt_grasps=item["grasps"], gt_instances=item["instances"])
+    summary = ev.summary()
+    summary["seconds_per_image"] = (time.time() - t0) / max(len(items) if hasattr(items, "__len__") else 1, 1)
+    return summary
+
+
+class _Limited:
+    def __init__(self, seq, limit):
+        self.seq, self.n = seq, min(len(seq), limit) if limit else len(seq)
+
+    def __len__(self):
+        return self.n
+
+    def __getitem__(self, i):
+        if i >= self.n:
+            raise IndexError(i)
+        return self.seq[i]
+
+
+def evaluate_weights(weights: str, data_root: str, split: str = "validation_0", engine: str = "opencv",
+                     limit: int | None = None, progress: bool = False) -> dict:
+    from .datasets import OcidGraspDataset
+
+    dataset = OcidGraspDataset(data_root, split=split)
+    return evaluate_items(pipeline_for(weights, engine), _Limited(dataset, limit), progress)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python3 -m cranepick_model.evaluate", description=__doc__.split("\n")[0])
+    parser.add_argument("--weights", required=True, help="weights folder (or model.pt with --engine torch)")
+    parser.add_argument("--data", required=True, help="dataset folder (OCID_grasp layout)")
+    parser.add_argument("--split", default="validation_0", help="split name (default: validation_0)")
+    parser.add_argument("--engine", choices=("opencv", "torch"), default="opencv")
+    parser.add_argument("--limit", type=int, help="evaluate only the first N images")
+    parser.add_argument("--json", help="also write the summary as JSON to this file")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(2)
+    import cv2
+
+    cv2.setNumThreads(2)
+    if args.limit is not None and args.limit < 1:
+        print("evaluate: --limit must be at least 1", file=sys.stderr)
+        return 2
+    if not os.path.exists(args.weights):
+        print(f"evaluate: --weights {args.weights}: no such file or folder", file=sys.stderr)
+        return 2
+    if not os.path.isdir(args.data):
+        print(f"evaluate: --data {args.data}: no such folder", file=sys.stderr)
+        return 2
+    try:
+        summary = evaluate_weights(args.weights, args.data, args.split, args.engine, args.limit, not args.no_progress)
+    except (FileNotFoundError, ValueError) as e:
+        print(f"evaluate: {e}", file=sys.stderr)
+        return 2
+    except Exception as e:
+        if type(e).__name__ == "DatasetFormatError":
+            print(f"evaluate: {e}", file=sys.stderr)
+            return 2
+        raise
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(summary, f, indent=1)
+    print("evaluate: " + " ".join(f"{k}={v:.4f}" if isinstance(v, float) else f"{k}={v}" for k, v in summary.items()))
+    print(metrics.format_line(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,169 @@
+"""Reference inference: the pre- and post-processing the C++ runtime implements, around three graphs.
+
+``Pipeline(manifest, engine)`` runs trunk -> RPN proposals -> multi-scale RoIAlign -> grasp head ->
+per-class NMS -> depth-aware CoordConv at each grasp centre -> instance head, with every setting
+read from the manifest. Engines: :class:`OpenCVEngine` (the exported ONNX graphs in cv2.dnn, the C++
+runtime's parity target) and :class:`TorchEngine` (the same graphs as PyTorch modules).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import cv2
+import numpy as np
+import torch
+
+from . import coordconv, data
+from .anchors import AnchorGenerator
+from .roi_head import multiscale_roi_align, postprocess
+from .rpn import RegionProposals, flatten_level
+
+
+class TorchEngine:
+    """The three graphs as PyTorch modules of a CranePickNet (in eval mode)."""
+
+    def __init__(self, net):
+        from .export import GraspHeadGraph, InstanceHeadGraph, TrunkGraph
+
+        self.net = net.eval()
+        self.names = TrunkGraph.output_names(net.cfg)
+        self._trunk, self._grasp, self._inst = TrunkGraph(net), GraspHeadGraph(net), InstanceHeadGraph(net)
+
+    @torch.no_grad()
+    def trunk(self, image: np.ndarray) -> dict:
+        return {n: o.numpy() for n, o in zip(self.names, self._trunk(torch.from_numpy(image)))}
+
+    @torch.no_grad()
+    def grasp_head(self, roi_features: np.ndarray):
+        cls, deltas = self._grasp(torch.from_numpy(roi_features))
+        return cls.numpy(), deltas.numpy()
+
+    @torch.no_grad()
+    def instance_head(self, seg_features, coord_maps, descriptor) -> np.ndarray:
+        return self._inst(torch.from_numpy(seg_features), torch.from_numpy(coord_maps),
+                          torch.from_numpy(descriptor)).numpy()
+
+
+class OpenCVEngine:
+    """The exported graphs of a weights folder, run by OpenCV DNN (CPU backend)."""
+
+    def __init__(self, weights_dir: str, manifest: dict):
+        graphs = manifest["graphs"]
+        self.nets = {}
+        for key in ("trunk", "grasp_head", "instance_head"):
+            path = os.path.join(weights_dir, graphs[key]["file"])
+            if not os.path.isfile(path):
+                raise FileNotFoundError(f"{path}: graph file named in manifest.json is missing")
+            net = cv2.dnn.readNetFromONNX(path)
+            net.setPreferableBackend(cv2.dnn.DNN_BACKEND_OPENCV)
+            net.setPreferableTarget(cv2.dnn.DNN_TARGET_CPU)
+            self.nets[key] = net
+        self.trunk_names = graphs["trunk"]["outputs"]
+        self.cv_threads_set = False
+
+    def trunk(self, image: np.ndarray) -> dict:
+        net = self.nets["trunk"]
+        net.setInput(np.ascontiguousarray(image, np.float32), "image")
+        return dict(zip(self.trunk_names, net.forward(self.trunk_names)))
+
+    def grasp_head(self, roi_features: np.ndarray):
+        net = self.nets["grasp_head"]
+        net.setInput(np.ascontiguousarray(roi_features, np.float32), "roi_features")
+        cls, deltas = net.forward(["class_logits", "box_deltas"])
+        return cls, deltas
+
+    def instance_head(self, seg_features, coord_maps, descriptor) -> np.ndarray:
+        net = self.nets["instance_head"]
+        net.setInput(np.ascontiguousarray(seg_features, np.float32), "seg_features")
+        if coord_maps.shape[1]:
+            net.setInput(np.ascontiguousarray(coord_maps, np.float32), "coord_maps")
+        net.setInput(np.ascontiguousarray(descriptor, np.float32), "descriptor")
+        return net.forward("mask_logits")
+
+
+def load_manifest(weights_dir: str) -> dict:
+    path = os.path.join(weights_dir, "manifest.json")
+    try:
+        with open(path, encoding="utf-8") as f:
+            manifest = json.load(f)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no manifest.json in the weights folder") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: not valid JSON: {e}") from None
+    if manifest.get("format") != "cranepick-model/1":
+        raise ValueError(f"{path}: unknown manifest format {manifest.get('format')!r}")
+    return manifest
+
+
+class Pipeline:
+    def __init__(self, manifest: dict, engine):
+        self.m = manifest
+        self.engine = engine
+        inp = manifest["input"]
+        self.size = (inp["height"], inp["width"])
+        anc = manifest["anchors"]
+        self.anchor_generator = AnchorGenerator(levels=anc["levels"], sizes=anc["sizes"],
+                                                aspect_ratios=anc["aspect_ratios"])
+        rpn = manifest["rpn"]
+        self.rpn = RegionProposals({"pre_nms_top_n_test": rpn["pre_nms_top_n"], "post_nms_top_n_test": rpn["post_nms_top_n"],
+                                    "nms_iou": rpn["nms_iou"], "min_size": rpn["min_size"], "fg_iou": 0.7,
+                                    "bg_iou": 0.3, "batch_per_image": 1, "positive_fraction": 0.5}, 1.0)
+        self.roi = manifest["roi"]
+        cc = manifest["instance"]["coordconv"]
+        self.instance_cfg = {"coordconv": cc["variant"], "radius_px": cc["radius_px"], "alpha": cc["alpha"],
+                             "beta": cc["beta"], "depth_min_m": cc["depth_min_m"], "depth_max_m": cc["depth_max_m"],
+                             "focal_px": cc["focal_px"]}
+        self.stride = cc["stride"]
+        self.max_masks = manifest["instance"]["max_masks_per_image"]
+        self.mask_threshold = manifest["instance"]["mask_threshold_logit"]
+
+    def preprocess(self, bgr: np.ndarray, depth_m: np.ndarray):
+        h, w = self.size
+        image = cv2.resize(bgr, (w, h), interpolation=cv2.INTER_LINEAR)
+        depth = cv2.resize(depth_m.astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST)
+        blob = data.normalise_image(image, self.m["input"]["mean"], self.m["input"]["std"])[None]
+        return blob, depth
+
+    def __call__(self, bgr: np.ndarray, depth_m: np.ndarray, *, with_masks: bool = True) -> dict:
+        """Detections on one camera frame (BGR uint8, depth metres) in camera pixels: ``grasps`` (K, 5),
+        ``scores`` (K,), ``masks`` (M, H0, W0) bool for the first M = min(K, max_masks) grasps,
+        ``foreground`` (H0, W0) bool."""
+        h0, w0 = bgr.shape[:2]
+        h, w = self.size
+        blob, depth = self.preprocess(bgr, depth_m)
+        out = self.engine.trunk(blob)
+        levels = self.m["anchors"]["levels"]
+        flat = [flatten_level(torch.from_numpy(out[f"rpn_logits_p{k}"]), torch.from_numpy(out[f"rpn_deltas_p{k}"]))
+                for k in levels]
+        anchors = self.anchor_generator([out[f"rpn_logits_p{k}"].shape[2:] for k in levels])
+        boxes, _ = self.rpn.proposals([f[0] for f in flat], [f[1] for f in flat], anchors, (h, w), False)[0]
+        feats = {f"p{k}": torch.from_numpy(out[f"p{k}"]) for k in self.roi["levels"]}
+        if boxes.shape[0]:
+            rois = multiscale_roi_align(feats, [boxes], self.roi).numpy()
+            cls, deltas = self.engine.grasp_head(rois)
+            grasps, scores = postprocess(torch.from_numpy(cls), torch.from_numpy(deltas), boxes, (h, w), self.roi)
+            grasps, scores = grasps.numpy(), scores.numpy()
+        else:
+            grasps, scores = np.zeros((0, 5), np.float32), np.zeros((0,), np.float32)
+        sem = out["sem_logits"][0]
+        foreground = cv2.resize(sem[1] - sem[0], (w0, h0), interpolation=cv2.INTER_LINEAR) > 0
+        masks = np.zeros((0, h0, w0), bool)
+        if with_masks and len(grasps):
+            seg = out["seg_features"]
+            depth_feat = coordconv.feature_depth(depth, self.stride, self.instance_cfg["depth_min_m"],
+                                                 self.instance_cfg["depth_max_m"])
+            _, _, fh, fw = seg.shape
+            masks = np.zeros((min(len(grasps), self.max_masks), h0, w0), bool)
+            for i in range(len(masks)):
+                p = grasps[i, :2]
+                maps = coordconv.maps_from_config(depth_feat, p, self.instance_cfg, self.stride)[None]
+                row = min(max(int(np.floor(p[1] / self.stride)), 0), fh - 1)
+                col = min(max(int(np.floor(p[0] / self.stride)), 0), fw - 1)
+                desc = np.ascontiguousarray(seg[:, :, row, col][:, :, None, None])
+                logits = self.engine.instance_head(seg, maps, desc)[0, 0]
+                masks[i] = cv2.resize(logits, (w0, h0), interpolation=cv2.INTER_LINEAR) > self.mask_threshold
+        to_camera = np.linalg.inv(np.vstack([data.input_affine((h0, w0), (h, w)), [0, 0, 1]]))[:2]
+        return {"grasps": data.transform_grasps(grasps, to_camera), "scores": scores.astype(np.float32),
+                "masks": masks, "foreground": foreground}

@@ -1,0 +1,128 @@
+"""Segmentation branch: Mini-DeepLab backbone, semantic (fore-/background) head, instance selection head.
+
+Shapes (B images, P point proposals, h x w = H/4 x W/4):
+
+* ``SegmentationBackbone``: FPN levels p2..p5 -> (B, L * c, h, w), one Mini-DeepLab per level, each
+  upsampled bilinearly (half-pixel centres) to stride 4 and concatenated (paper: 4 x 128 = 512).
+* ``SemanticHead``: (B, Cs, h, w) -> (B, 2, h, w) logits (class 1 = foreground).
+* ``InstanceHead`` (exported as instance_head.onnx, batch 1 in OpenCV DNN): segmentation features
+  (P, Cs, h, w), CoordConv maps (P, K, h, w) and the point descriptor (P, Cs, 1, 1) -> mask logits
+  (P, 1, h, w).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+import torch.nn.functional as F
+
+
+def conv_relu_bn(in_ch: int, out_ch: int, dilation: int = 1) -> nn.Sequential:
+    """3x3 convolution followed by ReLU and batch norm (the paper's order)."""
+    return nn.Sequential(nn.Conv2d(in_ch, out_ch, 3, padding=dilation, dilation=dilation, bias=False),
+                         nn.ReLU(inplace=True), nn.BatchNorm2d(out_ch))
+
+
+class MiniDeepLab(nn.Module):
+    """Mini-DeepLab (Porzi et al., Seamless Scene Segmentation) without its pooling branch: a 3x3 conv,
+    then a plain and a dilated 3x3 conv side by side, concatenated and fused by a 1x1 conv.
+
+    The global-pooling branch is left out because broadcasting a pooled N x C x 1 x 1 tensor back over
+    the map is not something OpenCV 4.6 DNN imports reliably; the dilated branch keeps the context."""
+
+    def __init__(self, in_ch: int, out_ch: int, dilation: int):
+        super().__init__()
+        half = max(out_ch // 2, 1)
+        self.conv_in = conv_relu_bn(in_ch, out_ch)
+        self.local = conv_relu_bn(out_ch, half)
+        self.context = conv_relu_bn(out_ch, out_ch - half, dilation)
+        self.fuse = nn.Conv2d(out_ch, out_ch, 1)
+
+    def forward(self, x):
+        x = self.conv_in(x)
+        return self.fuse(torch.cat([self.local(x), self.context(x)], dim=1))
+
+
+class SegmentationBackbone(nn.Module):
+    def __init__(self, in_ch: int, channels_per_level: int, levels, dilation: int):
+        super().__init__()
+        self.levels = list(levels)
+        self.modules_per_level = nn.ModuleList(MiniDeepLab(in_ch, channels_per_level, dilation) for _ in self.levels)
+        self.out_channels = channels_per_level * len(self.levels)
+
+    def forward(self, features: dict):
+        outs = []
+        for level, module in zip(self.levels, self.modules_per_level):
+            y = module(features[f"p{level}"])
+            if level > 2:
+                y = F.interpolate(y, scale_factor=float(2 ** (level - 2)), mode="bilinear", align_corners=False)
+            outs.append(y)
+        return torch.cat(outs, dim=1)
+
+
+class SemanticHead(nn.Module):
+    def __init__(self, in_ch: int, num_classes: int = 2):
+        super().__init__()
+        self.classifier = nn.Conv2d(in_ch, num_classes, 1)
+
+    def forward(self, x):
+        return self.classifier(x)
+
+
+class AdaIN(nn.Module):
+    """Adaptive instance normalisation: x normalised per sample and channel over space, then scaled
+    and shifted by (gamma, beta) = ``fc(descriptor)`` (1x1 convs on (P, Cs, 1, 1)).
+
+    Written out as mean and variance (ReduceMean, Sqrt, Div) rather than InstanceNormalization so
+    that it exports to the operations OpenCV 4.6 DNN imports."""
+
+    def __init__(self, channels: int, descriptor_in: int, descriptor_channels: int, eps: float = 1e-5):
+        super().__init__()
+        self.channels, self.eps = channels, eps
+        self.fc1 = nn.Conv2d(descriptor_in, descriptor_channels, 1)
+        self.fc2 = nn.Conv2d(descriptor_channels, descriptor_channels, 1)
+        self.affine = nn.Conv2d(descriptor_channels, 2 * channels, 1)
+        nn.init.normal_(self.affine.weight, std=0.01)
+        with torch.no_grad():
+            self.affine.bias.zero_()
+            self.affine.bias[:channels] = 1.0  # gamma starts at 1: plain instance norm
+
+    def forward(self, x, descriptor):
+        d = torch.relu(self.fc1(descriptor))
+        d = torch.relu(self.fc2(d))
+        params = self.affine(d)
+        gamma, beta = params[:, : self.channels], params[:, self.channels:]
+        mean = x.mean(dim=(2, 3), keepdim=True)
+        centred = x - mean
+        var = (centred * centred).mean(dim=(2, 3), keepdim=True)
+        return centred / torch.sqrt(var + self.eps) * gamma + beta
+
+
+class InstanceHead(nn.Module):
+    """AdaptIS-style instance selection head with depth-aware CoordConv maps (paper §4.2.3)."""
+
+    def __init__(self, seg_channels: int, coord_channels: int, reduce_channels: int, channels: int,
+                 descriptor_channels: int):
+        super().__init__()
+        self.reduce = nn.Conv2d(seg_channels + coord_channels, reduce_channels, 1)
+        self.convs = nn.Sequential(conv_relu_bn(reduce_channels, channels), conv_relu_bn(channels, channels),
+                                   conv_relu_bn(channels, channels))
+        self.adain = AdaIN(channels, seg_channels, descriptor_channels)
+        self.post = conv_relu_bn(channels, channels)
+        self.logits = nn.Conv2d(channels, 1, 1)
+
+    def forward(self, seg_features, coord_maps, descriptor):
+        x = torch.cat([seg_features, coord_maps], dim=1) if coord_maps.shape[1] else seg_features
+        x = self.convs(self.reduce(x))
+        x = self.adain(x, descriptor)
+        return self.logits(self.post(x))
+
+
+def point_descriptors(seg_features: torch.Tensor, points_xy: torch.Tensor, batch_index: torch.Tensor,
+                      stride: int) -> torch.Tensor:
+    """The segmentation feature vector (P, Cs, 1, 1) of the cell containing each point (input pixels):
+    cell (floor(y / stride), floor(x / stride)) clamped to the map."""
+    _, _, h, w = seg_features.shape
+    cols = torch.floor(points_xy[:, 0] / stride).long().clamp(0, w - 1)
+    rows = torch.floor(points_xy[:, 1] / stride).long().clamp(0, h - 1)
+    return seg_features[batch_index, :, rows, cols][:, :, None, None]

@@ -1,0 +1,272 @@
+"""Training: SGD with Nesterov momentum, linear warm-up then cosine (or step) decay, checkpoints,
+resume, a progress bar, a training log and a PNG of the loss curves.
+
+    cd model && /usr/bin/python3 -m cranepick_model.train --config configs/default.yaml \
+        --data ../build/datasets/train --out ../build/train/default [--iterations N] [--resume]
+
+The run folder holds ``config.yaml`` (the merged config), ``checkpoint.pt`` (written every
+``train.checkpoint_every`` iterations, atomically), ``train.log`` (text), ``losses.jsonl`` (one JSON
+record per logged iteration), ``losses.png`` and, at the end, ``model.pt``. ``--resume`` continues
+from ``checkpoint.pt``: the data order and augmentation of iteration i depend only on the seed and i,
+so a resumed run sees the same samples as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+
+from . import config as config_mod, data
+from .network import build_network
+
+
+def learning_rate(cfg_train: dict, iteration: int) -> float:
+    """Learning rate at ``iteration`` (0-based): linear warm-up from ``lr * warmup_factor`` over
+    ``warmup_iters``, then cosine to 0 at ``iterations`` (or x0.1 at 2/3 and 8/9 for ``step``)."""
+    base, total, warm = cfg_train["lr"], cfg_train["iterations"], cfg_train["warmup_iters"]
+    if iteration < warm:
+        alpha = iteration / warm
+        factor = cfg_train["warmup_factor"] * (1 - alpha) + alpha
+    else:
+        factor = 1.0
+    if cfg_train["schedule"] == "cosine":
+        progress = min(max(iteration - warm, 0) / max(total - warm, 1), 1.0)
+        decay = 0.5 * (1 + math.cos(math.pi * progress))
+    elif cfg_train["schedule"] == "step":
+        decay = 0.1 ** sum(iteration >= total * f for f in (2 / 3, 8 / 9))
+    else:
+        decay = 1.0
+    return base * factor * decay
+
+
+def batch_indices(num_items: int, batch_size: int, seed: int, iteration: int) -> list[int]:
+    """Item indices of one batch: epochs are seeded permutations, consumed batch by batch."""
+    per_epoch = max(num_items // batch_size, 1)
+    epoch, step = divmod(iteration, per_epoch)
+    perm = np.random.default_rng([seed, epoch]).permutation(num_items)
+    if num_items < batch_size:
+        perm = np.resize(perm, batch_size)
+    return [int(i) for i in perm[step * batch_size:(step + 1) * batch_size]]
+
+
+def make_optimizer(net, cfg_train: dict) -> torch.optim.Optimizer:
+    decay, no_decay = [], []
+    for name, p in net.named_parameters():
+        if p.requires_grad:
+            (no_decay if p.ndim == 1 else decay).append(p)
+    return torch.optim.SGD([{"params": decay, "weight_decay": cfg_train["weight_decay"]},
+                            {"params": no_decay, "weight_decay": 0.0}],
+                           lr=cfg_train["lr"], momentum=cfg_train["momentum"],
+                           nesterov=cfg_train["nesterov"] and cfg_train["momentum"] > 0)
+
+
+def plot_losses(records: list[dict], path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not records:
+        return
+    keys = [k for k in records[0] if k not in ("iteration", "lr", "seconds", "images_per_s")]
+    it = [r["iteration"] for r in records]
+    fig, ax = plt.subplots(figsize=(8, 5))
+    for k in keys:
+        ax.plot(it, [r[k] for r in records], label=k, linewidth=1.2 if k == "total" else 0.8)
+    ax.set_yscale("log")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("loss")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+class Trainer:
+    """Trains a network on a sequence of dataset items (any object with ``len`` and ``[]``)."""
+
+    def __init__(self, cfg: dict, dataset, out_dir: str | None = None, *, progress: bool = True, log=None):
+        self.cfg = cfg
+        self.dataset = dataset
+        self.out_dir = out_dir
+        self.progress = progress
+        self.log_stream = log
+        torch.manual_seed(cfg["seed"])
+        self.net = build_network(cfg)
+        self.optimizer = make_optimizer(self.net, cfg["train"])
+        self.iteration = 0
+        self.seconds = 0.0
+        self.records: list[dict] = []
+        if out_dir:
+            os.makedirs(out_dir, exist_ok=True)
+
+    # -- persistence ------------------------------------------------------------------------
+    def checkpoint_path(self) -> str:
+        return os.path.join(self.out_dir, "checkpoint.pt")
+
+    def save_checkpoint(self) -> None:
+        state = {"config": self.cfg, "model": self.net.state_dict(), "optimizer": self.optimizer.state_dict(),
+                 "iteration": self.iteration, "seconds": self.seconds, "records": self.records}
+        tmp = self.checkpoint_path() + ".tmp"
+        torch.save(state, tmp)
+        os.replace(tmp, self.checkpoint_path())
+        plot_losses(self.records, os.path.join(self.out_dir, "losses.png"))
+
+    def resume(self) -> bool:
+        path = self.checkpoint_path()
+        if not os.path.isfile(path):
+            return False
+        state = torch.load(path, map_location="cpu")
+        self.net.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.iteration = state["iteration"]
+        self.seconds = state["seconds"]
+        self.records = state["records"]
+        return True
+
+    def _log(self, text: str) -> None:
+        if self.out_dir:
+            with open(os.path.join(self.out_dir, "train.log"), "a", encoding="utf-8") as f:
+                f.write(text + "\n")
+        if self.log_stream:
+            print(text, file=self.log_stream, flush=True)
+
+    # -- the loop ---------------------------------------------------------------------------
+    def step(self) -> dict:
+        tr = self.cfg["train"]
+        idx = batch_indices(len(self.dataset), tr["batch_size"], self.cfg["seed"], self.iteration)
+        rng = np.random.default_rng([self.cfg["seed"], self.iteration, 7])
+        batch = data.collate([data.prepare(self.dataset[i], self.cfg, rng) for i in idx])
+        lr = learning_rate(tr, self.iteration)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+        self.net.train()
+        losses = self.net.losses(batch)
+        self.optimizer.zero_grad(set_to_none=True)
+        losses["total"].backward()
+        if tr["grad_clip"] > 0:
+            torch.nn.utils.clip_grad_norm_(self.net.parameters(), tr["grad_clip"])
+        self.optimizer.step()
+        self.iteration += 1
+        return {k: float(v.detach()) for k, v in losses.items()} | {"lr": lr}
+
+    def run(self, iterations: int | None = None) -> list[dict]:
+        tr = self.cfg["train"]
+        end = iterations if iterations is not None else tr["iterations"]
+        bar = None
+        if self.progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=end, initial=self.iteration, unit="it", dynamic_ncols=True, file=sys.stderr)
+        window: list[dict] = []
+        window_start = time.time()
+        while self.iteration < end:
+            t0 = time.time()
+            values = self.step()
+            self.seconds += time.time() - t0
+            if not all(math.isfinite(v) for v in values.values()):
+                raise FloatingPointError(f"non-finite loss at iteration {self.iteration}: {values}")
+            window.append(values)
+            if self.iteration % tr["log_every"] == 0 or self.iteration == end:
+                elapsed = time.time() - window_start
+                record = {"iteration": self.iteration} | {k: float(np.mean([w[k] for w in window])) for k in window[0]}
+                record["seconds"] = round(self.seconds, 1)
+                record["images_per_s"] = len(window) * tr["batch_size"] / max(elapsed, 1e-9)
+                self.records.append(record)
+                if self.out_dir:
+                    with open(os.path.join(self.out_dir, "losses.jsonl"), "a", encoding="utf-8") as f:
+                        f.write(json.dumps(record) + "\n")
+                self._log(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in record.items()))
+                if bar:
+                    bar.set_postfix(loss=f"{record['total']:.3f}", ips=f"{record['images_per_s']:.2f}")
+                window, window_start = [], time.time()
+            if bar:
+                bar.update(1)
+            if self.out_dir and (self.iteration % tr["checkpoint_every"] == 0 or self.iteration == end):
+                self.save_checkpoint()
+        if bar:
+            bar.close()
+        return self.records
+
+    def save_model(self, path: str, extra: dict | None = None) -> None:
+        state = {"config": self.cfg, "model": self.net.state_dict(),
+                 "training": {"iterations": self.iteration, "seconds": round(self.seconds, 1),
+                              "batch_size": self.cfg["train"]["batch_size"],
+                              "images_per_s": round(self.iteration * self.cfg["train"]["batch_size"] / max(self.seconds, 1e-9), 3)}}
+        if extra:
+            state["training"].update(extra)
+        torch.save(state, path)
+
+
+def open_dataset(root: str, split: str):
+    from .datasets import OcidGraspDataset
+
+    return OcidGraspDataset(root, split=split)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python3 -m cranepick_model.train", description=__doc__.split("\n")[0])
+    parser.add_argument("--config", default="configs/default.yaml", help="YAML config (default: configs/default.yaml)")
+    parser.add_argument("--data", help="dataset folder (OCID_grasp layout); overrides train.data")
+    parser.add_argument("--split", help="split name; overrides train.split")
+    parser.add_argument("--out", required=True, help="run folder for checkpoints, log and plot")
+    parser.add_argument("--iterations", type=int, help="overrides train.iterations")
+    parser.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt if present")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    try:
+        cfg = config_mod.load(args.config)
+        if args.data:
+            cfg["train"]["data"] = args.data
+        if args.split:
+            cfg["train"]["split"] = args.split
+        if args.iterations is not None:
+            cfg["train"]["iterations"] = args.iterations
+        config_mod.validate(cfg, args.config)
+    except config_mod.ConfigError as e:
+        print(f"train: {e}", file=sys.stderr)
+        return 2
+    if not cfg["train"]["data"]:
+        print("train: no dataset: give --data DIR or train.data in the config", file=sys.stderr)
+        return 2
+    torch.set_num_threads(cfg["train"]["threads"])
+    try:
+        dataset = open_dataset(cfg["train"]["data"], cfg["train"]["split"])
+    except Exception as e:  # the reader's DatasetFormatError or OSError, reported the same way
+        print(f"train: cannot open dataset {cfg['train']['data']!r} split {cfg['train']['split']!r}: {e}", file=sys.stderr)
+        return 2
+    if len(dataset) == 0:
+        print(f"train: dataset {cfg['train']['data']!r} split {cfg['train']['split']!r} is empty", file=sys.stderr)
+        return 2
+    trainer = Trainer(cfg, dataset, args.out, progress=not args.no_progress)
+    if args.resume and trainer.resume():
+        saved = config_mod.from_dict(torch.load(trainer.checkpoint_path(), map_location="cpu")["config"])
+        if {k: v for k, v in saved.items() if k != "train"} != {k: v for k, v in cfg.items() if k != "train"}:
+            print("train: --resume: the checkpoint's network config differs from --config", file=sys.stderr)
+            return 2
+        trainer._log(f"resumed at iteration {trainer.iteration}")
+    else:
+        trainer._log(f"start: {len(dataset)} items from {cfg['train']['data']} split {cfg['train']['split']}")
+    config_mod.dump(cfg, os.path.join(args.out, "config.yaml"))
+    trainer.run()
+    command = "python3 -m cranepick_model.train " + " ".join(argv if argv is not None else sys.argv[1:])
+    trainer.save_model(os.path.join(args.out, "model.pt"),
+                       {"command": command, "train_data": os.path.abspath(cfg["train"]["data"]),
+                        "train_scenes": len(dataset)})
+    trainer._log(f"done: iterations={trainer.iteration} seconds={trainer.seconds:.0f} "
+                 f"images_per_s={trainer.iteration * cfg['train']['batch_size'] / max(trainer.seconds, 1e-9):.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
