@@ -14,6 +14,7 @@ build: bootstrap
 
 test: build
 	@cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS)
+	@/usr/bin/python3 -m pytest -q model/tests
 
 demo: build
 	@scripts/demo

@@ -35,10 +35,10 @@ DEFAULTS: dict[str, Any] = {
     },
     "anchors": {
         # FPN levels the RPN runs on (level k has stride 2**k).
-        "levels": [2, 3, 4, 5, 6],
-        "sizes": [[12], [24], [48], [96], [192]],
-        # aspect ratio = anchor height / anchor width
-        "aspect_ratios": [0.33, 0.5, 1.0, 2.0],
+        "levels": [2, 3, 4],
+        "sizes": [[11, 16], [22, 32], [45, 64]],
+        # aspect ratio = anchor height / anchor width (jaw width / opening width of the grasp box)
+        "aspect_ratios": [0.5, 0.7, 1.0],
     },
     "rpn": {
         "conv_channels": 64,
@@ -77,11 +77,11 @@ DEFAULTS: dict[str, Any] = {
     },
     "instance": {
         "coordconv": "rel+ddist+f25d",
-        "radius_px": 120.0,
-        "alpha": 4.0,
+        "radius_px": 96.0,
+        "alpha": 8.0,
         "beta": 2.0,
-        "depth_min_m": 0.5,
-        "depth_max_m": 3.5,
+        "depth_min_m": 1.0,
+        "depth_max_m": 2.0,
         "focal_px": 525.0,
         "reduce_channels": 32,
         "channels": 32,

@@ -78,9 +78,9 @@ class _Limited:
 
 def evaluate_weights(weights: str, data_root: str, split: str = "validation_0", engine: str = "opencv",
                      limit: int | None = None, progress: bool = False) -> dict:
-    from .datasets import OcidGraspDataset
+    from .train import open_dataset
 
-    dataset = OcidGraspDataset(data_root, split=split)
+    dataset = open_dataset(data_root, split)
     return evaluate_items(pipeline_for(weights, engine), _Limited(dataset, limit), progress)
 
 
@@ -113,7 +113,7 @@ def main(argv=None) -> int:
         print(f"evaluate: {e}", file=sys.stderr)
         return 2
     except Exception as e:
-        if type(e).__name__ == "DatasetFormatError":
+        if type(e).__name__ in ("DatasetFormatError", "FallbackFormatError"):
             print(f"evaluate: {e}", file=sys.stderr)
             return 2
         raise

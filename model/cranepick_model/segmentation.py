@@ -104,6 +104,7 @@ class InstanceHead(nn.Module):
     def __init__(self, seg_channels: int, coord_channels: int, reduce_channels: int, channels: int,
                  descriptor_channels: int):
         super().__init__()
+        self.coord_channels = coord_channels
         self.reduce = nn.Conv2d(seg_channels + coord_channels, reduce_channels, 1)
         self.convs = nn.Sequential(conv_relu_bn(reduce_channels, channels), conv_relu_bn(channels, channels),
                                    conv_relu_bn(channels, channels))
@@ -112,7 +113,7 @@ class InstanceHead(nn.Module):
         self.logits = nn.Conv2d(channels, 1, 1)
 
     def forward(self, seg_features, coord_maps, descriptor):
-        x = torch.cat([seg_features, coord_maps], dim=1) if coord_maps.shape[1] else seg_features
+        x = torch.cat([seg_features, coord_maps], dim=1) if self.coord_channels else seg_features
         x = self.convs(self.reduce(x))
         x = self.adain(x, descriptor)
         return self.logits(self.post(x))

@@ -146,6 +146,7 @@ class Trainer:
         tr = self.cfg["train"]
         idx = batch_indices(len(self.dataset), tr["batch_size"], self.cfg["seed"], self.iteration)
         rng = np.random.default_rng([self.cfg["seed"], self.iteration, 7])
+        torch.manual_seed(self.cfg["seed"] * 1_000_003 + self.iteration)  # RoI/anchor sampling
         batch = data.collate([data.prepare(self.dataset[i], self.cfg, rng) for i in idx])
         lr = learning_rate(tr, self.iteration)
         for group in self.optimizer.param_groups:
@@ -209,8 +210,12 @@ class Trainer:
 
 
 def open_dataset(root: str, split: str):
-    from .datasets import OcidGraspDataset
-
+    """The issue-4 reader ``cranepick_model.datasets.OcidGraspDataset``; while that subpackage is not in
+    the checkout, :class:`fallback_reader.SimpleOcidDataset` for the crane-sim layout."""
+    try:
+        from .datasets import OcidGraspDataset
+    except ImportError:
+        from .fallback_reader import SimpleOcidDataset as OcidGraspDataset
     return OcidGraspDataset(root, split=split)
 
 
