@@ -21,6 +21,7 @@ enable_testing()
 
 add_subdirectory(common)
 add_subdirectory(kinematics)
+add_subdirectory(sim)
 add_subdirectory(plc)
 add_subdirectory(bench)
 add_subdirectory(tests)

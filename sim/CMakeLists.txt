@@ -1,0 +1,35 @@
+# Dataset readers and writers (OCID_grasp layout, Siléane, Cornell): no renderer, only OpenCV.
+add_library(cranepick_datasets
+  datasets/cornell.cc
+  datasets/dataset.cc
+  datasets/files.cc
+  datasets/grasp_rectangle.cc
+  datasets/ocid_grasp.cc
+  datasets/sileane.cc)
+cranepick_target(cranepick_datasets)
+target_include_directories(cranepick_datasets PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(cranepick_datasets
+  PUBLIC Eigen3::Eigen opencv_core
+  PRIVATE opencv_imgcodecs nlohmann_json::nlohmann_json)
+
+# The world: log piles, container, ceiling RGB-D camera, ground-truth grasps, dataset writer.
+add_library(cranepick_sim
+  camera.cc
+  dataset_writer.cc
+  geometry.cc
+  grasp_labels.cc
+  log_pile.cc
+  renderer.cc
+  scene_json.cc
+  textures.cc
+  visualise.cc)
+cranepick_target(cranepick_sim)
+target_include_directories(cranepick_sim PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(cranepick_sim
+  PUBLIC cranepick_datasets cranepick_common cranepick_kinematics Eigen3::Eigen opencv_core
+         nlohmann_json::nlohmann_json
+  PRIVATE opencv_imgproc opencv_imgcodecs Threads::Threads)
+
+add_executable(crane-sim crane_sim_main.cc)
+cranepick_target(crane-sim)
+target_link_libraries(crane-sim PRIVATE cranepick_sim CLI11::CLI11)

@@ -1,0 +1,95 @@
+#pragma once
+
+/// @file
+/// The ceiling RGB-D camera: a pinhole model with ZED-like intrinsics, its pose X_WC in the crane
+/// frame W, and the figures of its stereo depth and its colour sensor, loaded from
+/// `deploy/config/camera.yaml` (docs/sim.md explains every key).
+///
+/// Conventions (DESIGN.md §3): frame C is OpenCV's (x right, y down, z forward); pixel (u, v) is
+/// (column, row) with pixel centres at integer coordinates, so the image spans
+/// [-0.5, width − 0.5] × [-0.5, height − 0.5].
+
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "common/config.h"
+
+namespace cranepick::sim {
+
+/// Pinhole intrinsics in pixels.
+struct CameraIntrinsics {
+  int width = 640;
+  int height = 480;
+  double fx = 530.0;
+  double fy = 530.0;
+  double cx = 319.5;
+  double cy = 239.5;
+
+  /// The direction through pixel (u, v) in C, scaled so that its z is 1: a point at parameter t
+  /// along it has depth t.
+  Eigen::Vector3d RayDirection(double u, double v) const {
+    return {(u - cx) / fx, (v - cy) / fy, 1.0};
+  }
+  /// The pixel of a point in C (no check that it lies in front of the camera).
+  Eigen::Vector2d Project(const Eigen::Vector3d& p_C) const {
+    return {cx + fx * p_C.x() / p_C.z(), cy + fy * p_C.y() / p_C.z()};
+  }
+  /// The same camera at another resolution: focal lengths and principal point scale with the
+  /// image (pixel centres stay at integer coordinates). Throws std::invalid_argument when a
+  /// size is not positive.
+  CameraIntrinsics Resized(int new_width, int new_height) const;
+};
+
+/// Stereo depth as a ZED reports it: depth from disparity d = fx·B/z, so a disparity error of
+/// `disparity_noise` pixels gives a depth error growing with z²; no depth outside
+/// [min_depth, max_depth], where the second camera cannot see the point, at depth edges, and at a
+/// sparse random fraction of pixels.
+struct StereoDepthModel {
+  double min_depth = 0.3;           ///< m
+  double max_depth = 10.0;          ///< m
+  double baseline = 0.12;           ///< m, second camera along +x_C
+  double disparity_noise = 0.08;    ///< px, standard deviation
+  double edge_jump = 0.02;          ///< m; a depth step larger than this invalidates its pixels
+  double dropout_fraction = 0.002;  ///< of the remaining pixels, lost at random
+};
+
+/// The colour sensor: exposure that varies from frame to frame, vignetting, sensor noise.
+struct ColourSensorModel {
+  double min_exposure = 0.8;  ///< gain on the scene radiance, drawn per frame in [min, max]
+  double max_exposure = 1.2;
+  double vignetting = 0.25;  ///< brightness loss in the image corners (0 = none)
+  double noise = 2.0;        ///< standard deviation in 8-bit levels
+};
+
+/// The whole camera. Value type.
+struct CameraModel {
+  std::string name;
+  CameraIntrinsics intrinsics;
+  Eigen::Isometry3d X_WC = Eigen::Isometry3d::Identity();
+  StereoDepthModel depth;
+  ColourSensorModel colour;
+
+  /// The pixel of a point in W; nullopt when it lies behind the camera (z_C ≤ 1 mm).
+  std::optional<Eigen::Vector2d> ProjectW(const Eigen::Vector3d& p_W) const;
+  /// The depth (z_C) of a point in W.
+  double DepthOf(const Eigen::Vector3d& p_W) const { return (X_WC.inverse() * p_W).z(); }
+};
+
+/// R_WC from roll, pitch, yaw in radians: R = Rz(yaw)·Ry(pitch)·Rx(roll).
+Eigen::Matrix3d RotationFromRpy(double roll, double pitch, double yaw);
+/// The inverse of RotationFromRpy (roll, pitch, yaw in radians; pitch in [-π/2, π/2]).
+Eigen::Vector3d RpyFromRotation(const Eigen::Matrix3d& R);
+
+/// Loads and validates a camera config; throws ConfigError naming file, key and problem.
+CameraModel LoadCameraModel(const std::filesystem::path& file);
+/// Same, from a parsed document in the `camera.yaml` layout.
+CameraModel ParseCameraModel(const ConfigNode& root);
+/// The camera as `camera.yaml` text that ParseCameraModel reads back to the same model (to
+/// within the 9 significant digits written).
+std::string CameraModelYaml(const CameraModel& camera);
+
+}  // namespace cranepick::sim

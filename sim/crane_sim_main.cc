@@ -1,0 +1,213 @@
+// crane-sim: the synthetic world. Subcommands:
+//   dataset  random log piles rendered and labelled, written in the OCID_grasp layout
+//   render   one scene with pictures of its ground truth, for a person to look at
+// Later issues add the world's closed loop (world, run) as further subcommands.
+
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <opencv2/core.hpp>
+#include <unistd.h>
+
+#include "common/config.h"
+#include "kinematics/waypoints.h"
+#include "sim/camera.h"
+#include "sim/dataset_writer.h"
+#include "sim/datasets/files.h"
+#include "sim/datasets/ocid_grasp.h"
+#include "sim/scene_json.h"
+#include "sim/visualise.h"
+
+namespace {
+
+using namespace cranepick::sim;  // NOLINT(google-build-using-namespace)
+
+/// Options every subcommand shares: where the camera and the cell come from, and the resolution.
+struct WorldOptions {
+  std::string camera_file = "deploy/config/camera.yaml";
+  std::string sequencer_file = "deploy/config/sequencer.yaml";
+  int width = 0;
+  int height = 0;
+  int min_logs = 1;
+  int max_logs = 12;
+
+  void AddTo(CLI::App& command) {
+    command.add_option("--camera", camera_file, "camera YAML (intrinsics, X_WC, sensor)")
+        ->check(CLI::ExistingFile)
+        ->capture_default_str();
+    command.add_option("--sequencer", sequencer_file, "sequencer YAML (the container's place)")
+        ->check(CLI::ExistingFile)
+        ->capture_default_str();
+    command.add_option("--width", width, "image width in px (intrinsics scale with it)")
+        ->check(CLI::Range(16, 8192));
+    command.add_option("--height", height, "image height in px")->check(CLI::Range(16, 8192));
+    command.add_option("--min-logs", min_logs, "fewest logs in a pile")
+        ->check(CLI::Range(1, 255))
+        ->capture_default_str();
+    command.add_option("--max-logs", max_logs, "most logs in a pile")
+        ->check(CLI::Range(1, 255))
+        ->capture_default_str();
+  }
+
+  /// Throws std::invalid_argument for option combinations CLI11 cannot check alone.
+  void Check() const {
+    if ((width == 0) != (height == 0)) {
+      throw std::invalid_argument("--width and --height go together (give both or neither)");
+    }
+    if (min_logs > max_logs) {
+      throw std::invalid_argument("--min-logs (" + std::to_string(min_logs) +
+                                  ") must not exceed --max-logs (" + std::to_string(max_logs) +
+                                  ")");
+    }
+  }
+
+  CameraModel Camera() const {
+    CameraModel camera = LoadCameraModel(camera_file);
+    if (width > 0) camera.intrinsics = camera.intrinsics.Resized(width, height);
+    return camera;
+  }
+
+  Container ContainerInCell() const {
+    const auto sequencer = cranepick::ConfigNode::LoadFile(sequencer_file);
+    const auto cell = cranepick::kinematics::ParseCellLayout(sequencer.Child("cell"));
+    Container container;
+    container.X_WB.translation() = cell.p_W_container;
+    container.X_WB.linear() =
+        Eigen::AngleAxisd(cell.container_yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    return container;
+  }
+
+  PileSpec Pile() const {
+    PileSpec pile;
+    pile.min_logs = min_logs;
+    pile.max_logs = max_logs;
+    return pile;
+  }
+};
+
+/// A progress bar on stderr, drawn only when stderr is a terminal.
+class ProgressBar {
+ public:
+  ProgressBar() : enabled_(isatty(STDERR_FILENO) == 1), start_(Clock::now()) {}
+
+  void Show(int done, int total) {
+    if (!enabled_) return;
+    constexpr int kWidth = 30;
+    const int filled = total > 0 ? done * kWidth / total : kWidth;
+    const double seconds = std::chrono::duration<double>(Clock::now() - start_).count();
+    std::fprintf(stderr, "\rdataset: [%s%s] %d/%d scenes, %.1f scenes/s",
+                 std::string(filled, '#').c_str(), std::string(kWidth - filled, '.').c_str(), done,
+                 total, seconds > 0.0 ? done / seconds : 0.0);
+    if (done == total) std::fprintf(stderr, "\n");
+    std::fflush(stderr);
+  }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  bool enabled_;
+  Clock::time_point start_;
+};
+
+int RunDataset(const WorldOptions& world, const std::string& out, int scenes, std::uint64_t seed,
+               int threads) {
+  world.Check();
+  DatasetOptions options;
+  options.out = out;
+  options.scenes = scenes;
+  options.seed = seed;
+  options.pile = world.Pile();
+  options.threads = threads;
+  cv::setNumThreads(0);  // the dataset's own threads use the cores
+  ProgressBar bar;
+  const DatasetStats stats = WriteDataset(world.Camera(), world.ContainerInCell(), options,
+                                          [&bar](int done, int total) { bar.Show(done, total); });
+  std::printf("dataset: scenes=%d logs=%ld grasps=%ld seconds=%.2f scenes_per_s=%.1f\n",
+              stats.scenes, stats.logs, stats.grasps, stats.seconds,
+              stats.seconds > 0.0 ? stats.scenes / stats.seconds : 0.0);
+  return 0;
+}
+
+int RunRender(const WorldOptions& world, const std::string& out, std::uint64_t seed, bool ideal) {
+  world.Check();
+  const CameraModel camera = world.Camera();
+  const Renderer renderer(camera);
+  RenderOptions render_options;
+  render_options.sensor_effects = !ideal;
+  const RenderedScene scene = MakeScene(renderer, world.ContainerInCell(), world.Pile(), {}, seed,
+                                        "seed_" + std::to_string(seed), render_options);
+  const std::filesystem::path dir(out);
+  std::filesystem::create_directories(dir);
+  std::vector<cranepick::datasets::GraspRectangle> rectangles;
+  for (const LabelledGrasp& grasp : scene.grasps) rectangles.push_back(grasp.rectangle);
+  namespace ds = cranepick::datasets;
+  ds::WritePngAtomically(dir / "rgb.png", scene.frame.bgr);
+  ds::WritePngAtomically(dir / "depth.png", ds::DepthToMillimetres(scene.frame.depth));
+  cv::Mat mask;
+  scene.frame.instances.convertTo(mask, CV_8U);
+  ds::WritePngAtomically(dir / "instances.png", mask);
+  ds::WriteFileAtomically(dir / "grasps.txt", ds::FormatCornerFile(rectangles));
+  ds::WriteFileAtomically(
+      dir / "scene.json",
+      SceneRecordText(SceneRecord(scene.name, scene.scene, camera, scene.frame, scene.grasps)));
+  ds::WritePngAtomically(dir / "ground_truth.png",
+                         DrawGroundTruth(scene.frame.bgr, scene.frame.instances, rectangles));
+  const double camera_height = camera.X_WC.translation().z();
+  ds::WritePngAtomically(dir / "depth_colour.png",
+                         FalseColourDepth(scene.frame.depth, camera_height - 0.5, camera_height));
+  std::printf("render: seed=%llu logs=%zu grasps=%zu out=%s\n",
+              static_cast<unsigned long long>(seed), scene.scene.logs.size(), scene.grasps.size(),
+              dir.string().c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"cranepick's synthetic world: log piles seen by the ceiling RGB-D camera."};
+  app.require_subcommand(1);
+
+  WorldOptions dataset_world;
+  std::string dataset_out;
+  int scenes = 0;
+  std::uint64_t dataset_seed = 1;
+  int threads = 0;
+  CLI::App* dataset = app.add_subcommand(
+      "dataset", "write a synthetic dataset in the OCID_grasp layout (docs/sim.md)");
+  dataset->add_option("--out", dataset_out, "new dataset directory")->required();
+  dataset->add_option("--scenes", scenes, "number of scenes")
+      ->required()
+      ->check(CLI::PositiveNumber);
+  dataset->add_option("--seed", dataset_seed, "dataset seed")->capture_default_str();
+  dataset->add_option("--threads", threads, "worker threads (0: one per core)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  dataset_world.AddTo(*dataset);
+
+  WorldOptions render_world;
+  std::string render_out;
+  std::uint64_t render_seed = 1;
+  bool ideal = false;
+  CLI::App* render =
+      app.add_subcommand("render",
+                         "render one scene with pictures of its ground truth (ground_truth.png, "
+                         "depth_colour.png)");
+  render->add_option("--out", render_out, "output directory")->required();
+  render->add_option("--seed", render_seed, "scene seed")->capture_default_str();
+  render->add_flag("--ideal", ideal, "an ideal sensor: exact depth, no noise or vignetting");
+  render_world.AddTo(*render);
+
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (dataset->parsed())
+      return RunDataset(dataset_world, dataset_out, scenes, dataset_seed, threads);
+    return RunRender(render_world, render_out, render_seed, ideal);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "crane-sim: %s\n", e.what());
+    return 1;
+  }
+}
