@@ -98,6 +98,7 @@ double NormalisedDistance(const CraneModel& model, const JointVector& a, const J
 }
 
 double Percentile(std::vector<double> values, double p) {
+  if (values.empty()) return 0.0;
   std::sort(values.begin(), values.end());
   const auto index =
       static_cast<std::size_t>(std::lround(p * static_cast<double>(values.size() - 1)));
@@ -147,6 +148,7 @@ int main(int argc, char** argv) {
     std::mt19937_64 rng(seed);
     std::vector<double> nlopt_us;
     std::vector<double> kdl_us;
+    std::vector<double> kdl_solved_us;
     nlopt_us.reserve(targets);
     kdl_us.reserve(targets);
     int nlopt_solved = 0;
@@ -203,11 +205,14 @@ int main(int argc, char** argv) {
           (kdl_pose.p_WG - pose.p_WG).norm() < kAcceptPosition &&
           std::abs(GraspYawDifference(kdl_pose.yaw, pose.yaw)) < kAcceptYaw) {
         ++kdl_solved;
+        kdl_solved_us.push_back(kdl_us.back());
       }
     }
+    std::printf("ik-bench: kdl median over its solved targets only: %.1f us (%zu targets)\n",
+                Percentile(kdl_solved_us, 0.5), kdl_solved_us.size());
     std::printf(
         "ik-bench: targets=%d nlopt_rate=%.4f nlopt_median_us=%.1f nlopt_p99_us=%.1f "
-        "kdl_rate=%.4f kdl_median_us=%.1f max_pos_err_mm=%.4f max_yaw_err_deg=%.4f "
+        "kdl_rate=%.4f kdl_median_us=%.1f max_pos_err_mm=%.6f max_yaw_err_deg=%.6f "
         "limit_violations=%d\n",
         targets, static_cast<double>(nlopt_solved) / targets, Percentile(nlopt_us, 0.5),
         Percentile(nlopt_us, 0.99), static_cast<double>(kdl_solved) / targets,

@@ -1,16 +1,15 @@
 #include "plc/client.h"
 
 // Boost 1.74's asio uses std::exchange without including <utility>.
-#include <utility>
-
-#include <boost/asio.hpp>
-
 #include <array>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
+#include <utility>
 #include <vector>
+
+#include <boost/asio.hpp>
 
 #include "plc/modbus.h"
 
@@ -32,8 +31,8 @@ std::string DescribeFaults(const Feedback& f) {
   };
   if ((f.status & status::kWatchdogTripped) != 0) add("PLC watchdog tripped");
   if ((f.status & status::kLimitFault) != 0) {
-    add("limit fault on " + (f.fault_axis < kNumAxes ? std::string(AxisName(f.fault_axis))
-                                                     : std::string("an axis")));
+    add("limit fault on " +
+        (f.fault_axis < kNumAxes ? std::string(AxisName(f.fault_axis)) : std::string("an axis")));
   }
   if ((f.status & status::kEmergencyStop) != 0) add("emergency stop");
   return reason;
@@ -63,10 +62,10 @@ struct Client::Impl {
     }
     period = std::chrono::duration_cast<SteadyClock::duration>(
         std::chrono::duration<double>(1.0 / options.rate_hz));
-    transaction_timeout = options.transaction_timeout.count() > 0
-                              ? std::chrono::duration_cast<SteadyClock::duration>(
-                                    options.transaction_timeout)
-                              : std::max<SteadyClock::duration>(period, std::chrono::milliseconds(5));
+    transaction_timeout =
+        options.transaction_timeout.count() > 0
+            ? std::chrono::duration_cast<SteadyClock::duration>(options.transaction_timeout)
+            : std::max<SteadyClock::duration>(period, std::chrono::milliseconds(5));
     backoff = options.reconnect_min;
     request.reserve(modbus::kMaxAduSize);
     response.resize(modbus::kMaxAduSize);
@@ -179,60 +178,63 @@ struct Client::Impl {
     deadline.async_wait([this, e0 = epoch](const boost::system::error_code& e) {
       if (!e && e0 == epoch && in_flight) LinkLost("PLC transaction timed out");
     });
+    // The read is started together with the write: the answer can arrive before the write's
+    // completion handler would otherwise have run.
     asio::async_write(socket, asio::buffer(request),
                       [this, e0 = epoch](const boost::system::error_code& e, std::size_t /*n*/) {
-                        if (e0 != epoch) return;
-                        if (e) {
-                          LinkLost("write to PLC failed: " + e.message());
-                          return;
-                        }
-                        ReadHeader();
+                        if (e0 == epoch && e) LinkLost("write to PLC failed: " + e.message());
                       });
+    received = 0;
+    ReadSome();
   }
 
-  void ReadHeader() {
-    asio::async_read(socket, asio::buffer(response.data(), modbus::kMbapSize),
-                     [this, e0 = epoch](const boost::system::error_code& e, std::size_t /*n*/) {
-                       if (e0 != epoch) return;
-                       if (e) {
-                         LinkLost("read from PLC failed: " + e.message());
-                         return;
-                       }
-                       const modbus::MbapHeader header = modbus::ReadMbap(response);
-                       if (header.length < 2 || header.length > 1 + modbus::kMaxPduSize) {
-                         LinkLost("PLC sent a frame with MBAP length " +
-                                  std::to_string(header.length));
-                         return;
-                       }
-                       ReadBody(header.length - 1u);
-                     });
-  }
-
-  void ReadBody(std::size_t size) {
-    asio::async_read(
-        socket, asio::buffer(response.data() + modbus::kMbapSize, size),
-        [this, size, e0 = epoch](const boost::system::error_code& e, std::size_t /*n*/) {
+  /// Reads until one whole ADU (by its MBAP length) has arrived.
+  void ReadSome() {
+    socket.async_read_some(
+        asio::buffer(response.data() + received, response.size() - received),
+        [this, e0 = epoch](const boost::system::error_code& e, std::size_t n) {
           if (e0 != epoch) return;
           if (e) {
             LinkLost("read from PLC failed: " + e.message());
             return;
           }
-          deadline.cancel();
-          in_flight = false;
-          const auto rtt = SteadyClock::now() - sent;
-          auto decoded = modbus::DecodeResponse(
-              std::span<const std::uint8_t>(response.data(), modbus::kMbapSize + size), current);
-          if (const auto* error = std::get_if<modbus::FramingError>(&decoded)) {
-            LinkLost("bad response from PLC: " + error->reason);
+          received += n;
+          if (received < modbus::kMbapSize) {
+            ReadSome();
             return;
           }
-          const auto& pdu = std::get<modbus::Response>(decoded).pdu;
-          if (const auto* exception = std::get_if<modbus::ExceptionResponse>(&pdu)) {
-            OnException(*exception);
+          const modbus::MbapHeader header = modbus::ReadMbap(response);
+          if (header.length < 2 || header.length > 1 + modbus::kMaxPduSize) {
+            LinkLost("PLC sent a frame with MBAP length " + std::to_string(header.length));
             return;
           }
-          OnFeedback(DecodeFeedback(std::get<modbus::ReadResponse>(pdu).values), rtt);
+          const std::size_t size = 6u + header.length;
+          if (received < size) {
+            ReadSome();
+          } else if (received > size) {
+            LinkLost("PLC sent more than one answer to one request");
+          } else {
+            Complete(size);
+          }
         });
+  }
+
+  void Complete(std::size_t size) {
+    const auto rtt = SteadyClock::now() - sent;
+    deadline.cancel();
+    in_flight = false;
+    auto decoded =
+        modbus::DecodeResponse(std::span<const std::uint8_t>(response.data(), size), current);
+    if (const auto* error = std::get_if<modbus::FramingError>(&decoded)) {
+      LinkLost("bad response from PLC: " + error->reason);
+      return;
+    }
+    const auto& pdu = std::get<modbus::Response>(decoded).pdu;
+    if (const auto* exception = std::get_if<modbus::ExceptionResponse>(&pdu)) {
+      OnException(*exception);
+      return;
+    }
+    OnFeedback(DecodeFeedback(std::get<modbus::ReadResponse>(pdu).values), rtt);
   }
 
   void OnException(const modbus::ExceptionResponse& exception) {
@@ -305,7 +307,8 @@ struct Client::Impl {
   ClientOptions options;
   SteadyClock::duration period{};
   SteadyClock::duration transaction_timeout{};
-  asio::io_context io;
+  // One thread runs all socket and timer operations: the reactor needs no locking.
+  asio::io_context io{BOOST_ASIO_CONCURRENCY_HINT_UNSAFE_IO};
   asio::executor_work_guard<asio::io_context::executor_type> work = asio::make_work_guard(io);
   tcp::socket socket{io};
   asio::steady_timer cycle_timer{io};
@@ -320,6 +323,7 @@ struct Client::Impl {
   modbus::ReadWriteRequest rw;
   SteadyClock::time_point next_tick{};
   SteadyClock::time_point sent{};
+  std::size_t received = 0;
   std::chrono::milliseconds backoff{};
   std::uint16_t transaction_id = 0;
   std::uint64_t epoch = 0;  // bumped when a connection ends; stale handlers compare and return

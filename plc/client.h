@@ -27,7 +27,7 @@ struct ClientOptions {
   /// One transaction's deadline; a miss drops the link (and reconnects). 0: one cycle period,
   /// at least 5 ms.
   std::chrono::milliseconds transaction_timeout{0};
-  std::chrono::milliseconds reconnect_min{50};  ///< back-off doubles from here...
+  std::chrono::milliseconds reconnect_min{50};    ///< back-off doubles from here...
   std::chrono::milliseconds reconnect_max{1000};  ///< ...up to here
   /// Joint limits (joint units) of each axis: setpoints outside are refused before sending.
   AxisValues min{};
@@ -60,11 +60,11 @@ struct WaitOutcome {
 };
 
 struct ClientStats {
-  std::uint64_t cycles = 0;        ///< completed transactions
-  std::uint64_t missed = 0;        ///< ticks skipped because a transaction was still running
-  std::uint64_t timeouts = 0;      ///< transactions past their deadline
-  std::uint64_t exceptions = 0;    ///< exception responses
-  std::uint64_t reconnects = 0;    ///< successful connects after the first
+  std::uint64_t cycles = 0;      ///< completed transactions
+  std::uint64_t missed = 0;      ///< ticks skipped because a transaction was still running
+  std::uint64_t timeouts = 0;    ///< transactions past their deadline
+  std::uint64_t exceptions = 0;  ///< exception responses
+  std::uint64_t reconnects = 0;  ///< successful connects after the first
 };
 
 /// Runs the PLC cycle on its own thread: every period one function-23 transaction writes the

@@ -44,8 +44,7 @@ std::optional<FramingError> CheckFraming(std::span<const std::uint8_t> adu, Mbap
   }
   header = ReadMbap(adu);
   if (header.protocol_id != 0) {
-    return FramingError{"protocol id " + std::to_string(header.protocol_id) +
-                        " is not Modbus (0)"};
+    return FramingError{"protocol id " + std::to_string(header.protocol_id) + " is not Modbus (0)"};
   }
   if (header.length != adu.size() - 6) {
     return FramingError{"MBAP length " + std::to_string(header.length) + " does not match the " +
@@ -274,8 +273,8 @@ std::size_t EncodeResponse(const MbapHeader& header, const ResponsePdu& pdu,
           PutBe16(out, r.address);
           PutBe16(out, r.count);
         } else {
-          out.push_back(static_cast<std::uint8_t>(static_cast<std::uint8_t>(r.function) |
-                                                  kExceptionBit));
+          out.push_back(
+              static_cast<std::uint8_t>(static_cast<std::uint8_t>(r.function) | kExceptionBit));
           out.push_back(static_cast<std::uint8_t>(r.code));
         }
       },
@@ -296,15 +295,15 @@ std::optional<std::variant<std::vector<std::uint8_t>, FramingError>> FrameSplitt
   const std::span<const std::uint8_t> pending(buffer_.data() + start_, buffered());
   const MbapHeader header = ReadMbap(pending);
   if (header.protocol_id != 0) {
-    return FramingError{"protocol id " + std::to_string(header.protocol_id) +
-                        " is not Modbus (0)"};
+    return FramingError{"protocol id " + std::to_string(header.protocol_id) + " is not Modbus (0)"};
   }
   if (header.length < kMinLengthField || header.length > kMaxLengthField) {
     return FramingError{"MBAP length " + std::to_string(header.length) + " is outside 2..254"};
   }
   const std::size_t size = 6u + header.length;
   if (pending.size() < size) return std::nullopt;
-  std::vector<std::uint8_t> adu(pending.begin(), pending.begin() + static_cast<std::ptrdiff_t>(size));
+  std::vector<std::uint8_t> adu(pending.begin(),
+                                pending.begin() + static_cast<std::ptrdiff_t>(size));
   start_ += size;
   return adu;
 }

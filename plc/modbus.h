@@ -6,8 +6,8 @@
 /// code serves the client, the emulator and the fuzz target.
 ///
 /// Sizes follow the Modbus Application Protocol v1.1b3: an ADU is a 7-byte MBAP header (transaction
-/// id, protocol id 0, length = unit id + PDU bytes, unit id) followed by a PDU of at most 253 bytes.
-/// All 16-bit fields are big-endian.
+/// id, protocol id 0, length = unit id + PDU bytes, unit id) followed by a PDU of at most 253
+/// bytes. All 16-bit fields are big-endian.
 
 #include <array>
 #include <cstddef>
@@ -24,8 +24,8 @@ inline constexpr std::size_t kMbapSize = 7;
 inline constexpr std::size_t kMaxPduSize = 253;
 inline constexpr std::size_t kMaxAduSize = kMbapSize + kMaxPduSize;  // 260
 /// Register-count limits of the specification.
-inline constexpr std::uint16_t kMaxReadCount = 125;         // fc 3, 4, and the read part of 23
-inline constexpr std::uint16_t kMaxWriteCount = 123;        // fc 16
+inline constexpr std::uint16_t kMaxReadCount = 125;            // fc 3, 4, and the read part of 23
+inline constexpr std::uint16_t kMaxWriteCount = 123;           // fc 16
 inline constexpr std::uint16_t kMaxReadWriteWriteCount = 121;  // the write part of fc 23
 
 enum class FunctionCode : std::uint8_t {

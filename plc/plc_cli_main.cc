@@ -1,8 +1,6 @@
 // plc-cli: a hand tool for the PLC link. Connects, enables, moves the crane to a configuration,
 // prints the feedback, and holds there until interrupted (or for --seconds).
 
-#include <CLI/CLI.hpp>
-
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -11,6 +9,8 @@
 #include <numbers>
 #include <thread>
 #include <vector>
+
+#include <CLI/CLI.hpp>
 
 #include "plc/client.h"
 #include "plc/emulator/plc_core.h"
@@ -42,8 +42,7 @@ int main(int argc, char** argv) {
   app.add_option("--host", options.host, "PLC address");
   app.add_option("--port", options.port, "PLC port");
   app.add_option("--rate", options.rate_hz, "cycle rate, Hz");
-  app.add_option("--target", target,
-                 "slew_deg boom_deg jib_deg telescope_m rotator_deg grapple_m")
+  app.add_option("--target", target, "slew_deg boom_deg jib_deg telescope_m rotator_deg grapple_m")
       ->expected(6);
   app.add_option("--seconds", seconds, "hold this long, then stop (0: until interrupted)");
   CLI11_PARSE(app, argc, argv);

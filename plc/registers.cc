@@ -9,7 +9,7 @@ namespace cranepick::plc {
 namespace {
 
 constexpr std::array<std::string_view, kNumAxes> kAxisNames = {"slew",      "boom",    "jib",
-                                                                "telescope", "rotator", "grapple"};
+                                                               "telescope", "rotator", "grapple"};
 
 void PutAxes(std::span<std::uint16_t> registers, std::size_t at, const AxisValues& values) {
   for (int i = 0; i < kNumAxes; ++i) PutFloat(registers, at + 2 * i, static_cast<float>(values[i]));

@@ -26,7 +26,7 @@ namespace reg {
 // Holding registers (fc 3 read, fc 16 / 23 write).
 inline constexpr std::uint16_t kControl = 0;
 inline constexpr std::uint16_t kHeartbeat = 1;
-inline constexpr std::uint16_t kSetpoints = 2;  ///< kNumAxes floats
+inline constexpr std::uint16_t kSetpoints = 2;                             ///< kNumAxes floats
 inline constexpr std::uint16_t kCommandCount = kSetpoints + 2 * kNumAxes;  // 14
 /// Read-only mirror of the input-register block in the holding table, so that one fc 23
 /// transaction can write the command and read the feedback.
@@ -36,7 +36,7 @@ inline constexpr std::uint16_t kFeedbackMirror = 100;
 inline constexpr std::uint16_t kStatus = 0;
 inline constexpr std::uint16_t kScanCounter = 1;  ///< uint32, high word first
 inline constexpr std::uint16_t kHeartbeatEcho = 3;
-inline constexpr std::uint16_t kFaultAxis = 4;    ///< axis of the last limit fault, 0xffff none
+inline constexpr std::uint16_t kFaultAxis = 4;        ///< axis of the last limit fault, 0xffff none
 inline constexpr std::uint16_t kMeasuredJoint = 8;    ///< kNumAxes floats, joint units
 inline constexpr std::uint16_t kMeasuredSensor = 20;  ///< kNumAxes floats, sensor units
 inline constexpr std::uint16_t kValveOpening = 32;    ///< kNumAxes floats in [−1, 1]
@@ -61,7 +61,9 @@ inline constexpr std::uint16_t kEmergencyStop = 1u << 3;
 inline constexpr std::uint16_t kStopped = 1u << 4;
 inline constexpr std::uint16_t kAllInPosition = 1u << 5;
 /// Bit of axis i's in-position flag.
-constexpr std::uint16_t InPosition(int axis) { return static_cast<std::uint16_t>(1u << (8 + axis)); }
+constexpr std::uint16_t InPosition(int axis) {
+  return static_cast<std::uint16_t>(1u << (8 + axis));
+}
 inline constexpr std::uint16_t kFaults = kWatchdogTripped | kLimitFault | kEmergencyStop;
 }  // namespace status
 

@@ -1,14 +1,13 @@
 #include "plc/emulator/emulator_server.h"
 
 // Boost 1.74's asio uses std::exchange without including <utility>.
-#include <utility>
-
-#include <boost/asio.hpp>
-
 #include <array>
 #include <chrono>
 #include <stdexcept>
+#include <utility>
 #include <vector>
+
+#include <boost/asio.hpp>
 
 namespace cranepick::plc {
 
@@ -43,12 +42,12 @@ class Session : public std::enable_shared_from_this<Session> {
 
  private:
   void Read() {
-    socket_.async_read_some(asio::buffer(input_),
-                            [self = shared_from_this()](const boost::system::error_code& error,
-                                                        std::size_t size) {
-                              if (error) return;  // closed or reset: the session ends
-                              self->Serve(size);
-                            });
+    socket_.async_read_some(
+        asio::buffer(input_),
+        [self = shared_from_this()](const boost::system::error_code& error, std::size_t size) {
+          if (error) return;  // closed or reset: the session ends
+          self->Serve(size);
+        });
   }
 
   void Serve(std::size_t size) {
@@ -74,11 +73,11 @@ class Session : public std::enable_shared_from_this<Session> {
       Read();
       return;
     }
-    asio::async_write(socket_, asio::buffer(output_),
-                      [self = shared_from_this()](const boost::system::error_code& error,
-                                                  std::size_t /*size*/) {
-                        if (!error) self->Read();
-                      });
+    asio::async_write(
+        socket_, asio::buffer(output_),
+        [self = shared_from_this()](const boost::system::error_code& error, std::size_t /*size*/) {
+          if (!error) self->Read();
+        });
   }
 
   tcp::socket socket_;
@@ -110,18 +109,19 @@ struct EmulatorServer::Impl {
   }
 
   void Accept(std::atomic<int>& connections) {
-    acceptor.async_accept([this, &connections](const boost::system::error_code& error,
-                                               tcp::socket socket) {
-      if (error) return;  // acceptor closed
-      auto session = std::make_shared<Session>(std::move(socket), core, next_id++, connections);
-      sessions.push_back(session);
-      session->Start();
-      Accept(connections);
-    });
+    acceptor.async_accept(
+        [this, &connections](const boost::system::error_code& error, tcp::socket socket) {
+          if (error) return;  // acceptor closed
+          auto session = std::make_shared<Session>(std::move(socket), core, next_id++, connections);
+          sessions.push_back(session);
+          session->Start();
+          Accept(connections);
+        });
   }
 
   PlcCore& core;
-  asio::io_context io;
+  // One thread runs all socket and timer operations: the reactor needs no locking.
+  asio::io_context io{BOOST_ASIO_CONCURRENCY_HINT_UNSAFE_IO};
   tcp::acceptor acceptor{io};
   std::vector<std::weak_ptr<Session>> sessions;
   int next_id = 1;

@@ -5,8 +5,8 @@
 
 namespace cranepick::plc {
 
-HydraulicAxis::HydraulicAxis(const HydraulicAxisParams& params, SensorMap map,
-                             double initial_joint, std::uint64_t noise_seed)
+HydraulicAxis::HydraulicAxis(const HydraulicAxisParams& params, SensorMap map, double initial_joint,
+                             std::uint64_t noise_seed)
     : params_(params), map_(std::move(map)), rng_(noise_seed) {
   Reset(initial_joint);
 }
@@ -22,11 +22,10 @@ void HydraulicAxis::Step(double u, double dt) {
   u = std::clamp(u, -1.0, 1.0);
   // Spool overlap: openings inside the deadband pass no oil; the rest is rescaled to [0, 1].
   const double magnitude = std::abs(u);
-  const double effective = magnitude <= params_.deadband
-                               ? 0.0
-                               : std::copysign((magnitude - params_.deadband) /
-                                                   (1.0 - params_.deadband),
-                                               u);
+  const double effective =
+      magnitude <= params_.deadband
+          ? 0.0
+          : std::copysign((magnitude - params_.deadband) / (1.0 - params_.deadband), u);
   const double alpha = std::min(1.0, dt / params_.valve_time_constant);
   spool_ += alpha * (effective - spool_);
 
@@ -34,8 +33,8 @@ void HydraulicAxis::Step(double u, double dt) {
   const double direction = map_.sensor_rate(joint_) >= 0.0 ? 1.0 : -1.0;
   const double sensor_opening = spool_ * direction;
   const double speed = sensor_opening >= 0.0 ? params_.extend_speed : params_.retract_speed;
-  sensor_ = std::clamp(sensor_ + sensor_opening * speed * dt, params_.end_stop_min,
-                       params_.end_stop_max);
+  sensor_ =
+      std::clamp(sensor_ + sensor_opening * speed * dt, params_.end_stop_min, params_.end_stop_max);
   joint_ = map_.joint_from_sensor(sensor_);
   Measure();
 }

@@ -11,16 +11,16 @@ namespace cranepick::plc {
 /// Parameters of one axis, in the axis's sensor units (rad for slew and rotator angle, m for
 /// cylinder stroke, telescope stroke and grapple opening) unless noted.
 struct HydraulicAxisParams {
-  double kp = 1.0;               ///< valve opening per joint unit of error
-  double deadband = 0.0;         ///< valve opening below which nothing flows, in [0, 1)
+  double kp = 1.0;                    ///< valve opening per joint unit of error
+  double deadband = 0.0;              ///< valve opening below which nothing flows, in [0, 1)
   double valve_time_constant = 0.03;  ///< s, first-order lag of the spool
-  double extend_speed = 1.0;     ///< sensor units/s at full opening, sensor value rising
-  double retract_speed = 1.0;    ///< sensor units/s at full opening, sensor value falling
-  double noise = 0.0;            ///< sensor noise sigma
-  double quantum = 0.0;          ///< sensor resolution (0: none)
-  double end_stop_min = 0.0;     ///< mechanical end stops
+  double extend_speed = 1.0;          ///< sensor units/s at full opening, sensor value rising
+  double retract_speed = 1.0;         ///< sensor units/s at full opening, sensor value falling
+  double noise = 0.0;                 ///< sensor noise sigma
+  double quantum = 0.0;               ///< sensor resolution (0: none)
+  double end_stop_min = 0.0;          ///< mechanical end stops
   double end_stop_max = 1.0;
-  double in_position = 0.0;      ///< joint units
+  double in_position = 0.0;  ///< joint units
 };
 
 /// The map between an axis's joint value and its sensor value, with ds/dq: the identity for
@@ -47,11 +47,11 @@ class HydraulicAxis {
   /// Forces the valve shut at once (watchdog, stop): no flow from this step on.
   void CloseValve() { spool_ = 0.0; }
 
-  double joint() const { return joint_; }            ///< true joint value
-  double sensor() const { return sensor_; }          ///< true sensor value
+  double joint() const { return joint_; }    ///< true joint value
+  double sensor() const { return sensor_; }  ///< true sensor value
   double measured_sensor() const { return measured_sensor_; }
   double measured_joint() const { return measured_joint_; }
-  double valve() const { return spool_; }            ///< spool opening, joint direction
+  double valve() const { return spool_; }  ///< spool opening, joint direction
   const HydraulicAxisParams& params() const { return params_; }
 
   /// Puts the actuator somewhere (world set-up, tests).

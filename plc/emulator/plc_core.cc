@@ -9,9 +9,9 @@ namespace cranepick::plc {
 
 namespace {
 
+using kinematics::Joint;
 using modbus::ExceptionCode;
 using modbus::FunctionCode;
-using kinematics::Joint;
 
 // A measured joint this many in-position tolerances beyond its limit latches a limit fault.
 constexpr double kLimitFaultMargin = 3.0;
@@ -24,8 +24,8 @@ bool InBlock(std::uint16_t address, std::size_t count, std::uint16_t begin, std:
 
 AxisConfig MakeAxis(const ConfigNode& node, double min, double max, double max_rate,
                     SensorMap sensor, double stop_min, double stop_max) {
-  node.ExpectOnlyKeys({"kp", "deadband", "valve_time_constant_ms", "extend_speed",
-                       "retract_speed", "noise", "quantum", "in_position"});
+  node.ExpectOnlyKeys({"kp", "deadband", "valve_time_constant_ms", "extend_speed", "retract_speed",
+                       "noise", "quantum", "in_position"});
   AxisConfig axis;
   axis.min = min;
   axis.max = max;
@@ -49,7 +49,8 @@ AxisConfig MakeAxis(const ConfigNode& node, double min, double max, double max_r
   if (joint_speed < max_rate) {
     node.Fail("extend_speed", "the actuator (" + std::to_string(joint_speed) +
                                   " joint units/s at mid-range) is slower than the joint's rate "
-                                  "limit (" + std::to_string(max_rate) + ")");
+                                  "limit (" +
+                                  std::to_string(max_rate) + ")");
   }
   return axis;
 }
@@ -137,9 +138,10 @@ void PlcCore::Step() {
       reference_[i] = axis.measured_joint();
       continue;
     }
-    reference_[i] = RampToward(reference_[i], command_.setpoints[i], c.max_rate,
-                               config_.scan_period);
-    const double u = std::clamp(c.hydraulics.kp * (reference_[i] - axis.measured_joint()), -1.0, 1.0);
+    reference_[i] =
+        RampToward(reference_[i], command_.setpoints[i], c.max_rate, config_.scan_period);
+    const double u =
+        std::clamp(c.hydraulics.kp * (reference_[i] - axis.measured_joint()), -1.0, 1.0);
     axis.Step(u, config_.scan_period);
     const double margin = kLimitFaultMargin * c.hydraulics.in_position;
     if (axis.measured_joint() < c.min - margin || axis.measured_joint() > c.max + margin) {

@@ -25,7 +25,7 @@ namespace cranepick::plc {
 struct AxisConfig {
   HydraulicAxisParams hydraulics;
   SensorMap sensor;
-  double min = 0.0;       ///< joint limits: setpoints outside are refused (exception 3)
+  double min = 0.0;  ///< joint limits: setpoints outside are refused (exception 3)
   double max = 0.0;
   double max_rate = 0.0;  ///< the interpolation's rate limit, joint units/s
 };

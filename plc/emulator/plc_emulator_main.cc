@@ -1,7 +1,5 @@
 // plc-emulator: the crane's PLC and hydraulics, emulated, serving Modbus/TCP (plc/REGISTERS.md).
 
-#include <CLI/CLI.hpp>
-
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -10,6 +8,8 @@
 #include <numbers>
 #include <thread>
 #include <vector>
+
+#include <CLI/CLI.hpp>
 
 #include "plc/emulator/emulator_server.h"
 #include "plc/emulator/plc_core.h"

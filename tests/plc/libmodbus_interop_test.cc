@@ -1,23 +1,22 @@
 // Interoperability with an independent Modbus implementation (libmodbus): its client against the
 // emulator, and cranepick's client against a libmodbus server.
 
+#include <atomic>
+#include <cerrno>
+#include <chrono>
+#include <cstring>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
+
 #include <arpa/inet.h>
+#include <gtest/gtest.h>
 #include <modbus/modbus.h>
 #include <netinet/in.h>
 #include <sys/select.h>
 #include <sys/socket.h>
 #include <unistd.h>
-
-#include <gtest/gtest.h>
-
-#include <atomic>
-#include <cerrno>
-#include <cstring>
-#include <chrono>
-#include <memory>
-#include <mutex>
-#include <thread>
-#include <vector>
 
 #include "plc/client.h"
 #include "plc/emulator/emulator_server.h"
@@ -91,9 +90,9 @@ TEST_F(LibmodbusClientTest, ReadsTheFeedbackWithItsOwnFloatDecoding) {
   }
   // The holding-register mirror carries the same block.
   std::vector<std::uint16_t> mirror(reg::kFeedbackCount);
-  ASSERT_EQ(modbus_read_registers(ctx.get(), reg::kFeedbackMirror, reg::kFeedbackCount,
-                                  mirror.data()),
-            reg::kFeedbackCount);
+  ASSERT_EQ(
+      modbus_read_registers(ctx.get(), reg::kFeedbackMirror, reg::kFeedbackCount, mirror.data()),
+      reg::kFeedbackCount);
   EXPECT_EQ(DecodeFeedback(mirror).fault_axis, 0xffff);
 }
 

@@ -1,10 +1,10 @@
 #include "plc/modbus.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-
 #include <stdexcept>
 #include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 
 namespace cranepick::plc::modbus {
 namespace {
@@ -44,8 +44,8 @@ std::string FramingErrorOf(const Bytes& adu) {
 TEST(ModbusCodec, EncodesReadHoldingRegistersByTheSpecification) {
   // Modbus Application Protocol v1.1b3, §6.3: read 3 registers from 0x006B.
   const Bytes adu = Encode(ReadRequest{FunctionCode::kReadHoldingRegisters, 0x006B, 3}, 0x1234);
-  EXPECT_THAT(adu, ElementsAre(0x12, 0x34, 0x00, 0x00, 0x00, 0x06, 0x01, 0x03, 0x00, 0x6B, 0x00,
-                               0x03));
+  EXPECT_THAT(adu,
+              ElementsAre(0x12, 0x34, 0x00, 0x00, 0x00, 0x06, 0x01, 0x03, 0x00, 0x6B, 0x00, 0x03));
 }
 
 TEST(ModbusCodec, RequestsRoundTrip) {
@@ -112,8 +112,7 @@ TEST(ModbusCodec, BadCountsAndLengthsAreIllegalDataValue) {
 TEST(ModbusCodec, BlocksPastTheAddressSpaceAreIllegalDataAddress) {
   EXPECT_EQ(ExceptionFor(Encode(ReadRequest{FunctionCode::kReadHoldingRegisters, 0xFFF0, 20})),
             ExceptionCode::kIllegalDataAddress);
-  EXPECT_EQ(ExceptionFor(Encode(WriteRequest{0xFFFF, {1, 2}})),
-            ExceptionCode::kIllegalDataAddress);
+  EXPECT_EQ(ExceptionFor(Encode(WriteRequest{0xFFFF, {1, 2}})), ExceptionCode::kIllegalDataAddress);
   EXPECT_EQ(ExceptionFor(Encode(ReadWriteRequest{0, 1, 0xFFFF, {1, 2}})),
             ExceptionCode::kIllegalDataAddress);
 }
@@ -194,9 +193,9 @@ TEST(ModbusCodec, ResponsesMustAnswerTheirRequest) {
 
 TEST(ModbusCodec, EncoderRefusesCountsOutsideTheSpecification) {
   Bytes out;
-  EXPECT_THROW(EncodeRequest(Header(), ReadRequest{FunctionCode::kReadHoldingRegisters, 0, 126},
-                             out),
-               std::invalid_argument);
+  EXPECT_THROW(
+      EncodeRequest(Header(), ReadRequest{FunctionCode::kReadHoldingRegisters, 0, 126}, out),
+      std::invalid_argument);
   EXPECT_THROW(EncodeRequest(Header(), WriteRequest{0, std::vector<std::uint16_t>(124)}, out),
                std::invalid_argument);
   EXPECT_THROW(EncodeRequest(Header(), WriteRequest{0, {}}, out), std::invalid_argument);
@@ -232,8 +231,8 @@ TEST(FrameSplitter, ReassemblesFramesAcrossChunksAndSplitsBackToBack) {
 TEST(FrameSplitter, GarbageStreamsAreFramingErrors) {
   FrameSplitter http;
   const std::string get = "GET / HTTP/1.1\r\n";
-  http.Append(std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(get.data()),
-                                            get.size()));
+  http.Append(
+      std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(get.data()), get.size()));
   auto next = http.Next();
   ASSERT_TRUE(next.has_value());
   EXPECT_THAT(std::get<FramingError>(*next).reason, HasSubstr("protocol id"));

@@ -1,10 +1,10 @@
 #include "plc/emulator/plc_core.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 
 #include "plc/emulator/hydraulic_axis.h"
 #include "plc/interpolation.h"
@@ -210,8 +210,8 @@ TEST_F(PlcCoreTest, OutOfLimitSetpointsAreRefusedAndChangeNothing) {
 
 TEST_F(PlcCoreTest, RegisterAddressesOutsideTheMapAreIllegal) {
   using modbus::FunctionCode;
-  EXPECT_EQ(ExceptionOf(core_.Handle(kMonitor, modbus::ReadRequest{
-                                                   FunctionCode::kReadHoldingRegisters, 10, 10})),
+  EXPECT_EQ(ExceptionOf(core_.Handle(
+                kMonitor, modbus::ReadRequest{FunctionCode::kReadHoldingRegisters, 10, 10})),
             modbus::ExceptionCode::kIllegalDataAddress);
   EXPECT_EQ(ExceptionOf(core_.Handle(
                 kMonitor, modbus::ReadRequest{FunctionCode::kReadInputRegisters, 50, 10})),
@@ -230,9 +230,9 @@ TEST_F(PlcCoreTest, OneWriterAnyNumberOfMonitors) {
   EXPECT_EQ(ExceptionOf(WriteCommand(Enabled(testing::StartPose()), kMonitor)),
             modbus::ExceptionCode::kServerDeviceBusy);
   // Monitors read freely.
-  EXPECT_TRUE(std::holds_alternative<modbus::ReadResponse>(core_.Handle(
-      kMonitor, modbus::ReadRequest{modbus::FunctionCode::kReadHoldingRegisters,
-                                    reg::kFeedbackMirror, reg::kFeedbackCount})));
+  EXPECT_TRUE(std::holds_alternative<modbus::ReadResponse>(
+      core_.Handle(kMonitor, modbus::ReadRequest{modbus::FunctionCode::kReadHoldingRegisters,
+                                                 reg::kFeedbackMirror, reg::kFeedbackCount})));
   // When the writer goes, another connection may take over.
   core_.Disconnected(kWriter);
   EXPECT_TRUE(std::holds_alternative<modbus::WriteResponse>(
@@ -267,8 +267,8 @@ TEST_F(PlcCoreTest, EmergencyStopClosesValvesUntilReleasedAndReset) {
 }
 
 TEST(PlcConfig, ErrorsNameTheKey) {
-  const std::string yaml = cranepick::testing::ReadFile(
-      cranepick::testing::RepoFile("deploy/config/crane.yaml"));
+  const std::string yaml =
+      cranepick::testing::ReadFile(cranepick::testing::RepoFile("deploy/config/crane.yaml"));
   const auto broken = [&](const std::string& from, const std::string& to) {
     std::string text = yaml;
     text.replace(text.find(from), from.size(), to);
@@ -282,9 +282,9 @@ TEST(PlcConfig, ErrorsNameTheKey) {
   };
   EXPECT_THAT(broken("slew:      {kp: 15,", "slew:      {kp: -15,"),
               HasSubstr("hydraulics.axes.slew.kp: must be positive"));
-  EXPECT_THAT(broken("extend_speed: 0.55, retract_speed: 0.55",
-                     "extend_speed: 0.05, retract_speed: 0.55"),
-              HasSubstr("slower than the joint's rate limit"));
+  EXPECT_THAT(
+      broken("extend_speed: 0.55, retract_speed: 0.55", "extend_speed: 0.05, retract_speed: 0.55"),
+      HasSubstr("slower than the joint's rate limit"));
   EXPECT_THAT(broken("watchdog_ms: 200", "watchdog_ms: 0"), HasSubstr("hydraulics.watchdog_ms"));
 }
 

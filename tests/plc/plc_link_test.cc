@@ -1,13 +1,13 @@
 // The PLC link over loopback: cranepick's client against the emulated PLC, real TCP sockets.
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-
 #include <chrono>
 #include <memory>
 #include <stdexcept>
 #include <thread>
 #include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 
 #include "plc/client.h"
 #include "plc/emulator/emulator_server.h"
@@ -130,7 +130,8 @@ TEST_F(PlcLinkTest, WaitFailsWithLinkLostWhenThePlcGoesAway) {
   stopper.join();
   EXPECT_EQ(outcome.result, WaitResult::kLinkLost);
   EXPECT_THAT(outcome.reason, HasSubstr("PLC link lost"));
-  EXPECT_TRUE(cranepick::testing::WaitFor([&] { return client_->state() == LinkState::kLinkLost; }, 2s));
+  EXPECT_TRUE(
+      cranepick::testing::WaitFor([&] { return client_->state() == LinkState::kLinkLost; }, 2s));
 }
 
 TEST_F(PlcLinkTest, ReconnectsAfterTheEmulatorRestartsAndResumesWithoutAJump) {
@@ -139,10 +140,12 @@ TEST_F(PlcLinkTest, ReconnectsAfterTheEmulatorRestartsAndResumesWithoutAJump) {
   const std::uint16_t port = emulator_->server.port();
   const AxisValues resting = emulator_->core.true_joints();
   emulator_.reset();
-  ASSERT_TRUE(cranepick::testing::WaitFor([&] { return client_->state() == LinkState::kLinkLost; }, 2s));
+  ASSERT_TRUE(
+      cranepick::testing::WaitFor([&] { return client_->state() == LinkState::kLinkLost; }, 2s));
   // The PLC comes back where the crane stands (hydraulics hold while it is off).
   emulator_ = std::make_unique<Emulator>(config_, resting, port);
-  ASSERT_TRUE(cranepick::testing::WaitFor([&] { return client_->state() == LinkState::kActive; }, 5s));
+  ASSERT_TRUE(
+      cranepick::testing::WaitFor([&] { return client_->state() == LinkState::kActive; }, 5s));
   ASSERT_TRUE(cranepick::testing::WaitFor(
       [&] { return (emulator_->core.feedback().status & status::kEnabled) != 0; }, 2s));
   EXPECT_GE(client_->stats().reconnects, 1u);
@@ -174,8 +177,8 @@ TEST(PlcLink, WatchdogTripsAndHoldsWhenTheClientIsKilled) {
        std::to_string(emulator.server.port()), "--target", "60", "20", "-60", "0.1", "0", "0.1"},
       log);
   // Wait until the crane slews under the client's command, then kill the client outright.
-  ASSERT_TRUE(cranepick::testing::WaitFor(
-      [&] { return emulator.core.true_joints()[0] > 10 * kDeg; }, 10s))
+  ASSERT_TRUE(
+      cranepick::testing::WaitFor([&] { return emulator.core.true_joints()[0] > 10 * kDeg; }, 10s))
       << cranepick::testing::ReadFile(log);
   client.Signal(SIGKILL);
   client.Wait();

@@ -1,9 +1,9 @@
 #include "plc/registers.h"
 
-#include <gtest/gtest.h>
-
 #include <stdexcept>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 namespace cranepick::plc {
 namespace {

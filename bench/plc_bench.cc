@@ -1,0 +1,141 @@
+// plc-bench: the PLC link's cycle on loopback. cranepick's client runs its fixed-rate cycle
+// against the emulated PLC; then a libmodbus client does the same function-23 transaction at the
+// same rate against the same emulator. Prints figures; never passes or fails on time.
+
+#include <modbus/modbus.h>
+
+#include <CLI/CLI.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "plc/client.h"
+#include "plc/emulator/emulator_server.h"
+#include "plc/emulator/plc_core.h"
+
+namespace {
+
+using namespace cranepick::plc;  // NOLINT(google-build-using-namespace)
+using Clock = std::chrono::steady_clock;
+
+double Percentile(std::vector<double> values, double p) {
+  if (values.empty()) return 0.0;
+  std::sort(values.begin(), values.end());
+  return values[static_cast<std::size_t>(std::lround(p * static_cast<double>(values.size() - 1)))];
+}
+
+/// cranepick's client: RTT of every transaction in µs, and the ticks it missed.
+std::vector<double> RunClient(const PlcConfig& config, std::uint16_t port, double rate,
+                              double seconds, ClientStats& stats) {
+  ClientOptions options;
+  options.port = port;
+  options.rate_hz = rate;
+  for (int i = 0; i < kNumAxes; ++i) {
+    options.min[i] = config.axes[i].min;
+    options.max[i] = config.axes[i].max;
+  }
+  std::mutex mutex;
+  std::vector<double> rtt_us;
+  rtt_us.reserve(static_cast<std::size_t>(rate * seconds * 1.2) + 16);
+  Client client(options);
+  client.SetTransactionObserver([&](std::chrono::nanoseconds rtt) {
+    const std::lock_guard lock(mutex);
+    rtt_us.push_back(std::chrono::duration<double, std::micro>(rtt).count());
+  });
+  if (const std::string error = client.Configure(); !error.empty()) throw std::runtime_error(error);
+  if (const std::string error = client.Activate(); !error.empty()) throw std::runtime_error(error);
+  {
+    const std::lock_guard lock(mutex);
+    rtt_us.clear();
+  }
+  const ClientStats before = client.stats();
+  std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+  const ClientStats after = client.stats();
+  client.Shutdown();
+  stats.cycles = after.cycles - before.cycles;
+  stats.missed = after.missed - before.missed;
+  stats.timeouts = after.timeouts - before.timeouts;
+  const std::lock_guard lock(mutex);
+  return rtt_us;
+}
+
+/// A libmodbus client doing the same transaction at the same rate.
+std::vector<double> RunLibmodbus(const PlcCore& core, std::uint16_t port, double rate,
+                                 double seconds) {
+  modbus_t* ctx = modbus_new_tcp("127.0.0.1", port);
+  if (ctx == nullptr || modbus_connect(ctx) != 0) {
+    throw std::runtime_error(std::string("libmodbus cannot connect: ") + modbus_strerror(errno));
+  }
+  modbus_set_slave(ctx, 1);
+  const Command hold = core.command();
+  Command command = hold;
+  command.control = control::kEnable;
+  std::vector<std::uint16_t> feedback(reg::kFeedbackCount);
+  std::vector<double> rtt_us;
+  const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / rate));
+  const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+  auto next = Clock::now();
+  while (next < end) {
+    ++command.heartbeat;
+    const CommandRegisters registers = EncodeCommand(command);
+    const auto t0 = Clock::now();
+    const int rc = modbus_write_and_read_registers(ctx, reg::kControl, reg::kCommandCount,
+                                                   registers.data(), reg::kFeedbackMirror,
+                                                   reg::kFeedbackCount, feedback.data());
+    const auto t1 = Clock::now();
+    if (rc == reg::kFeedbackCount) rtt_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+    next += period;
+    std::this_thread::sleep_until(next);
+  }
+  modbus_close(ctx);
+  modbus_free(ctx);
+  return rtt_us;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Benchmark the PLC link's cycle on loopback against libmodbus."};
+  std::string config_file = "deploy/config/crane.yaml";
+  double seconds = 5.0;
+  double rate = 1000.0;
+  app.add_option("--config", config_file, "crane model YAML")->check(CLI::ExistingFile);
+  app.add_option("--seconds", seconds, "duration of each phase")->check(CLI::PositiveNumber);
+  app.add_option("--rate", rate, "cycle rate, Hz (1 to 1000)")->check(CLI::Range(1.0, 1000.0));
+  CLI11_PARSE(app, argc, argv);
+  try {
+    const PlcConfig config = LoadPlcConfig(config_file);
+    PlcCore core(config, {0.0, 0.35, -1.05, 0.1, 0.0, 0.1});
+    EmulatorServer server(core, "127.0.0.1", 0);
+    ScanRunner runner(core);
+    runner.Start();
+    server.Start();
+    ClientStats stats;
+    const std::vector<double> ours = RunClient(config, server.port(), rate, seconds, stats);
+    // The emulator frees the write lease when the client disconnects.
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    const std::vector<double> theirs = RunLibmodbus(core, server.port(), rate, seconds);
+    server.Stop();
+    runner.Stop();
+    std::printf("plc-bench: emulator scans=%llu overruns=%llu client timeouts=%llu\n",
+                static_cast<unsigned long long>(runner.scans()),
+                static_cast<unsigned long long>(runner.overruns()),
+                static_cast<unsigned long long>(stats.timeouts));
+    std::printf(
+        "plc-bench: rate_hz=%.0f cycles=%llu missed=%llu rtt_p50_us=%.1f rtt_p99_us=%.1f "
+        "libmodbus_rtt_p50_us=%.1f libmodbus_rtt_p99_us=%.1f\n",
+        rate, static_cast<unsigned long long>(stats.cycles),
+        static_cast<unsigned long long>(stats.missed), Percentile(ours, 0.5),
+        Percentile(ours, 0.99), Percentile(theirs, 0.5), Percentile(theirs, 0.99));
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "plc-bench: %s\n", e.what());
+    return 2;
+  }
+}
