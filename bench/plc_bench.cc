@@ -2,10 +2,6 @@
 // against the emulated PLC; then a libmodbus client does the same function-23 transaction at the
 // same rate against the same emulator. Prints figures; never passes or fails on time.
 
-#include <modbus/modbus.h>
-
-#include <CLI/CLI.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -14,6 +10,9 @@
 #include <mutex>
 #include <thread>
 #include <vector>
+
+#include <CLI/CLI.hpp>
+#include <modbus/modbus.h>
 
 #include "plc/client.h"
 #include "plc/emulator/emulator_server.h"
@@ -78,18 +77,21 @@ std::vector<double> RunLibmodbus(const PlcCore& core, std::uint16_t port, double
   command.control = control::kEnable;
   std::vector<std::uint16_t> feedback(reg::kFeedbackCount);
   std::vector<double> rtt_us;
-  const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / rate));
-  const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+  const auto period =
+      std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / rate));
+  const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                      std::chrono::duration<double>(seconds));
   auto next = Clock::now();
   while (next < end) {
     ++command.heartbeat;
     const CommandRegisters registers = EncodeCommand(command);
     const auto t0 = Clock::now();
-    const int rc = modbus_write_and_read_registers(ctx, reg::kControl, reg::kCommandCount,
-                                                   registers.data(), reg::kFeedbackMirror,
-                                                   reg::kFeedbackCount, feedback.data());
+    const int rc =
+        modbus_write_and_read_registers(ctx, reg::kControl, reg::kCommandCount, registers.data(),
+                                        reg::kFeedbackMirror, reg::kFeedbackCount, feedback.data());
     const auto t1 = Clock::now();
-    if (rc == reg::kFeedbackCount) rtt_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+    if (rc == reg::kFeedbackCount)
+      rtt_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
     next += period;
     std::this_thread::sleep_until(next);
   }
