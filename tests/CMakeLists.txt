@@ -1,3 +1,4 @@
 add_subdirectory(common)
 add_subdirectory(kinematics)
 add_subdirectory(plc)
+add_subdirectory(sim)

@@ -26,7 +26,7 @@ depth:
   max_m: 10.0
   baseline_m: 0.12
   disparity_noise_px: 0.08
-  edge_jump_m: 0.02        # a larger depth step between neighbours gives no depth at either side
+  edge_jump_m: 0.01        # a larger depth step between neighbours gives no depth at either side
   dropout_fraction: 0.002  # sparse pixels without depth
 
 colour:
