@@ -29,7 +29,7 @@ cv::Mat DepthFromMillimetres(const cv::Mat& millimetres) {
     auto* out = metres.ptr<float>(v);
     for (int u = 0; u < millimetres.cols; ++u) {
       out[u] =
-          in[u] == 0 ? std::numeric_limits<float>::quiet_NaN() : static_cast<float>(in[u]) * 0.001F;
+          in[u] == 0 ? std::numeric_limits<float>::quiet_NaN() : static_cast<float>(in[u]) / 1000.0F;
     }
   }
   return metres;
