@@ -118,11 +118,26 @@ int main(int argc, char** argv) {
     ScanRunner runner(core);
     runner.Start();
     server.Start();
+    // The two clients take turns in half-second rounds, so that both see the same load from
+    // whatever else runs on the machine.
+    const int rounds = std::max(1, static_cast<int>(std::lround(seconds / 0.5)));
+    const double round_seconds = seconds / rounds;
     ClientStats stats;
-    const std::vector<double> ours = RunClient(config, server.port(), rate, seconds, stats);
-    // The emulator frees the write lease when the client disconnects.
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    const std::vector<double> theirs = RunLibmodbus(core, server.port(), rate, seconds);
+    std::vector<double> ours;
+    std::vector<double> theirs;
+    for (int round = 0; round < rounds; ++round) {
+      ClientStats round_stats;
+      const std::vector<double> a =
+          RunClient(config, server.port(), rate, round_seconds, round_stats);
+      ours.insert(ours.end(), a.begin(), a.end());
+      stats.cycles += round_stats.cycles;
+      stats.missed += round_stats.missed;
+      stats.timeouts += round_stats.timeouts;
+      // The emulator frees the write lease when the client disconnects.
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      const std::vector<double> b = RunLibmodbus(core, server.port(), rate, round_seconds);
+      theirs.insert(theirs.end(), b.begin(), b.end());
+    }
     server.Stop();
     runner.Stop();
     std::printf("plc-bench: emulator scans=%llu overruns=%llu client timeouts=%llu\n",
