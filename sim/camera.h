@@ -53,7 +53,7 @@ struct StereoDepthModel {
   double max_depth = 10.0;          ///< m
   double baseline = 0.12;           ///< m, second camera along +x_C
   double disparity_noise = 0.08;    ///< px, standard deviation
-  double edge_jump = 0.02;          ///< m; a depth step larger than this invalidates its pixels
+  double edge_jump = 0.01;          ///< m; a depth step larger than this invalidates its pixels
   double dropout_fraction = 0.002;  ///< of the remaining pixels, lost at random
 };
 

@@ -273,7 +273,9 @@ std::optional<Eigen::Isometry3d> DropLog(const std::vector<Log>& pile, const Eig
     const Eigen::Vector3d pivot = log.p_W() + first.contact_s * level;
     double free_tilt = 0.0;
     double blocked_tilt = -1.0;
-    for (double tilt = kTiltStep; tilt <= spec.max_tilt + 1e-12; tilt += kTiltStep) {
+    const int steps = static_cast<int>(std::floor(spec.max_tilt / kTiltStep + 1e-9));
+    for (int step = 1; step <= steps; ++step) {
+      const double tilt = step * kTiltStep;
       const auto tilted =
           TiltedOnSupport(support, pivot, first.contact_s, level, down_sign, tilt, radius, length);
       if (!tilted) return std::nullopt;

@@ -433,7 +433,7 @@ class FrameRenderer {
         for (int c = 0; c < 3; ++c) {
           double value = gain[c] * albedo[c] * radiance;
           if (effects) value += noise * TriangularNoise(bits >> (20U * static_cast<unsigned>(c)));
-          out[u][c] = static_cast<std::uint8_t>(std::clamp(value, 0.0, 255.0) + 0.5);
+          out[u][c] = static_cast<std::uint8_t>(std::lrint(std::clamp(value, 0.0, 255.0)));
         }
       }
     }

@@ -65,18 +65,23 @@ cv::Mat DrawGroundTruth(const cv::Mat& bgr, const cv::Mat& instances,
 cv::Mat FalseColourDepth(const cv::Mat& depth, double near, double far) {
   CV_Assert(depth.type() == CV_32FC1 && far > near);
   cv::Mat scaled(depth.size(), CV_8U);
+  cv::Mat none = cv::Mat::zeros(depth.size(), CV_8U);
   for (int v = 0; v < depth.rows; ++v) {
     const auto* in = depth.ptr<float>(v);
     auto* out = scaled.ptr<std::uint8_t>(v);
+    auto* missing = none.ptr<std::uint8_t>(v);
     for (int u = 0; u < depth.cols; ++u) {
       // Near is 255 (red in turbo), far 0 (blue).
-      const double t = std::clamp((far - static_cast<double>(in[u])) / (far - near), 0.0, 1.0);
-      out[u] = std::isnan(in[u]) ? 0 : static_cast<std::uint8_t>(std::lround(t * 255.0));
+      const bool has_depth = !std::isnan(in[u]);
+      const double t =
+          has_depth ? std::clamp((far - static_cast<double>(in[u])) / (far - near), 0.0, 1.0) : 0.0;
+      out[u] = static_cast<std::uint8_t>(std::lround(t * 255.0));
+      missing[u] = has_depth ? 0 : 255;
     }
   }
   cv::Mat colour;
   cv::applyColorMap(scaled, colour, cv::COLORMAP_TURBO);
-  colour.setTo(cv::Scalar(0, 0, 0), depth != depth);  // NaN compares unequal to itself
+  colour.setTo(cv::Scalar(0, 0, 0), none);
   return colour;
 }
 

@@ -28,8 +28,8 @@ cv::Mat DepthFromMillimetres(const cv::Mat& millimetres) {
     const auto* in = millimetres.ptr<std::uint16_t>(v);
     auto* out = metres.ptr<float>(v);
     for (int u = 0; u < millimetres.cols; ++u) {
-      out[u] =
-          in[u] == 0 ? std::numeric_limits<float>::quiet_NaN() : static_cast<float>(in[u]) / 1000.0F;
+      out[u] = in[u] == 0 ? std::numeric_limits<float>::quiet_NaN()
+                          : static_cast<float>(in[u]) / 1000.0F;
     }
   }
   return metres;

@@ -37,7 +37,7 @@ cv::Mat ReadInstances(const std::filesystem::path& file) {
 
 }  // namespace
 
-OcidGraspDataset::OcidGraspDataset(std::filesystem::path root, std::string split)
+OcidGraspDataset::OcidGraspDataset(std::filesystem::path root, const std::string& split)
     : root_(std::move(root)), split_file_(root_ / kOcidSplitDir / (split + ".txt")) {
   if (!std::filesystem::is_regular_file(split_file_)) {
     throw DatasetFormatError(split_file_, 0, "does not exist (no split '" + split + "')");

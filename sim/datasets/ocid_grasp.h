@@ -45,7 +45,7 @@ class OcidGraspDataset final : public DatasetReader {
   /// Reads `root/data_split/<split>.txt`. Throws DatasetFormatError naming the split file and
   /// line when the file is missing, a line is not "<dir>,<file>", or a listed colour image does
   /// not exist.
-  explicit OcidGraspDataset(std::filesystem::path root, std::string split = "training_0");
+  explicit OcidGraspDataset(std::filesystem::path root, const std::string& split = "training_0");
 
   std::size_t size() const override { return entries_.size(); }
   /// Colour, depth, mask (instances, else labels) and rectangles of one image. Throws

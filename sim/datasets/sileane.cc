@@ -30,7 +30,7 @@ bool IsPng(const std::filesystem::path& file) {
 /// dir/<name>.PNG or dir/<name>.png, whichever exists; throws naming the first when neither.
 std::filesystem::path FindPng(const std::filesystem::path& dir, const std::string& name) {
   for (const char* ext : {".PNG", ".png"}) {
-    const std::filesystem::path file = dir / (name + ext);
+    std::filesystem::path file = dir / (name + ext);
     if (std::filesystem::is_regular_file(file)) return file;
   }
   throw DatasetFormatError(dir / (name + ".PNG"), 0, "does not exist (nor with .png)");

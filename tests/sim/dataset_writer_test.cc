@@ -121,7 +121,7 @@ TEST(WriteDataset, WritesTheOcidLayoutWithScenesAndCamera) {
             id);
       }
       // Stereo depth: some pixels without depth, the rest within the working range.
-      const cv::Mat valid = sample.depth == sample.depth;
+      const cv::Mat valid = testing::HasDepth(sample.depth);
       EXPECT_GT(cv::countNonZero(~valid), 0);
       double lo = 0.0;
       double hi = 0.0;

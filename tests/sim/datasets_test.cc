@@ -378,7 +378,7 @@ TEST(CornellDataset, MalformedFilesNameFileAndLine) {
   fixture.dir.Write("01/pcd0100.txt", "FIELDS x y z rgb\nDATA ascii\n");
   EXPECT_THAT(FormatError([&] { dataset.Load(0); }, cloud, 0), HasSubstr("index"));
   std::filesystem::remove(cloud);
-  EXPECT_EQ(cv::countNonZero(dataset.Load(0).depth == dataset.Load(0).depth), 0);  // no depth
+  EXPECT_EQ(cv::countNonZero(sim::testing::HasDepth(dataset.Load(0).depth)), 0);
   const auto positives = fixture.dir.path() / "01" / "pcd0100cpos.txt";
   fixture.dir.Write("01/pcd0100cpos.txt", "1 1\n5 1\n5,3\n1 3\n");
   FormatError([&] { dataset.Load(0); }, positives, 3);

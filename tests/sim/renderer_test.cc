@@ -65,7 +65,8 @@ TEST_P(KnownPose, DepthOnTheTopLineIsTheAnalyticDepthWithinOneMillimetre) {
   const Eigen::Vector3d axis = log.axis_W();
   const Eigen::Vector3d up = (Eigen::Vector3d::UnitZ() - axis.z() * axis).normalized();
   int checked = 0;
-  for (double s = -0.3; s <= 0.3; s += 0.01) {
+  for (int k = -30; k <= 30; ++k) {
+    const double s = 0.01 * k;
     const Eigen::Vector3d top = log.p_W() + s * axis + log.radius * up;
     const cv::Point px = PixelOf(camera, top);
     ASSERT_EQ(frame.instances.at<std::int32_t>(px), 1) << pose.what << " s=" << s;
@@ -178,7 +179,7 @@ TEST(StereoDepth, NoiseGrowsWithTheSquareOfTheDistance) {
     const CameraModel camera = testing::CameraAt({1.22, 0.0, height}, {180, 0, -90});
     const Frame frame = Renderer(camera).Render(testing::SceneWith({}));
     cv::Mat error = frame.depth - frame.depth_exact;
-    const cv::Mat valid = error == error;
+    const cv::Mat valid = testing::HasDepth(error);
     cv::Scalar mean;
     cv::Scalar stddev;
     cv::meanStdDev(error, mean, stddev, valid);
@@ -227,8 +228,8 @@ TEST(StereoDepth, NoDepthAtEdgesAndWhereTheSecondCameraIsOccluded) {
 TEST(StereoDepth, NothingOutsideTheWorkingRange) {
   const CameraModel camera = testing::CameraAt({1.22, 0.0, 0.25}, {180, 0, -90});
   const Frame frame = Renderer(camera).Render(testing::SceneWith({}));
-  EXPECT_EQ(cv::countNonZero(frame.depth == frame.depth), 0);
-  EXPECT_EQ(cv::countNonZero(frame.depth_exact == frame.depth_exact), 640 * 480);
+  EXPECT_EQ(cv::countNonZero(testing::HasDepth(frame.depth)), 0);
+  EXPECT_EQ(cv::countNonZero(testing::HasDepth(frame.depth_exact)), 640 * 480);
 }
 
 TEST(Renderer, ALogShadowsTheFloorAwayFromTheLight) {
@@ -245,7 +246,8 @@ TEST(Renderer, ALogShadowsTheFloorAwayFromTheLight) {
   double shadow = 0.0;
   double lit = 0.0;
   int n = 0;
-  for (double s = -0.3; s <= 0.3; s += 0.02) {
+  for (int k = -15; k <= 15; ++k) {
+    const double s = 0.02 * k;
     const cv::Point in_shadow = PixelOf(camera, Eigen::Vector3d(1.22 + s, -0.1, 0.0));
     ASSERT_EQ(frame.instances.at<std::int32_t>(in_shadow), 0);
     shadow += grey.at<std::uint8_t>(in_shadow);

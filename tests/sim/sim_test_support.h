@@ -10,6 +10,7 @@
 #include <vector>
 
 #include <Eigen/Geometry>
+#include <opencv2/core.hpp>
 
 #include "sim/camera.h"
 #include "sim/log_pile.h"
@@ -59,6 +60,13 @@ inline Scene SceneWith(const std::vector<Log>& logs, std::uint64_t seed = 7) {
   return scene;
 }
 
+/// 255 where `depth` (CV_32F) has a value, 0 where it is NaN.
+inline cv::Mat HasDepth(const cv::Mat& depth) {
+  cv::Mat valid;
+  cv::compare(depth, depth, valid, cv::CMP_EQ);  // NaN compares unequal to itself
+  return valid;
+}
+
 /// A fresh directory removed with the object.
 class ScratchDirectory {
  public:
@@ -79,7 +87,7 @@ class ScratchDirectory {
 
   /// Writes `contents` to `relative` below the directory (creating folders).
   std::filesystem::path Write(const std::string& relative, const std::string& contents) const {
-    const std::filesystem::path file = path_ / relative;
+    std::filesystem::path file = path_ / relative;
     std::filesystem::create_directories(file.parent_path());
     std::ofstream(file, std::ios::binary) << contents;
     return file;
