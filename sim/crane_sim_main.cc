@@ -11,6 +11,7 @@
 #include <string>
 
 #include <CLI/CLI.hpp>
+#include <malloc.h>
 #include <opencv2/core.hpp>
 #include <unistd.h>
 
@@ -123,6 +124,10 @@ int RunDataset(const WorldOptions& world, const std::string& out, int scenes, st
   options.pile = world.Pile();
   options.threads = threads;
   cv::setNumThreads(0);  // the dataset's own threads use the cores
+  // Every frame allocates and frees megabytes of images; keep them in the heap instead of mapping
+  // and unmapping them each time (page faults cost a fifth of a frame on this machine).
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
   ProgressBar bar;
   const DatasetStats stats = WriteDataset(world.Camera(), world.ContainerInCell(), options,
                                           [&bar](int done, int total) { bar.Show(done, total); });

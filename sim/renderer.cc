@@ -85,11 +85,18 @@ PixelRect ScreenBounds(const CameraModel& camera, const Points& points_W) {
           clamp_to(std::ceil(u_max) + 2.0, k.width), clamp_to(std::ceil(v_max) + 2.0, k.height)};
 }
 
-/// Triangular noise with unit variance from 10 bits of `bits` twice (cheap, near normal).
-double TriangularNoise(std::uint64_t bits) {
-  const double a = static_cast<double>(bits & 0x3ffU) / 1023.0;
-  const double b = static_cast<double>((bits >> 10U) & 0x3ffU) / 1023.0;
-  return (a + b - 1.0) * 2.449489742783178;  // sqrt(6)
+/// 4096 standard normal values (from a fixed seed): per-pixel noise is a table entry picked by
+/// 12 bits of a pixel hash, far cheaper than drawing a normal value per pixel and channel.
+constexpr unsigned kNoiseBits = 12;
+constexpr std::uint64_t kNoiseMask = (1U << kNoiseBits) - 1;
+const std::array<float, 1U << kNoiseBits>& NormalTable() {
+  static const std::array<float, 1U << kNoiseBits> table = [] {
+    std::array<float, 1U << kNoiseBits> values{};
+    Random rng(0x6e6f697365ULL);  // "noise"
+    for (float& value : values) value = static_cast<float>(rng.Normal());
+    return values;
+  }();
+  return table;
 }
 
 /// atan2(y, x) to within 1e-4 rad (a rational approximation on [0, 1] and the octant
@@ -323,16 +330,16 @@ class FrameRenderer {
     }
   }
 
-  /// Albedo and normal of the floor at p_W.
+  /// Albedo of the floor at p_W. The tiles are indexed (W y, W x): with the shipped camera an
+  /// image row runs along W y, so a row of pixels reads a row of texels (cache-friendly).
   Eigen::Vector3f FloorAlbedo(const Eigen::Vector3d& p_W) const {
+    constexpr double kFine = 1.0 / TextureBank::kFloorFineTexel;
+    constexpr double kCoarse = 1.0 / TextureBank::kFloorCoarseTexel;
     const GroundAppearance& ground = scene_.ground;
     const double x = p_W.x() + ground.texture_shift.x();
     const double y = p_W.y() + ground.texture_shift.y();
-    const float fine =
-        bank_.floor_fine(ground.texture)
-            .Nearest(x / TextureBank::kFloorFineTexel, y / TextureBank::kFloorFineTexel);
-    const float coarse = bank_.floor_coarse().Bilinear(x / TextureBank::kFloorCoarseTexel,
-                                                       y / TextureBank::kFloorCoarseTexel);
+    const float fine = bank_.floor_fine(ground.texture).Nearest(y * kFine, x * kFine);
+    const float coarse = bank_.floor_coarse().Bilinear(y * kCoarse, x * kCoarse);
     return ground.bgr * (fine * coarse);
   }
 
@@ -378,8 +385,9 @@ class FrameRenderer {
     const bool effects = options_.sensor_effects;
     const Eigen::Vector3f gain = 255.0F * static_cast<float>(frame.exposure) * frame.white_balance;
     const double corner2 = k_.cx * k_.cx + k_.cy * k_.cy;
-    const double noise = camera_.colour.noise;
+    const auto noise = static_cast<float>(camera_.colour.noise);
     const std::uint64_t noise_seed = MixSeed(scene_.seed, kColourNoiseStream);
+    const std::array<float, 1U << kNoiseBits>& normal = NormalTable();
     for (int v = 0; v < k_.height; ++v) {
       auto* out = bgr.ptr<cv::Vec3b>(v);
       const auto* depth = buffers_.depth_exact.ptr<float>(v);
@@ -430,10 +438,11 @@ class FrameRenderer {
           radiance *= 1.0 - camera_.colour.vignetting * (du * du + dv * dv) / corner2;
         }
         const std::uint64_t bits = effects ? Mix64(noise_seed ^ i) : 0U;
+        const auto shade = static_cast<float>(radiance);
         for (int c = 0; c < 3; ++c) {
-          double value = gain[c] * albedo[c] * radiance;
-          if (effects) value += noise * TriangularNoise(bits >> (20U * static_cast<unsigned>(c)));
-          out[u][c] = static_cast<std::uint8_t>(std::lrint(std::clamp(value, 0.0, 255.0)));
+          float value = gain[c] * albedo[c] * shade;
+          if (effects) value += noise * normal[(bits >> (kNoiseBits * c)) & kNoiseMask];
+          out[u][c] = static_cast<std::uint8_t>(std::lrint(std::clamp(value, 0.0F, 255.0F)));
         }
       }
     }
@@ -457,8 +466,10 @@ class FrameRenderer {
     for (double& value : field) value = rng.Normal();
     const std::uint64_t white_seed = MixSeed(scene_.seed, kDepthWhiteStream);
     const std::uint64_t dropout_seed = MixSeed(scene_.seed, kDropoutStream);
+    const std::array<float, 1U << kNoiseBits>& normal = NormalTable();
     const cv::Mat& exact = buffers_.depth_exact;
     std::vector<std::uint8_t> occluded(static_cast<std::size_t>(w));
+    std::vector<double> disparities(static_cast<std::size_t>(w));
     const std::vector<std::uint8_t> edges = DepthEdges(exact, model.edge_jump);
     for (int v = 0; v < h; ++v) {
       // A pixel is hidden from the right camera when a pixel to its right lands at or left of it
@@ -470,7 +481,8 @@ class FrameRenderer {
           occluded[u] = 0;
           continue;
         }
-        const double u_right = u - fb / z[u];
+        disparities[u] = fb / z[u];
+        const double u_right = u - disparities[u];
         occluded[u] = u_right >= nearest_right ? 1 : 0;
         nearest_right = std::min(nearest_right, u_right);
       }
@@ -492,16 +504,17 @@ class FrameRenderer {
         const auto at = [&](int a, int b) { return field[static_cast<std::size_t>(b) * gw + a]; };
         const double smooth = (1.0 - ty) * ((1.0 - tx) * at(k, j) + tx * at(k + 1, j)) +
                               ty * ((1.0 - tx) * at(k, j + 1) + tx * at(k + 1, j + 1));
-        const double white = TriangularNoise(Mix64(white_seed ^ i));
+        const double white = normal[Mix64(white_seed ^ i) & kNoiseMask];
         const double error = model.disparity_noise * (0.8 * smooth + 0.6 * white);
-        const double disparity = fb / z0 + error;
-        out[u] = disparity > 0.0 ? static_cast<float>(fb / disparity) : kNaN;
+        const double disparity = disparities[u] + error;
+        out[u] = disparity > 0.0 ? static_cast<float>(fb) / static_cast<float>(disparity) : kNaN;
       }
     }
     return depth;
   }
 
-  /// Pixels next to a depth step larger than `jump` (or next to a pixel without depth): each
+  /// Pixels next to a depth step larger than `jump` (or next to a pixel without depth; NaN fails
+  /// every comparison): each
   /// pixel is compared with its right, lower and two lower diagonal neighbours, and both pixels of
   /// a step are marked.
   static std::vector<std::uint8_t> DepthEdges(const cv::Mat& exact, double jump) {
@@ -509,9 +522,8 @@ class FrameRenderer {
     const int h = exact.rows;
     std::vector<std::uint8_t> edge(static_cast<std::size_t>(w) * h, 0);
     const auto index = [w](int u, int v) { return static_cast<std::size_t>(v) * w + u; };
-    const auto step = [jump](float a, float b) {
-      return std::isnan(a) != std::isnan(b) || std::abs(a - b) > jump;
-    };
+    const auto limit = static_cast<float>(jump);
+    const auto step = [limit](float a, float b) { return !(std::abs(a - b) <= limit); };
     for (int v = 0; v < h; ++v) {
       const auto* row = exact.ptr<float>(v);
       const float* below = v + 1 < h ? exact.ptr<float>(v + 1) : nullptr;

@@ -42,8 +42,9 @@ cv::Mat DepthToMillimetres(const cv::Mat& metres) {
     const auto* in = metres.ptr<float>(v);
     auto* out = millimetres.ptr<std::uint16_t>(v);
     for (int u = 0; u < metres.cols; ++u) {
-      const double mm = std::round(static_cast<double>(in[u]) * 1000.0);
-      out[u] = std::isfinite(mm) && mm >= 1.0 && mm <= 65535.0 ? static_cast<std::uint16_t>(mm) : 0;
+      const double mm = static_cast<double>(in[u]) * 1000.0;
+      // Rounded to the nearest millimetre (half to even, as lrint does in the default mode).
+      out[u] = mm >= 0.5 && mm < 65535.5 ? static_cast<std::uint16_t>(std::lrint(mm)) : 0;
     }
   }
   return millimetres;
