@@ -12,12 +12,14 @@ constexpr std::array<std::string_view, kNumAxes> kAxisNames = {"slew",      "boo
                                                                "telescope", "rotator", "grapple"};
 
 void PutAxes(std::span<std::uint16_t> registers, std::size_t at, const AxisValues& values) {
-  for (int i = 0; i < kNumAxes; ++i) PutFloat(registers, at + 2 * i, static_cast<float>(values[i]));
+  for (std::size_t i = 0; i < kNumAxes; ++i) {
+    PutFloat(registers, at + 2 * i, static_cast<float>(values[i]));
+  }
 }
 
 AxisValues GetAxes(std::span<const std::uint16_t> registers, std::size_t at) {
   AxisValues values{};
-  for (int i = 0; i < kNumAxes; ++i) values[i] = GetFloat(registers, at + 2 * i);
+  for (std::size_t i = 0; i < kNumAxes; ++i) values[i] = GetFloat(registers, at + 2 * i);
   return values;
 }
 

@@ -106,13 +106,14 @@ TEST_F(PlcLinkTest, OutOfLimitSetpointsAreRefusedBeforeSending) {
   const AxisValues before = client_->target();
   AxisValues bad = testing::StartPose();
   bad[1] = 80 * kDeg;  // boom limit 65°
+  std::string message = "(no exception)";
   try {
     client_->SetTarget(bad);
-    FAIL() << "no exception";
   } catch (const std::invalid_argument& e) {
-    EXPECT_THAT(e.what(), HasSubstr("boom"));
-    EXPECT_THAT(e.what(), HasSubstr("nothing was sent"));
+    message = e.what();
   }
+  EXPECT_THAT(message, HasSubstr("boom"));
+  EXPECT_THAT(message, HasSubstr("nothing was sent"));
   EXPECT_EQ(client_->target(), before);
   const std::uint64_t cycle = client_->stats().cycles;
   ASSERT_TRUE(cranepick::testing::WaitFor([&] { return client_->stats().cycles > cycle + 5; }, 2s));
