@@ -31,6 +31,8 @@ from .network import SEG_STRIDE, build_network
 
 OPSET = 11
 PARITY_TOLERANCE = 1e-4
+# With --allow-relative-parity an export may differ by up to 1e-4 x this (mask logits are O(10)).
+RELATIVE_SCALE_CAP = 10.0
 
 
 class TrunkGraph(nn.Module):
@@ -209,8 +211,8 @@ def write_model_card(path: str, manifest: dict, notes: str = "") -> None:
         "## Training",
         "",
     ]
-    for key in ("command", "train_data", "train_seed", "train_scenes", "iterations", "batch_size", "seconds",
-                "images_per_s", "machine"):
+    for key in ("state", "command", "train_data", "train_scenes", "iterations", "of_iterations", "batch_size",
+                "seconds", "images_per_s", "checkpoint"):
         if key in tr:
             lines.append(f"- {key}: `{tr[key]}`" if key == "command" else f"- {key}: {tr[key]}")
     if not tr:
@@ -231,13 +233,16 @@ def write_model_card(path: str, manifest: dict, notes: str = "") -> None:
 
 
 def export_model(net, out_dir: str, *, training: dict | None = None, metrics: dict | None = None,
-                 notes: str = "", extra_state: dict | None = None) -> dict:
+                 notes: str = "", extra_state: dict | None = None, allow_relative: bool = False) -> dict:
     """Writes the whole artefact to ``out_dir``; returns the manifest. Raises RuntimeError on parity failure."""
     graphs = export_graphs(net)
     parity = parity_check(net, graphs)
     worst = max(parity.values())
     if worst > PARITY_TOLERANCE:
-        raise RuntimeError(f"OpenCV DNN differs from PyTorch by {worst:.3g} (> {PARITY_TOLERANCE}): {parity}")
+        if not allow_relative or worst > PARITY_TOLERANCE * RELATIVE_SCALE_CAP:
+            raise RuntimeError(f"OpenCV DNN differs from PyTorch by {worst:.3g} (> {PARITY_TOLERANCE}): {parity}")
+        print(f"export: WARNING: OpenCV DNN differs from PyTorch by {worst:.3g} (> {PARITY_TOLERANCE} absolute); "
+              f"written because --allow-relative-parity was given", file=sys.stderr)
     os.makedirs(out_dir, exist_ok=True)
     for name, blob in graphs.items():
         with open(os.path.join(out_dir, name), "wb") as f:
@@ -260,7 +265,10 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="weights", help="parent folder of <name>/ (default: weights)")
     parser.add_argument("--eval-data", help="dataset folder to evaluate the exported graphs on (recorded in the card)")
     parser.add_argument("--eval-split", default="validation_0")
+    parser.add_argument("--eval-limit", type=int, help="evaluate only the first N images of --eval-data")
     parser.add_argument("--card-notes", help="text file appended to MODEL_CARD.md under Notes")
+    parser.add_argument("--allow-relative-parity", action="store_true",
+                        help="write graphs differing from PyTorch by up to 1e-3 (instead of 1e-4), with a warning")
     args = parser.parse_args(argv)
     torch.set_num_threads(2)
     try:
@@ -279,18 +287,28 @@ def main(argv=None) -> int:
         except OSError as e:
             print(f"export: cannot read --card-notes: {e}", file=sys.stderr)
             return 2
-    training = state.get("training", {})
+    training = dict(state.get("training", {}))
+    if not training and "iteration" in state:  # an intermediate training checkpoint
+        bs = net.cfg["train"]["batch_size"]
+        training = {"iterations": state["iteration"], "of_iterations": net.cfg["train"]["iterations"],
+                    "seconds": round(state["seconds"], 1), "batch_size": bs,
+                    "images_per_s": round(state["iteration"] * bs / max(state["seconds"], 1e-9), 3),
+                    "state": "intermediate checkpoint of a run still in progress"}
+    training.setdefault("checkpoint", os.path.abspath(args.checkpoint))
     t0 = time.time()
-    manifest = export_model(net, out_dir, training=training, notes=notes)
+    manifest = export_model(net, out_dir, training=training, notes=notes, allow_relative=args.allow_relative_parity)
     print(f"export: wrote {out_dir} in {time.time() - t0:.1f} s; parity max diff {max(manifest['parity'].values()):.2e}")
     if args.eval_data:
         from .evaluate import evaluate_weights
 
-        summary = evaluate_weights(out_dir, args.eval_data, args.eval_split)
+        summary = evaluate_weights(out_dir, args.eval_data, args.eval_split, limit=args.eval_limit)
         manifest["metrics"] = dict(summary, data=os.path.abspath(args.eval_data), split=args.eval_split)
         with open(os.path.join(out_dir, "manifest.json"), "w", encoding="utf-8") as f:
             json.dump(manifest, f, indent=1)
         write_model_card(os.path.join(out_dir, "MODEL_CARD.md"), manifest, notes)
+        from .metrics import format_line
+
+        print(format_line(summary))
     return 0
 
 

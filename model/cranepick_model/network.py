@@ -68,7 +68,7 @@ class CranePickNet(nn.Module):
         """Mask logits (P, 1, h, w) for point proposals (P, 2) in input pixels on images ``batch_index``."""
         maps = coordconv.maps_from_config_torch(depth_feat, points_xy, batch_index, self.cfg["instance"], SEG_STRIDE)
         desc = point_descriptors(seg_features, points_xy, batch_index, SEG_STRIDE)
-        return self.instance_head(seg_features[batch_index], maps, desc)
+        return self.instance_head.forward_shared(seg_features, batch_index, maps, desc)
 
     def losses(self, batch: dict) -> dict:
         """The loss terms and their weighted ``total`` for a collated training batch (see data.collate)."""

@@ -114,8 +114,21 @@ class InstanceHead(nn.Module):
 
     def forward(self, seg_features, coord_maps, descriptor):
         x = torch.cat([seg_features, coord_maps], dim=1) if self.coord_channels else seg_features
-        x = self.convs(self.reduce(x))
-        x = self.adain(x, descriptor)
+        return self._tail(self.reduce(x), descriptor)
+
+    def forward_shared(self, seg_features, batch_index, coord_maps, descriptor):
+        """Same as ``forward(seg_features[batch_index], coord_maps, descriptor)`` for P proposals on
+        B images (seg_features (B, Cs, h, w)), but the 1x1 reduction of the segmentation features runs
+        once per image: the 1x1 conv of a concatenation is the sum of 1x1 convs of its parts."""
+        cs = seg_features.shape[1]
+        weight = self.reduce.weight
+        x = F.conv2d(seg_features, weight[:, :cs], self.reduce.bias)[batch_index]
+        if self.coord_channels:
+            x = x + F.conv2d(coord_maps, weight[:, cs:])
+        return self._tail(x, descriptor)
+
+    def _tail(self, x, descriptor):
+        x = self.adain(self.convs(x), descriptor)
         return self.logits(self.post(x))
 
 

@@ -132,6 +132,9 @@ class Trainer:
         self.iteration = state["iteration"]
         self.seconds = state["seconds"]
         self.records = state["records"]
+        # the log may run ahead of the checkpoint: keep it consistent with the state resumed from
+        with open(os.path.join(self.out_dir, "losses.jsonl"), "w", encoding="utf-8") as f:
+            f.writelines(json.dumps(r) + "\n" for r in self.records)
         return True
 
     def _log(self, text: str) -> None:

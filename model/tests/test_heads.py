@@ -70,6 +70,15 @@ def test_segmentation_heads_shapes():
     assert logits.shape == (3, 1, 16, 24)
 
 
+@pytest.mark.parametrize("coord_channels", [0, 4])
+def test_instance_head_shared_reduction_equals_concatenation(coord_channels):
+    head = InstanceHead(24, coord_channels, 12, 10, 8).eval()
+    seg, idx = torch.randn(2, 24, 8, 10), torch.tensor([1, 0, 1])
+    maps, desc = torch.rand(3, coord_channels, 8, 10), torch.randn(3, 24, 1, 1)
+    torch.testing.assert_close(head.forward_shared(seg, idx, maps, desc), head(seg[idx], maps, desc),
+                               atol=1e-5, rtol=1e-5)
+
+
 def test_instance_head_without_coordconv():
     head = InstanceHead(24, 0, 12, 10, 8)
     assert head(torch.randn(1, 24, 8, 8), torch.zeros(1, 0, 8, 8), torch.randn(1, 24, 1, 1)).shape == (1, 1, 8, 8)
