@@ -78,25 +78,6 @@ JointVector FromKdl(const KDL::JntArray& kdl) {
   return q;
 }
 
-JointVector RandomConfiguration(const CraneModel& model, std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  JointVector q;
-  for (int i = 0; i < kNumJoints; ++i) {
-    q[i] = model.limits[i].min + unit(rng) * (model.limits[i].max - model.limits[i].min);
-  }
-  return q;
-}
-
-/// Range-normalised distance between two configurations.
-double NormalisedDistance(const CraneModel& model, const JointVector& a, const JointVector& b) {
-  double sum = 0.0;
-  for (int i = 0; i < kNumJoints; ++i) {
-    const double d = (a[i] - b[i]) / (model.limits[i].max - model.limits[i].min);
-    sum += d * d;
-  }
-  return std::sqrt(sum);
-}
-
 double Percentile(std::vector<double> values, double p) {
   if (values.empty()) return 0.0;
   std::sort(values.begin(), values.end());
@@ -157,10 +138,10 @@ int main(int argc, char** argv) {
     double max_position_error = 0.0;
     double max_yaw_error = 0.0;
     for (int n = 0; n < targets; ++n) {
-      const JointVector q_true = RandomConfiguration(model, rng);
-      JointVector q_seed = RandomConfiguration(model, rng);
-      while (NormalisedDistance(model, q_true, q_seed) < min_seed_distance) {
-        q_seed = RandomConfiguration(model, rng);
+      const JointVector q_true = model.RandomConfiguration(rng);
+      JointVector q_seed = model.RandomConfiguration(rng);
+      while (model.NormalisedDistance(q_true, q_seed) < min_seed_distance) {
+        q_seed = model.RandomConfiguration(rng);
       }
       const GrapplePose pose = ComputeGrapplePose(model, q_true);
       const IkTarget target{pose.p_WG, pose.yaw};

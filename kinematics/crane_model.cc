@@ -131,6 +131,23 @@ bool CraneModel::WithinLimits(const JointVector& q, double slack) const {
   return true;
 }
 
+JointVector CraneModel::RandomConfiguration(std::mt19937_64& rng) const {
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  JointVector q;
+  for (int i = 0; i < kNumJoints; ++i)
+    q[i] = limits[i].min + unit(rng) * (limits[i].max - limits[i].min);
+  return q;
+}
+
+double CraneModel::NormalisedDistance(const JointVector& a, const JointVector& b) const {
+  double sum = 0.0;
+  for (int i = 0; i < kNumJoints; ++i) {
+    const double d = (a[i] - b[i]) / (limits[i].max - limits[i].min);
+    sum += d * d;
+  }
+  return std::sqrt(sum);
+}
+
 CraneModel ParseCraneModel(const ConfigNode& root) {
   // `hydraulics` belongs to the PLC emulator (plc/emulator/emulator_config.h).
   root.ExpectOnlyKeys({"name", "geometry", "joints", "grapple", "cylinders", "ik", "hydraulics"});

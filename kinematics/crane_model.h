@@ -7,6 +7,7 @@
 
 #include <array>
 #include <filesystem>
+#include <random>
 #include <string>
 #include <string_view>
 
@@ -86,6 +87,10 @@ struct CraneModel {
   JointVector UpperLimits() const;
   /// True when every joint of q lies inside its limits (with `slack` in joint units).
   bool WithinLimits(const JointVector& q, double slack = 0.0) const;
+  /// A configuration drawn uniformly inside the joint limits.
+  JointVector RandomConfiguration(std::mt19937_64& rng) const;
+  /// Euclidean distance between two configurations with each joint scaled by its range.
+  double NormalisedDistance(const JointVector& a, const JointVector& b) const;
 };
 
 /// Loads and validates a crane model; throws ConfigError naming file, key and problem.

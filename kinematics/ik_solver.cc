@@ -216,7 +216,6 @@ IkResult IkSolver::Solve(const IkTarget& target, const JointVector& seed,
 
   // Restarts are pseudo-random but reproducible: the same call gives the same answer.
   std::mt19937_64 rng(0x63726e70);  // "crnp"
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
 
   IkResult result;
   result.q = seed_in_limits;
@@ -240,11 +239,8 @@ IkResult IkSolver::Solve(const IkTarget& target, const JointVector& seed,
 
   std::vector<double> x(kN);
   while (result.attempts < settings.max_attempts && Clock::now() < deadline) {
-    JointVector start = seed_in_limits;
-    if (result.attempts > 0) {
-      for (int i = 0; i < kNumJoints; ++i) start[i] = lower[i] + unit(rng) * (upper[i] - lower[i]);
-    }
-    start = AimStart(model_, target, start);
+    const JointVector start = AimStart(
+        model_, target, result.attempts == 0 ? seed_in_limits : model_.RandomConfiguration(rng));
     ++result.attempts;
 
     Eigen::Map<JointVector> start_x(x.data());

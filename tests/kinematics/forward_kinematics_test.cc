@@ -91,7 +91,7 @@ TEST_F(ForwardKinematicsTest, JawTipsOnTheirCircles) {
 TEST_F(ForwardKinematicsTest, JacobianMatchesFiniteDifferences) {
   std::mt19937_64 rng(42);
   for (int n = 0; n < 500; ++n) {
-    const JointVector q = testing::RandomConfiguration(model_, rng);
+    const JointVector q = model_.RandomConfiguration(rng);
     const TaskJacobian analytic = ComputeTaskJacobian(model_, q);
     for (int j = 0; j < kNumJoints; ++j) {
       const double h = 1e-6;

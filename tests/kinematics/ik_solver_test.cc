@@ -20,15 +20,6 @@ using namespace std::chrono_literals;
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-double NormalisedDistance(const CraneModel& model, const JointVector& a, const JointVector& b) {
-  double sum = 0.0;
-  for (int i = 0; i < kNumJoints; ++i) {
-    const double d = (a[i] - b[i]) / (model.limits[i].max - model.limits[i].min);
-    sum += d * d;
-  }
-  return std::sqrt(sum);
-}
-
 double SeedCost(const CraneModel& model, const JointVector& q, const JointVector& seed) {
   const JointVector d = q - seed;
   return d.dot(model.ik.redundancy_weights.cwiseProduct(d));
@@ -51,10 +42,10 @@ TEST_F(IkSolverTest, RoundTripsTenThousandRandomConfigurationsFromFarSeeds) {
   double max_position_error = 0.0;
   double max_yaw_error = 0.0;
   for (int n = 0; n < kTargets; ++n) {
-    const JointVector q_true = testing::RandomConfiguration(model_, rng);
-    JointVector seed = testing::RandomConfiguration(model_, rng);
-    while (NormalisedDistance(model_, q_true, seed) < 0.5) {
-      seed = testing::RandomConfiguration(model_, rng);
+    const JointVector q_true = model_.RandomConfiguration(rng);
+    JointVector seed = model_.RandomConfiguration(rng);
+    while (model_.NormalisedDistance(q_true, seed) < 0.5) {
+      seed = model_.RandomConfiguration(rng);
     }
     const GrapplePose pose = ComputeGrapplePose(model_, q_true);
     const IkResult result = solver_.Solve({pose.p_WG, pose.yaw}, seed, kAmpleBudget);
@@ -119,7 +110,7 @@ TEST_F(IkSolverTest, UnreachableResidualIsTheNearestReachablePoint) {
 TEST_F(IkSolverTest, StaysAtTheSeedWhenTheSeedAlreadySolves) {
   std::mt19937_64 rng(3);
   for (int n = 0; n < 200; ++n) {
-    const JointVector q = testing::RandomConfiguration(model_, rng);
+    const JointVector q = model_.RandomConfiguration(rng);
     const GrapplePose pose = ComputeGrapplePose(model_, q);
     const IkResult result = solver_.Solve({pose.p_WG, pose.yaw}, q, kAmpleBudget);
     ASSERT_EQ(result.status, IkStatus::kSolved);
@@ -135,7 +126,7 @@ TEST_F(IkSolverTest, ResolvesTheRedundancyNearTheSeed) {
   int closer = 0;
   constexpr int kTrials = 300;
   for (int n = 0; n < kTrials; ++n) {
-    const JointVector q_true = testing::RandomConfiguration(model_, rng);
+    const JointVector q_true = model_.RandomConfiguration(rng);
     JointVector seed = q_true;
     for (int i = 0; i < kNumJoints; ++i) {
       seed[i] = model_.limits[i].Clamp(q_true[i] +

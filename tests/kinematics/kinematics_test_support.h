@@ -1,6 +1,5 @@
 #pragma once
 
-#include <random>
 #include <string>
 
 #include "kinematics/crane_model.h"
@@ -22,16 +21,6 @@ inline std::string EditedCraneYaml(const std::string& from, const std::string& t
     throw std::runtime_error("crane.yaml does not contain '" + from + "' exactly once");
   }
   return text.replace(at, from.size(), to);
-}
-
-/// A configuration drawn uniformly inside the joint limits.
-inline JointVector RandomConfiguration(const CraneModel& model, std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  JointVector q;
-  for (int i = 0; i < kNumJoints; ++i) {
-    q[i] = model.limits[i].min + unit(rng) * (model.limits[i].max - model.limits[i].min);
-  }
-  return q;
 }
 
 }  // namespace cranepick::kinematics::testing
