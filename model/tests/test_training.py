@@ -20,14 +20,14 @@ def _no_aug(cfg):
 
 def test_tiny_model_overfits_a_few_scenes(tiny_cfg):
     """Total loss (mean of the last 10 iterations) falls at least 4x below the first iteration's
-    within 200 iterations on 4 synthetic scenes, in well under two minutes."""
+    within 200 iterations on 4 synthetic scenes. About 50 s on a quiet 2-core machine; the time is
+    printed, not asserted (timings belong to benchmarks, and CI machines are shared)."""
     cfg = _no_aug(tiny_cfg)
     trainer = train.Trainer(cfg, tiny_scenes(4, seed=2), None, progress=False)
     t0 = time.time()
     first = trainer.step()["total"]
     last = [trainer.step()["total"] for _ in range(199)][-10:]
-    seconds = time.time() - t0
-    assert seconds < 120, f"overfitting took {seconds:.0f} s"
+    print(f"overfit: 200 iterations in {time.time() - t0:.0f} s")
     assert first / np.mean(last) >= OVERFIT_FACTOR, (first, last)
 
 
