@@ -8,6 +8,7 @@
 #include <string>
 
 #include "sim/geometry.h"
+#include "sim/random.h"
 
 namespace cranepick::sim {
 

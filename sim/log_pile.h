@@ -27,7 +27,6 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
-#include "sim/random.h"
 #include "sim/scene.h"
 
 namespace cranepick::sim {
