@@ -331,6 +331,7 @@ struct Client::Impl {
   bool in_flight = false;
   bool first_read_done = false;
   bool ever_connected = false;
+  bool started = false;  // Configure() was called (it runs once per client)
   std::uint64_t stats_reconnects = 0;
   std::function<void(std::chrono::nanoseconds)> observer;
 
@@ -359,7 +360,8 @@ Client::Client(ClientOptions options) : impl_(std::make_unique<Impl>(std::move(o
 Client::~Client() { Shutdown(); }
 
 std::string Client::Configure(std::chrono::milliseconds timeout) {
-  if (impl_->thread.joinable()) throw std::logic_error("PLC client is already configured");
+  if (impl_->started) throw std::logic_error("PLC client: Configure() may be called only once");
+  impl_->started = true;
   impl_->thread = std::thread([this] { impl_->io.run(); });
   asio::post(impl_->io, [this] { impl_->Connect(); });
   std::unique_lock lock(impl_->mutex);

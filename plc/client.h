@@ -80,7 +80,8 @@ class Client final {
   Client(const Client&) = delete;
   Client& operator=(const Client&) = delete;
 
-  /// Connects and starts the cycle (inactive). Returns an empty string on success, else why not.
+  /// Connects and starts the cycle (inactive). Returns an empty string on success, else why not
+  /// (the client is then shut down). Call once per Client; make a new one to start over.
   std::string Configure(std::chrono::milliseconds timeout = std::chrono::seconds(2));
   /// Clears latched PLC faults (reset pulse), sets the target to the measured position and
   /// enables the PLC; waits until the PLC reports enabled. Returns an empty string on success,
