@@ -3,6 +3,8 @@
 #include <cmath>
 #include <cstring>
 #include <numbers>
+#include <ostream>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -48,11 +50,13 @@ cv::Point PixelOf(const CameraModel& camera, const Eigen::Vector3d& p_W) {
 }
 
 struct Pose {
-  const char* what;
+  const char* name;  // the test's name suffix
   Eigen::Vector3d camera_rpy_deg;
   double yaw;
   double pitch;
 };
+
+void PrintTo(const Pose& pose, std::ostream* out) { *out << pose.name; }
 
 class KnownPose : public ::testing::TestWithParam<Pose> {};
 
@@ -69,9 +73,9 @@ TEST_P(KnownPose, DepthOnTheTopLineIsTheAnalyticDepthWithinOneMillimetre) {
     const double s = 0.01 * k;
     const Eigen::Vector3d top = log.p_W() + s * axis + log.radius * up;
     const cv::Point px = PixelOf(camera, top);
-    ASSERT_EQ(frame.instances.at<std::int32_t>(px), 1) << pose.what << " s=" << s;
+    ASSERT_EQ(frame.instances.at<std::int32_t>(px), 1) << pose.name << " s=" << s;
     EXPECT_NEAR(frame.depth_exact.at<float>(px), camera.DepthOf(top), 1e-3)
-        << pose.what << " s=" << s;
+        << pose.name << " s=" << s;
     ++checked;
   }
   EXPECT_GE(checked, 60);
@@ -85,14 +89,15 @@ TEST_P(KnownPose, MaskAreaIsTheAnalyticSilhouetteWithinTwoPercent) {
   const double pixels = cv::countNonZero(frame.instances == 1);
   const double analytic = AnalyticMaskArea(camera, log);
   EXPECT_GT(analytic, 3000.0);
-  EXPECT_NEAR(pixels / analytic, 1.0, 0.02) << pose.what;
+  EXPECT_NEAR(pixels / analytic, 1.0, 0.02) << pose.name;
 }
 
 INSTANTIATE_TEST_SUITE_P(
     Renderer, KnownPose,
-    ::testing::Values(Pose{"level log, camera straight down", {180, 0, -90}, 0.4, 0.0},
-                      Pose{"tilted log, camera straight down", {180, 0, -90}, -1.1, 0.35},
-                      Pose{"tilted log, tilted camera", {172, 6, -75}, 2.2, -0.25}));
+    ::testing::Values(Pose{"LevelLogCameraStraightDown", {180, 0, -90}, 0.4, 0.0},
+                      Pose{"TiltedLogCameraStraightDown", {180, 0, -90}, -1.1, 0.35},
+                      Pose{"TiltedLogTiltedCamera", {172, 6, -75}, 2.2, -0.25}),
+    [](const ::testing::TestParamInfo<Pose>& info) { return std::string(info.param.name); });
 
 TEST(Renderer, TheUpperOfTwoCrossingLogsOccludesTheLowerWhateverTheOrder) {
   const CameraModel camera = testing::ShippedCamera();
