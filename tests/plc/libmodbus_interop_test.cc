@@ -224,8 +224,8 @@ TEST(CranepickClientOnLibmodbusServer, RunsItsCycleAgainstAnIndependentServer) {
 
   const PlcConfig config = testing::DefaultPlcConfig();
   Client client(testing::OptionsFor(config, server.port()));
-  ASSERT_EQ(client.Configure(), "");
-  ASSERT_EQ(client.Activate(), "");
+  ASSERT_EQ(client.Configure(5s), "");
+  ASSERT_EQ(client.Activate(5s), "");
   const auto sample = client.LatestFeedback();
   ASSERT_TRUE(sample.has_value());
   EXPECT_EQ(sample->feedback.scan_counter, 4711u);

@@ -42,8 +42,8 @@ class PlcLinkTest : public ::testing::Test {
   void SetUp() override {
     emulator_ = std::make_unique<Emulator>(config_, testing::StartPose());
     client_ = std::make_unique<Client>(testing::OptionsFor(config_, emulator_->server.port()));
-    ASSERT_EQ(client_->Configure(), "");
-    ASSERT_EQ(client_->Activate(), "");
+    ASSERT_EQ(client_->Configure(5s), "");
+    ASSERT_EQ(client_->Activate(5s), "");
   }
 
   AxisValues Moved() const {

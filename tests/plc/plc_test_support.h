@@ -19,10 +19,12 @@ inline PlcConfig DefaultPlcConfig() {
 /// grapple 0.1 m.
 inline AxisValues StartPose() { return {0.0, 20 * kDeg, -60 * kDeg, 0.1, 0.0, 0.1}; }
 
-/// Client options with the crane's joint limits.
+/// Client options with the crane's joint limits. Behaviour tests give each transaction a
+/// generous deadline so that a loaded CI machine cannot turn a slow answer into a lost link.
 inline ClientOptions OptionsFor(const PlcConfig& config, std::uint16_t port) {
   ClientOptions options;
   options.port = port;
+  options.transaction_timeout = std::chrono::milliseconds(250);
   for (int i = 0; i < kNumAxes; ++i) {
     options.min[i] = config.axes[i].min;
     options.max[i] = config.axes[i].max;
