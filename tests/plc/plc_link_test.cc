@@ -87,8 +87,11 @@ TEST_F(PlcLinkTest, RecordedReferenceRampsLinearly) {
     }
     std::this_thread::sleep_for(2ms);
   }
-  // Samples strictly inside the ramp lie on one line of slope rate·dt per scan.
-  const double start = testing::StartPose()[0];
+  // Samples strictly inside the ramp lie on one line of slope rate·dt per scan. The ramp starts
+  // from the reference at activation (the measured slew, noise included), which the first sample
+  // shows unless the ramp had already begun.
+  ASSERT_FALSE(ramp.empty());
+  const double start = ramp.front().second;
   std::vector<std::pair<std::uint32_t, double>> inside;
   for (const auto& s : ramp) {
     if (s.second > start + 1e-4 && s.second < target[0] - 1e-4) inside.push_back(s);
