@@ -100,7 +100,10 @@ struct Client::Impl {
                            connected = true;
                            backoff = options.reconnect_min;
                            first_read_done = false;
-                           if (ever_connected) ++stats_reconnects;
+                           if (ever_connected) {
+                             const std::lock_guard lock(mutex);
+                             ++stats.reconnects;
+                           }
                            ever_connected = true;
                            next_tick = SteadyClock::now();
                            Transaction();  // reads the position before anything is commanded
@@ -176,7 +179,13 @@ struct Client::Impl {
     sent = SteadyClock::now();
     deadline.expires_after(transaction_timeout);
     deadline.async_wait([this, e0 = epoch](const boost::system::error_code& e) {
-      if (!e && e0 == epoch && in_flight) LinkLost("PLC transaction timed out");
+      if (!e && e0 == epoch && in_flight) {
+        {
+          const std::lock_guard lock(mutex);
+          ++stats.timeouts;
+        }
+        LinkLost("PLC transaction timed out");
+      }
     });
     // The read is started together with the write: the answer can arrive before the write's
     // completion handler would otherwise have run.
@@ -281,7 +290,6 @@ struct Client::Impl {
     in_flight = false;
     {
       const std::lock_guard lock(mutex);
-      if (reason.find("timed out") != std::string::npos) ++stats.timeouts;
       link_reason = reason;
       if (!shutting_down) state = LinkState::kLinkLost;
       ++link_generation;
@@ -332,7 +340,6 @@ struct Client::Impl {
   bool first_read_done = false;
   bool ever_connected = false;
   bool started = false;  // Configure() was called (it runs once per client)
-  std::uint64_t stats_reconnects = 0;
   std::function<void(std::chrono::nanoseconds)> observer;
 
   // guarded by mutex
@@ -347,9 +354,7 @@ struct Client::Impl {
   AxisValues target{};
   AxisValues hold{};
   std::optional<FeedbackSample> latest;
-  struct {
-    std::uint64_t cycles = 0, missed = 0, timeouts = 0, exceptions = 0;
-  } stats;
+  ClientStats stats;
   std::uint64_t link_generation = 0;
   std::string link_reason;
   std::string last_exception;
@@ -469,13 +474,7 @@ LinkState Client::state() const {
 
 ClientStats Client::stats() const {
   const std::lock_guard lock(impl_->mutex);
-  ClientStats s;
-  s.cycles = impl_->stats.cycles;
-  s.missed = impl_->stats.missed;
-  s.timeouts = impl_->stats.timeouts;
-  s.exceptions = impl_->stats.exceptions;
-  s.reconnects = impl_->stats_reconnects;
-  return s;
+  return impl_->stats;
 }
 
 void Client::SetTransactionObserver(std::function<void(std::chrono::nanoseconds)> observer) {

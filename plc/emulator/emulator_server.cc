@@ -113,6 +113,7 @@ struct EmulatorServer::Impl {
         [this, &connections](const boost::system::error_code& error, tcp::socket socket) {
           if (error) return;  // acceptor closed
           auto session = std::make_shared<Session>(std::move(socket), core, next_id++, connections);
+          std::erase_if(sessions, [](const auto& weak) { return weak.expired(); });
           sessions.push_back(session);
           session->Start();
           Accept(connections);
