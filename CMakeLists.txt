@@ -19,9 +19,12 @@ include(cmake/CranepickTargets.cmake)
 
 enable_testing()
 
-add_subdirectory(common)
-add_subdirectory(kinematics)
-add_subdirectory(sim)
-add_subdirectory(plc)
+# Libraries first, in dependency order (idl, kinematics, plc and detection know nothing of each
+# other; service, sequencer and sim compose them), then benches and tests.
+foreach(module common idl kinematics plc detection service sequencer sim)
+  if(EXISTS ${PROJECT_SOURCE_DIR}/${module}/CMakeLists.txt)
+    add_subdirectory(${module})
+  endif()
+endforeach()
 add_subdirectory(bench)
 add_subdirectory(tests)

@@ -1,5 +1,6 @@
 # The shipped default model (model/weights/default): sized for the 2-core CPU of this project.
-# Every key not given here takes its value from cranepick_model/config.py DEFAULTS; see docs/model.md.
+# Trained in two stages: configs/default-stage1.yaml from scratch, then this config with --init-from
+# (docs/model.md). Every key not given here takes its value from cranepick_model/config.py DEFAULTS; see docs/model.md.
 name: default
 seed: 1
 input:
@@ -27,6 +28,11 @@ instance:
   reduce_channels: 32      # paper: 256
   channels: 32
   descriptor_channels: 32
+  # stage 2: the head's convs dilated so one decision spans a log (~67 px = 17 cells at stride 4);
+  # stage 1's receptive field of 9 cells gave masks over a third of the log
+  dilations: [1, 2, 4]
+  post_dilation: 2
+  adain_eps: 1.0e-3        # bounds AdaIN's gain on near-constant channels (OpenCV/PyTorch parity)
   proposals_per_image: 4   # paper: 9; 4 keeps a step near 2 s on 2 cores
 loss:
   lambda_grasp: 1.0
@@ -34,13 +40,13 @@ loss:
   lambda_inst: 0.7
 train:
   batch_size: 4
-  lr: 0.02
+  lr: 0.01                 # stage 2 (stage 1: 0.02)
   momentum: 0.9
   nesterov: true
   weight_decay: 0.0001
-  warmup_iters: 300
+  warmup_iters: 50         # stage 2 (stage 1: 300)
   schedule: cosine
-  iterations: 2000
+  iterations: 1000         # stage 2 (stage 1: 1330 of a 2000-iteration cosine)
   checkpoint_every: 100
   log_every: 10
   threads: 2

@@ -86,6 +86,9 @@ DEFAULTS: dict[str, Any] = {
         "reduce_channels": 32,
         "channels": 32,
         "descriptor_channels": 32,
+        "dilations": [1, 1, 1],
+        "post_dilation": 1,
+        "adain_eps": 1.0e-5,
         "proposals_per_image": 4,
         "max_masks_per_image": 40,
     },
@@ -227,8 +230,11 @@ def validate(cfg: dict, source: str = "<config>") -> dict:
     _require(0 <= ins["depth_min_m"] < ins["depth_max_m"], source, "instance.depth_max_m",
              "must exceed instance.depth_min_m (working depth range)", ins["depth_max_m"])
     for key in ("reduce_channels", "channels", "descriptor_channels", "proposals_per_image",
-                "max_masks_per_image"):
+                "max_masks_per_image", "post_dilation"):
         _require(ins[key] >= 1, source, f"instance.{key}", "must be at least 1", ins[key])
+    _require(len(ins["dilations"]) == 3 and all(isinstance(v, int) and 1 <= v <= 8 for v in ins["dilations"]),
+             source, "instance.dilations", "must be three integers in 1..8 (one per 3x3 conv)", ins["dilations"])
+    _require(0 < ins["adain_eps"] <= 1, source, "instance.adain_eps", "must be in (0, 1]", ins["adain_eps"])
     for key in ("lambda_grasp", "lambda_sem", "lambda_inst", "focal_gamma", "smooth_l1_beta"):
         _require(loss[key] >= 0, source, f"loss.{key}", "must not be negative", loss[key])
     _require(0 < loss["sem_hard_fraction"] <= 1, source, "loss.sem_hard_fraction", "must be in (0, 1]",

@@ -110,6 +110,8 @@ def build_network(cfg: dict) -> CranePickNet:
                                         seg["dilation"])
     semantic_head = SemanticHead(seg_backbone.out_channels)
     instance_head = InstanceHead(seg_backbone.out_channels, coordconv.num_channels(ins["coordconv"]),
-                                 ins["reduce_channels"], ins["channels"], ins["descriptor_channels"])
+                                 ins["reduce_channels"], ins["channels"], ins["descriptor_channels"],
+                                 dilations=ins["dilations"], post_dilation=ins["post_dilation"],
+                                 adain_eps=ins["adain_eps"])
     return CranePickNet(cfg, backbone=backbone, rpn_head=rpn_head, grasp_head=grasp_head,
                         seg_backbone=seg_backbone, semantic_head=semantic_head, instance_head=instance_head)

@@ -102,14 +102,18 @@ class InstanceHead(nn.Module):
     """AdaptIS-style instance selection head with depth-aware CoordConv maps (paper §4.2.3)."""
 
     def __init__(self, seg_channels: int, coord_channels: int, reduce_channels: int, channels: int,
-                 descriptor_channels: int):
+                 descriptor_channels: int, dilations=(1, 1, 1), post_dilation: int = 1, adain_eps: float = 1e-5):
+        """``dilations`` of the three convs before AdaIN and ``post_dilation`` of the one after it widen
+        the receptive field along a log (weights keep their shapes, so a checkpoint trained with other
+        dilations loads); ``adain_eps`` bounds how much AdaIN amplifies a nearly constant channel."""
         super().__init__()
         self.coord_channels = coord_channels
         self.reduce = nn.Conv2d(seg_channels + coord_channels, reduce_channels, 1)
-        self.convs = nn.Sequential(conv_relu_bn(reduce_channels, channels), conv_relu_bn(channels, channels),
-                                   conv_relu_bn(channels, channels))
-        self.adain = AdaIN(channels, seg_channels, descriptor_channels)
-        self.post = conv_relu_bn(channels, channels)
+        d1, d2, d3 = dilations
+        self.convs = nn.Sequential(conv_relu_bn(reduce_channels, channels, d1), conv_relu_bn(channels, channels, d2),
+                                   conv_relu_bn(channels, channels, d3))
+        self.adain = AdaIN(channels, seg_channels, descriptor_channels, eps=adain_eps)
+        self.post = conv_relu_bn(channels, channels, post_dilation)
         self.logits = nn.Conv2d(channels, 1, 1)
 
     def forward(self, seg_features, coord_maps, descriptor):

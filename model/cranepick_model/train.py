@@ -230,6 +230,9 @@ def main(argv=None) -> int:
     parser.add_argument("--out", required=True, help="run folder for checkpoints, log and plot")
     parser.add_argument("--iterations", type=int, help="overrides train.iterations")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt if present")
+    parser.add_argument("--init-from", metavar="CHECKPOINT",
+                        help="start from these network weights (a checkpoint.pt or model.pt whose tensors have "
+                             "this config's shapes) with a fresh optimiser and schedule: fine-tuning")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     try:
@@ -263,6 +266,16 @@ def main(argv=None) -> int:
             print("train: --resume: the checkpoint's network config differs from --config", file=sys.stderr)
             return 2
         trainer._log(f"resumed at iteration {trainer.iteration}")
+    elif args.init_from:
+        try:
+            state = torch.load(args.init_from, map_location="cpu")
+            trainer.net.load_state_dict(state["model"] if "model" in state else state)
+        except (OSError, RuntimeError, KeyError) as e:
+            print(f"train: --init-from {args.init_from!r}: cannot load its weights into this config: {e}",
+                  file=sys.stderr)
+            return 2
+        trainer._log(f"start: {len(dataset)} items from {cfg['train']['data']} split {cfg['train']['split']}, "
+                     f"weights from {args.init_from}")
     else:
         trainer._log(f"start: {len(dataset)} items from {cfg['train']['data']} split {cfg['train']['split']}")
     config_mod.dump(cfg, os.path.join(args.out, "config.yaml"))
