@@ -1,0 +1,9 @@
+# The C++ inference pipeline (DESIGN.md §3 "Model artefact"): OpenCV DNN on the three exported
+# graphs, with the pre- and post-processing of model/cranepick_model/runtime.py.
+add_library(cranepick_detection
+  pipeline.cc)
+cranepick_target(cranepick_detection)
+target_include_directories(cranepick_detection PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(cranepick_detection
+  PUBLIC Eigen3::Eigen opencv_core
+  PRIVATE opencv_imgproc opencv_dnn nlohmann_json::nlohmann_json)
