@@ -16,6 +16,7 @@ target_link_libraries(cranepick_datasets
 add_library(cranepick_sim
   camera.cc
   dataset_writer.cc
+  experiment.cc
   geometry.cc
   grasp_labels.cc
   log_pile.cc

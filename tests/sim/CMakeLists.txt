@@ -2,6 +2,7 @@ cranepick_gtest(sim_test
   SOURCES
     camera_test.cc
     dataset_writer_test.cc
+    experiment_test.cc
     datasets_test.cc
     geometry_test.cc
     grasp_labels_test.cc

@@ -1,0 +1,93 @@
+#pragma once
+
+/// @file
+/// The bookkeeping of the closed-loop experiment (`crane-sim run`), as the paper's Table 3 counts
+/// it: every grasp attempt is a success or one failure class, per run and in total, and the report
+/// folder that shows them. No processes and no I/O other than the report files live here.
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace cranepick::sim {
+
+/// What the world said about one grasp attempt: the grapple closing at a commanded pick.
+struct AttemptRecord {
+  int run = 0;      ///< run index, from 0
+  int attempt = 0;  ///< attempt number within its run, from 1
+  /// The world's verdict on the executed grasp: "held" when a log was held, else the reason
+  /// (e.g. "off_axis", "angle", "jaws_on_other_log"; docs/sim.md lists them).
+  std::string actual_outcome;
+  /// The verdict the commanded grasp would have had with perfect positioning.
+  std::string commanded_outcome;
+  /// Whether a released log came to rest inside the container; empty when nothing was released
+  /// (no log held, or the run ended before the release).
+  std::optional<bool> delivered;
+  double cycle_time_s = 0.0;  ///< simulated time from the detection request to the next park, s
+  std::string overlay;        ///< overlay picture of the detection, relative to the report folder
+};
+
+/// The classes of Table 3.
+enum class AttemptClass {
+  kSuccess,              ///< the log was held and landed in the container
+  kInaccurateDetection,  ///< the commanded grasp would have failed even with perfect positioning
+  kPhysicalFailure,      ///< the commanded grasp would have succeeded; the executed one failed
+};
+
+/// The verdict string of a successful grasp in AttemptRecord.
+inline constexpr const char* kHeld = "held";
+
+/// Classifies one attempt. A held log that is dropped outside the container is a physical
+/// failure when the commanded grasp was good, else an inaccurate detection.
+AttemptClass Classify(const AttemptRecord& attempt);
+
+/// Why a run ended, as the sequencer reports it.
+struct RunEnd {
+  std::string reason;  ///< "no_grasp", "attempt_limit", "fault: …", "timeout"
+  int logs_left = 0;   ///< logs still in the pile when it ended
+};
+
+/// Table 3's row for a set of attempts.
+struct TableRow {
+  int attempts = 0;
+  int inaccurate_detection = 0;
+  int physical_failure = 0;
+  int successes = 0;
+  int logs_left = 0;
+  /// successes / attempts; 0 when there were no attempts.
+  double success_rate() const;
+};
+
+/// One run's attempts and end.
+struct RunRecord {
+  int run = 0;
+  int seed = 0;
+  int logs = 0;  ///< logs in the pile at the start
+  std::vector<AttemptRecord> attempts;
+  RunEnd end;
+};
+
+/// Table 3's row for one run.
+TableRow Tally(const RunRecord& run);
+
+/// Table 3's row over all runs (logs_left summed).
+TableRow Tally(const std::vector<RunRecord>& runs);
+
+/// The line `crane-sim run` ends with:
+/// `crane-sim: runs=N attempts=A inaccurate_detection=I physical_failure=P success_rate=R
+/// logs_left=L` with R to four decimals.
+std::string SummaryLine(const std::vector<RunRecord>& runs);
+
+/// Writes `report.md` (the command, per-run rows and the total as Table 3, every attempt with its
+/// verdicts and overlay) and `outcomes.svg` (outcomes and cycle times per run) into `folder`, which
+/// must exist. Each file is written to a temporary name and renamed, so a report is never half
+/// written. Throws std::runtime_error naming the file when writing fails.
+void WriteReport(const std::filesystem::path& folder, const std::string& command,
+                 const std::vector<RunRecord>& runs);
+
+/// The SVG chart of `WriteReport`: per run a stacked bar of attempts by class and the cycle time
+/// of each attempt as a dot on a second axis.
+std::string OutcomeChartSvg(const std::vector<RunRecord>& runs);
+
+}  // namespace cranepick::sim

@@ -1,0 +1,119 @@
+#include "sim/experiment.h"
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+#include "tests/test_support.h"
+
+namespace cranepick::sim {
+namespace {
+
+AttemptRecord Attempt(int number, const std::string& actual, const std::string& commanded,
+                      std::optional<bool> delivered, double cycle_s = 40.0) {
+  AttemptRecord a;
+  a.attempt = number;
+  a.actual_outcome = actual;
+  a.commanded_outcome = commanded;
+  a.delivered = delivered;
+  a.cycle_time_s = cycle_s;
+  return a;
+}
+
+TEST(ExperimentTest, HeldAndDeliveredIsSuccess) {
+  EXPECT_EQ(Classify(Attempt(1, kHeld, kHeld, true)), AttemptClass::kSuccess);
+  // A lucky grasp: the executed one held although the commanded one would not have.
+  EXPECT_EQ(Classify(Attempt(1, kHeld, "off_axis", true)), AttemptClass::kSuccess);
+}
+
+TEST(ExperimentTest, FailureWithAGoodCommandIsPhysical) {
+  EXPECT_EQ(Classify(Attempt(1, "angle", kHeld, std::nullopt)), AttemptClass::kPhysicalFailure);
+  // Held, but it landed outside the container.
+  EXPECT_EQ(Classify(Attempt(1, kHeld, kHeld, false)), AttemptClass::kPhysicalFailure);
+}
+
+TEST(ExperimentTest, FailureWithABadCommandIsInaccurateDetection) {
+  EXPECT_EQ(Classify(Attempt(1, "jaws_on_other_log", "jaws_on_other_log", std::nullopt)),
+            AttemptClass::kInaccurateDetection);
+  EXPECT_EQ(Classify(Attempt(1, kHeld, "slip", false)), AttemptClass::kInaccurateDetection);
+  // Held but the run ended before the release: not a success.
+  EXPECT_EQ(Classify(Attempt(1, kHeld, kHeld, std::nullopt)), AttemptClass::kPhysicalFailure);
+}
+
+std::vector<RunRecord> TwoRuns() {
+  RunRecord first;
+  first.run = 0;
+  first.seed = 11;
+  first.logs = 3;
+  first.attempts = {Attempt(1, kHeld, kHeld, true), Attempt(2, "angle", "angle", std::nullopt),
+                    Attempt(3, kHeld, kHeld, true), Attempt(4, kHeld, kHeld, true)};
+  first.end = {"no_grasp", 0};
+  RunRecord second;
+  second.run = 1;
+  second.seed = 12;
+  second.logs = 2;
+  second.attempts = {Attempt(1, "off_axis", kHeld, std::nullopt), Attempt(2, kHeld, kHeld, true)};
+  second.end = {"no_grasp", 1};
+  return {first, second};
+}
+
+TEST(ExperimentTest, TalliesPerRunAndInTotal) {
+  const std::vector<RunRecord> runs = TwoRuns();
+  const TableRow first = Tally(runs[0]);
+  EXPECT_EQ(first.attempts, 4);
+  EXPECT_EQ(first.successes, 3);
+  EXPECT_EQ(first.inaccurate_detection, 1);
+  EXPECT_EQ(first.physical_failure, 0);
+  EXPECT_DOUBLE_EQ(first.success_rate(), 0.75);
+  const TableRow total = Tally(runs);
+  EXPECT_EQ(total.attempts, 6);
+  EXPECT_EQ(total.successes, 4);
+  EXPECT_EQ(total.inaccurate_detection, 1);
+  EXPECT_EQ(total.physical_failure, 1);
+  EXPECT_EQ(total.logs_left, 1);
+  EXPECT_EQ(TableRow{}.success_rate(), 0.0);
+}
+
+TEST(ExperimentTest, SummaryLineHasTheIssueFormat) {
+  EXPECT_EQ(
+      SummaryLine(TwoRuns()),
+      "crane-sim: runs=2 attempts=6 inaccurate_detection=1 physical_failure=1 success_rate=0.6667 "
+      "logs_left=1");
+}
+
+TEST(ExperimentTest, ReportHoldsTheTableTheCommandAndTheChart) {
+  const testing::ScratchFile scratch("placeholder", "");
+  const std::filesystem::path folder = scratch.path().parent_path();
+  const std::vector<RunRecord> runs = TwoRuns();
+  WriteReport(folder, "crane-sim run --runs 2 --seed 11", runs);
+  const std::string md = testing::ReadFile(folder / "report.md");
+  EXPECT_NE(md.find("crane-sim run --runs 2 --seed 11"), std::string::npos);
+  EXPECT_NE(md.find("| **total** | 6 | 1 | 1 | 66.67 | 1 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 1 | 4 | 1 | 0 | 75.00 | 0 |"), std::string::npos) << md;
+  EXPECT_NE(md.find(SummaryLine(runs)), std::string::npos);
+  const std::string svg = testing::ReadFile(folder / "outcomes.svg");
+  EXPECT_EQ(svg.rfind("<svg", 0), 0u);
+  // One dot per attempt, and no temporary file left behind.
+  std::size_t dots = 0;
+  for (std::size_t at = svg.find("<circle"); at != std::string::npos;
+       at = svg.find("<circle", at + 1))
+    ++dots;
+  EXPECT_EQ(dots, 6u);
+  EXPECT_FALSE(std::filesystem::exists(folder / "report.md.tmp"));
+}
+
+TEST(ExperimentTest, ReportIntoAMissingFolderNamesTheFile) {
+  const testing::ScratchFile scratch("placeholder", "");
+  const std::filesystem::path folder = scratch.path().parent_path() / "not-there";
+  try {
+    WriteReport(folder, "x", TwoRuns());
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("not-there"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace cranepick::sim
