@@ -1,0 +1,64 @@
+#include "service/camera_topic.h"
+
+#include <string>
+
+#include "idl/topics.h"
+#include "service/messages.h"
+
+namespace cranepick::service {
+
+CameraPublisher::CameraPublisher(const dds::Participant& participant)
+    : topic_(participant, cranepick_msg_RgbdFrame_desc, idl::kCameraTopic),
+      writer_(participant, topic_, dds::LatestOnlyQos()) {}
+
+void CameraPublisher::Publish(const detection::RgbdFrame& frame) const {
+  const EncodedFrame encoded(frame);
+  writer_.Write(encoded.sample());
+}
+
+CameraSubscriber::CameraSubscriber(const dds::Participant& participant)
+    : topic_(participant, cranepick_msg_RgbdFrame_desc, idl::kCameraTopic),
+      reader_(participant, topic_, dds::LatestOnlyQos()),
+      frame_ready_(reader_),
+      waitset_(participant) {
+  waitset_.Attach(frame_ready_, 1);
+}
+
+std::optional<detection::RgbdFrame> CameraSubscriber::TakeNewest() const {
+  // Keep-last 1 holds one frame per writer: with several writers a take can see several; the
+  // newest by source timestamp wins. Samples are Cyclone's loan, so the winner is decoded at once
+  // (a bad one remembered as its error, thrown only if it stays the newest).
+  std::optional<detection::RgbdFrame> frame;
+  std::string error;
+  bool any = false;
+  dds_time_t newest_time = 0;
+  reader_.TakeEach(
+      [&](const cranepick_msg_RgbdFrame& sample, const dds_sample_info_t& info) {
+        if (any && info.source_timestamp < newest_time) return;
+        any = true;
+        newest_time = info.source_timestamp;
+        try {
+          frame = DecodeFrame(sample);
+          error.clear();
+        } catch (const detection::FrameError& e) {
+          frame.reset();
+          error = e.what();
+        }
+      },
+      8);
+  if (any && !frame) throw detection::FrameError(error);
+  return frame;
+}
+
+std::optional<detection::RgbdFrame> CameraSubscriber::WaitForFrame(
+    std::chrono::milliseconds timeout) const {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    if (std::optional<detection::RgbdFrame> frame = TakeNewest()) return frame;
+    const auto left = deadline - std::chrono::steady_clock::now();
+    if (left <= std::chrono::nanoseconds::zero()) return std::nullopt;
+    waitset_.Wait(left);
+  }
+}
+
+}  // namespace cranepick::service

@@ -1,0 +1,66 @@
+#pragma once
+
+/// @file
+/// Camera frames on DDS topic `camera/rgbd` (DESIGN.md §3): the publisher of a camera driver or
+/// the simulated world, the subscriber of graspd. QoS dds::LatestOnlyQos(): reliable, keep-last
+/// 1, volatile (docs/service.md explains why).
+
+#include <chrono>
+#include <optional>
+
+#include "cranepick_idl/RgbdFrame.h"
+#include "detection/pipeline.h"
+#include "service/dds.h"
+
+namespace cranepick::service {
+
+/// Publishes detection::RgbdFrame values. Non-copyable.
+class CameraPublisher final {
+ public:
+  /// `participant` must outlive the publisher.
+  explicit CameraPublisher(const dds::Participant& participant);
+  CameraPublisher(const CameraPublisher&) = delete;
+  CameraPublisher& operator=(const CameraPublisher&) = delete;
+
+  /// Publishes `frame` (colour as bgr8, depth as 32FC1). Throws detection::FrameError for a frame
+  /// that cannot be encoded (see EncodedFrame), DdsError for a failing write.
+  void Publish(const detection::RgbdFrame& frame) const;
+
+  /// Subscribers currently matched.
+  std::uint32_t MatchedSubscribers() const { return writer_.MatchedReaders(); }
+  /// Waits until at least `count` subscribers match; false after `timeout`.
+  bool WaitForSubscribers(std::uint32_t count, std::chrono::milliseconds timeout) const {
+    return writer_.WaitForReaders(count, timeout);
+  }
+
+ private:
+  dds::Topic topic_;
+  dds::Writer<cranepick_msg_RgbdFrame> writer_;
+};
+
+/// Receives frames, keeping only the newest. Non-copyable.
+class CameraSubscriber final {
+ public:
+  /// `participant` must outlive the subscriber.
+  explicit CameraSubscriber(const dds::Participant& participant);
+  CameraSubscriber(const CameraSubscriber&) = delete;
+  CameraSubscriber& operator=(const CameraSubscriber&) = delete;
+
+  /// Takes every frame received since the last call and returns the newest one; nullopt when
+  /// none came. Throws detection::FrameError (see DecodeFrame) when the newest is unusable.
+  std::optional<detection::RgbdFrame> TakeNewest() const;
+  /// Waits until a frame arrives and returns it (TakeNewest after a wait); nullopt after
+  /// `timeout`.
+  std::optional<detection::RgbdFrame> WaitForFrame(std::chrono::milliseconds timeout) const;
+
+  /// The reader, for attaching a dds::ReadCondition to the caller's waitset.
+  const dds::Entity& reader() const { return reader_; }
+
+ private:
+  dds::Topic topic_;
+  dds::Reader<cranepick_msg_RgbdFrame> reader_;
+  dds::ReadCondition frame_ready_;
+  dds::WaitSet waitset_;
+};
+
+}  // namespace cranepick::service
