@@ -1,6 +1,9 @@
 # The shipped default model (model/weights/default): sized for the 2-core CPU of this project.
-# Trained in two stages: configs/default-stage1.yaml from scratch, then this config with --init-from
-# (docs/model.md). Every key not given here takes its value from cranepick_model/config.py DEFAULTS; see docs/model.md.
+# Trained in three stages (docs/model.md): configs/default-stage1.yaml from scratch; stage 2
+# (configs/default-stage2.yaml, --init-from stage 1) end to end with a dilated instance head; stage 3,
+# this config (--init-from stage 2): the instance head alone on the frozen trunk, which is ~3x cheaper
+# per step, so the head gets the iterations a 2-core machine cannot give the whole network.
+# Every key not given here takes its value from cranepick_model/config.py DEFAULTS; see docs/model.md.
 name: default
 seed: 1
 input:
@@ -40,13 +43,14 @@ loss:
   lambda_inst: 0.7
 train:
   batch_size: 4
-  lr: 0.01                 # stage 2 (stage 1: 0.02)
+  lr: 0.01                 # stages 2 and 3 (stage 1: 0.02)
   momentum: 0.9
   nesterov: true
   weight_decay: 0.0001
-  warmup_iters: 50         # stage 2 (stage 1: 300)
+  warmup_iters: 50         # stages 2 and 3 (stage 1: 300)
   schedule: cosine
-  iterations: 1000         # stage 2 (stage 1: 1330 of a 2000-iteration cosine)
+  iterations: 3000         # stage 3 (stage 2: 1000; stage 1: 1330 of a 2000-iteration cosine)
+  trainable: [instance_head]
   checkpoint_every: 100
   log_every: 10
   threads: 2

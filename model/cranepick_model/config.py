@@ -16,6 +16,9 @@ import yaml
 COORDCONV_VARIANTS = ("none", "rel", "rel+ddist+f25d", "rel+dsim", "rel+hha")
 BACKBONE_DEPTHS = (18, 34, 50, 101)
 
+# The network's parts as CranePickNet names them (train.trainable picks among them).
+NETWORK_PARTS = ("backbone", "rpn_head", "grasp_head", "seg_backbone", "semantic_head", "instance_head")
+
 # The defaults are the shipped "default" model (see docs/model.md for why each value).
 DEFAULTS: dict[str, Any] = {
     "name": "default",
@@ -118,6 +121,9 @@ DEFAULTS: dict[str, Any] = {
         "rotation_deg": 360.0,
         "translate_px": 50.0,
         "grad_clip": 10.0,
+        # parts of the network that learn; the others keep their weights and batch-norm statistics
+        # (e.g. [instance_head] to train the instance head on a trained trunk)
+        "trainable": ["all"],
     },
 }
 
@@ -243,6 +249,9 @@ def validate(cfg: dict, source: str = "<config>") -> dict:
         _require(tr[key] >= 1, source, f"train.{key}", "must be at least 1", tr[key])
     for key in ("lr", "warmup_factor"):
         _require(tr[key] > 0, source, f"train.{key}", "must be positive", tr[key])
+    parts = ("all",) + NETWORK_PARTS
+    _require(all(isinstance(v, str) and v in parts for v in tr["trainable"]), source, "train.trainable",
+             f"must list parts of the network: {', '.join(parts)}", tr["trainable"])
     for key in ("momentum", "weight_decay", "warmup_iters", "rotation_deg", "translate_px", "grad_clip"):
         _require(tr[key] >= 0, source, f"train.{key}", "must not be negative", tr[key])
     _require(tr["schedule"] in SCHEDULES, source, "train.schedule", f"must be one of {', '.join(SCHEDULES)}",

@@ -92,6 +92,17 @@ def plot_losses(records: list[dict], path: str) -> None:
     os.replace(tmp, path)
 
 
+def frozen_parts(net, trainable: list) -> list:
+    """Stops the gradient of every network part not named in ``trainable`` (["all"]: none frozen);
+    returns the frozen modules."""
+    if "all" in trainable:
+        return []
+    frozen = [getattr(net, name) for name in config_mod.NETWORK_PARTS if name not in trainable]
+    for module in frozen:
+        module.requires_grad_(False)
+    return frozen
+
+
 class Trainer:
     """Trains a network on a sequence of dataset items (any object with ``len`` and ``[]``)."""
 
@@ -103,6 +114,7 @@ class Trainer:
         self.log_stream = log
         torch.manual_seed(cfg["seed"])
         self.net = build_network(cfg)
+        self.frozen = frozen_parts(self.net, cfg["train"]["trainable"])
         self.optimizer = make_optimizer(self.net, cfg["train"])
         self.iteration = 0
         self.seconds = 0.0
@@ -155,6 +167,8 @@ class Trainer:
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         self.net.train()
+        for part in self.frozen:
+            part.eval()  # frozen parts keep their batch-norm statistics too
         losses = self.net.losses(batch)
         self.optimizer.zero_grad(set_to_none=True)
         losses["total"].backward()

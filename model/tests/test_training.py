@@ -31,6 +31,26 @@ def test_tiny_model_overfits_a_few_scenes(tiny_cfg):
     assert first / np.mean(last) >= OVERFIT_FACTOR, (first, last)
 
 
+def test_frozen_parts_keep_weights_and_statistics(tiny_cfg):
+    """train.trainable: [instance_head] changes only the instance head; the trunk's weights and its
+    batch-norm running statistics stay as they were."""
+    cfg = _no_aug(config.from_dict({**tiny_cfg, "train": {**tiny_cfg["train"], "trainable": ["instance_head"]}}))
+    trainer = train.Trainer(cfg, tiny_scenes(2, seed=3), None, progress=False)
+    before = {k: v.clone() for k, v in trainer.net.state_dict().items()}
+    for _ in range(3):
+        trainer.step()
+    after = trainer.net.state_dict()
+    changed = {k for k in before if not torch.equal(before[k], after[k])}
+    assert changed, "nothing was trained"
+    assert all(k.startswith("instance_head.") for k in changed), sorted(changed)[:5]
+    assert any(k.startswith("instance_head.") and k.endswith("weight") for k in changed)
+
+
+def test_trainable_names_are_checked():
+    with pytest.raises(config.ConfigError, match="train.trainable"):
+        config.validate(config.from_dict({"train": {"trainable": ["trunk"]}}), "x.yaml")
+
+
 def test_learning_rate_schedule():
     tr = config.from_dict({"train": {"lr": 0.1, "warmup_iters": 10, "warmup_factor": 0.01, "iterations": 110}})["train"]
     assert train.learning_rate(tr, 0) == pytest.approx(0.001)
