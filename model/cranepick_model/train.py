@@ -243,6 +243,8 @@ def main(argv=None) -> int:
     parser.add_argument("--split", help="split name; overrides train.split")
     parser.add_argument("--out", required=True, help="run folder for checkpoints, log and plot")
     parser.add_argument("--iterations", type=int, help="overrides train.iterations")
+    parser.add_argument("--stop-at", type=int, metavar="N",
+                        help="stop after iteration N and write model.pt (the schedule still spans train.iterations)")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt if present")
     parser.add_argument("--init-from", metavar="CHECKPOINT",
                         help="start from these network weights (a checkpoint.pt or model.pt whose tensors have "
@@ -293,7 +295,11 @@ def main(argv=None) -> int:
     else:
         trainer._log(f"start: {len(dataset)} items from {cfg['train']['data']} split {cfg['train']['split']}")
     config_mod.dump(cfg, os.path.join(args.out, "config.yaml"))
-    trainer.run()
+    if args.stop_at is not None and not 0 < args.stop_at <= cfg["train"]["iterations"]:
+        print(f"train: --stop-at {args.stop_at}: must be in 1..train.iterations ({cfg['train']['iterations']})",
+              file=sys.stderr)
+        return 2
+    trainer.run(args.stop_at)
     command = "python3 -m cranepick_model.train " + " ".join(argv if argv is not None else sys.argv[1:])
     trainer.save_model(os.path.join(args.out, "model.pt"),
                        {"command": command, "train_data": os.path.abspath(cfg["train"]["data"]),
