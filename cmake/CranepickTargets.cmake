@@ -14,14 +14,16 @@ set(CRANEPICK_TEST_ENV "CYCLONEDDS_URI=file://${CMAKE_SOURCE_DIR}/deploy/cyclone
 
 include(GoogleTest)
 
-# cranepick_gtest(<name> SOURCES ... LIBS ...): one GoogleTest executable, its tests in CTest.
+# cranepick_gtest(<name> SOURCES ... LIBS ... [PREFIX p]): one GoogleTest executable, its tests in
+# CTest (named p<Suite>.<Test> with a PREFIX).
 function(cranepick_gtest name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "PREFIX" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   cranepick_target(${name})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main)
   # Tests find the repository's files and the project's binaries through these.
   target_compile_definitions(${name} PRIVATE
     CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CRANEPICK_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "${CRANEPICK_TEST_ENV}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_PREFIX "${ARG_PREFIX}"
+                       PROPERTIES ENVIRONMENT "${CRANEPICK_TEST_ENV}")
 endfunction()

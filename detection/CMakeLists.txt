@@ -1,7 +1,14 @@
 # The C++ inference pipeline (DESIGN.md §3 "Model artefact"): OpenCV DNN on the three exported
 # graphs, with the pre- and post-processing of model/cranepick_model/runtime.py.
 add_library(cranepick_detection
-  pipeline.cc)
+  anchors.cc
+  boxes.cc
+  camera_geometry.cc
+  coordconv.cc
+  manifest.cc
+  pipeline.cc
+  roi_align.cc
+  sanity_checks.cc)
 cranepick_target(cranepick_detection)
 target_include_directories(cranepick_detection PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cranepick_detection

@@ -1,0 +1,113 @@
+#pragma once
+
+/// @file
+/// `manifest.json` of an exported model (DESIGN.md §3 "Model artefact", format
+/// `cranepick-model/1`, written by model/cranepick_model/manifest.py): every number the runtime
+/// needs. The pipeline reads these values only; nothing of the model is hard-coded twice.
+
+#include <array>
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "detection/errors.h"
+
+namespace cranepick::detection {
+
+/// The manifest format this runtime understands.
+inline constexpr const char* kManifestFormat = "cranepick-model/1";
+
+/// Box coding of one stage (Faster R-CNN parameterisation, model/cranepick_model/box_coder.py).
+struct BoxCoding {
+  std::array<float, 4> weights{};  ///< (wx, wy, ww, wh)
+  float delta_clamp = 0.0f;        ///< upper clamp of dw, dh before exp
+};
+
+/// Axis-aligned box (x1, y1, x2, y2) in input pixels, float as in the reference.
+struct Box {
+  float x1 = 0.0f;
+  float y1 = 0.0f;
+  float x2 = 0.0f;
+  float y2 = 0.0f;
+};
+
+struct ModelManifest {
+  std::string file;  ///< where it was read, for messages
+  std::string name;
+
+  // input
+  int input_width = 0;          ///< px
+  int input_height = 0;         ///< px
+  bool input_bgr = true;        ///< channel order of the image blob: BGR (true) or RGB
+  std::array<float, 3> mean{};  ///< per blob channel, of pixel / 255
+  std::array<float, 3> std{};
+
+  // graphs
+  std::string trunk_file, grasp_head_file, instance_head_file;
+  std::string trunk_input;                 ///< input name of the trunk
+  std::vector<std::string> trunk_outputs;  ///< output names of the trunk
+  int roi_channels = 0;                    ///< grasp head input channels
+  int instance_batch = 1;                  ///< masks per instance-head call; -1 = any
+  int seg_channels = 0;
+  int coord_channels = 0;
+
+  // FPN: stride of each level k, as levels[i] -> strides[i]
+  std::map<int, int> fpn_stride;
+
+  // anchors
+  std::vector<int> anchor_levels;
+  std::vector<int> anchor_strides;
+  std::vector<std::vector<Box>> cell_anchors;  ///< per anchor level, centred on the origin
+
+  // RPN
+  BoxCoding rpn_coding;
+  int rpn_pre_nms_top_n = 0;
+  int rpn_post_nms_top_n = 0;
+  float rpn_nms_iou = 0.0f;
+  float rpn_min_size = 0.0f;
+
+  // RoI head
+  std::vector<int> roi_levels;
+  int roi_output_size = 0;
+  int roi_sampling_ratio = 0;
+  bool roi_aligned = true;
+  float roi_canonical_scale = 0.0f;
+  int roi_canonical_level = 0;
+  BoxCoding roi_coding;
+  int num_classes = 0;
+  int invalid_class = 0;
+  float score_threshold = 0.0f;
+  float roi_nms_iou = 0.0f;
+  int detections_per_image = 0;
+  float roi_min_size = 0.0f;
+
+  // angles
+  int num_bins = 0;
+  double bin_deg = 0.0;
+
+  // segmentation and instances
+  int seg_stride = 0;
+  std::string coordconv_variant;
+  double coord_radius_px = 0.0;
+  double coord_alpha = 0.0;
+  double coord_beta = 0.0;
+  double coord_depth_min_m = 0.0;
+  double coord_depth_max_m = 0.0;
+  double coord_focal_px = 0.0;
+  int coord_stride = 0;
+  float mask_threshold_logit = 0.0f;
+  int max_masks_per_image = 0;
+
+  /// theta in degrees of a grasp-head class c >= 1: bin_deg * (c - 1) + bin_deg / 2.
+  double ClassToThetaDeg(int c) const { return bin_deg * (c - 1) + bin_deg / 2.0; }
+};
+
+/// Reads `file`. Throws ModelError "<file>: <key>: <problem>" when it cannot be read, is not JSON,
+/// has another format, or a key is missing, ill-typed, out of range or inconsistent.
+ModelManifest LoadManifest(const std::filesystem::path& file);
+
+/// Same from JSON text; `source` names it in messages.
+ModelManifest ParseManifest(const std::string& text, const std::string& source);
+
+}  // namespace cranepick::detection

@@ -1,0 +1,255 @@
+#include "detection/sanity_checks.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <vector>
+
+#include <opencv2/imgproc.hpp>
+
+#include "detection/camera_geometry.h"
+
+namespace cranepick::detection {
+namespace {
+
+constexpr double kChordStepPx = 0.25;
+/// Chords across the log axis for the diameter: at these many offsets each side of the centre,
+/// kDiameterChordSpacingPx apart along the axis, and the median of those that hit the mask.
+constexpr int kDiameterChordsPerSide = 4;
+constexpr double kDiameterChordSpacingPx = 2.0;
+/// The log's top: this quantile of the mask's heights in W (robust to stray pixels).
+constexpr double kTopHeightQuantile = 0.9;
+/// Its top depth (for the axis depth): this quantile of the mask's depths.
+constexpr double kTopDepthQuantile = 0.1;
+
+bool OnMask(const cv::Mat& mask, cv::Point2d p) {
+  const auto col = static_cast<int>(std::lround(p.x));
+  const auto row = static_cast<int>(std::lround(p.y));
+  return col >= 0 && row >= 0 && col < mask.cols && row < mask.rows &&
+         mask.at<unsigned char>(row, col) != 0;
+}
+
+bool ValidDepth(float z) { return std::isfinite(z) && z > 0.0f; }
+
+double Quantile(std::vector<double> values, double q) {
+  const auto k =
+      static_cast<std::size_t>(std::clamp(std::lround(q * static_cast<double>(values.size() - 1)),
+                                          0L, static_cast<long>(values.size() - 1)));
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(k), values.end());
+  return values[k];
+}
+
+double Median(std::vector<double> values) {
+  const std::size_t n = values.size();
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(n / 2),
+                   values.end());
+  const double upper = values[n / 2];
+  if (n % 2 == 1) return upper;
+  const double lower =
+      *std::max_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(n / 2));
+  return 0.5 * (lower + upper);
+}
+
+std::string Metres(double m) {
+  std::ostringstream os;
+  os.precision(3);
+  os << m << " m";
+  return os.str();
+}
+
+}  // namespace
+
+int CountPieces(const cv::Mat& mask, double min_piece_fraction) {
+  cv::Mat labels;
+  cv::Mat stats;
+  cv::Mat centroids;
+  const int n = cv::connectedComponentsWithStats(mask != 0, labels, stats, centroids, 8, CV_32S);
+  int largest = 0;
+  for (int i = 1; i < n; ++i) largest = std::max(largest, stats.at<int>(i, cv::CC_STAT_AREA));
+  int pieces = 0;
+  for (int i = 1; i < n; ++i) {
+    if (stats.at<int>(i, cv::CC_STAT_AREA) >= min_piece_fraction * largest) ++pieces;
+  }
+  return pieces;
+}
+
+std::optional<MaskChord> ChordThrough(const cv::Mat& mask, cv::Point2d centre, cv::Point2d dir) {
+  if (!OnMask(mask, centre)) return std::nullopt;
+  const cv::Point2d u = dir * (1.0 / std::hypot(dir.x, dir.y));
+  const double limit = std::hypot(mask.cols, mask.rows);
+  auto walk = [&](double sign) {
+    double t = 0.0;
+    while (t < limit && OnMask(mask, centre + u * (sign * (t + kChordStepPx)))) t += kChordStepPx;
+    return t + kChordStepPx / 2.0;
+  };
+  return MaskChord{walk(-1.0), walk(1.0)};
+}
+
+std::optional<cv::Point2d> MaskCentroid(const cv::Mat& mask) {
+  const cv::Moments m = cv::moments(mask != 0, true);
+  if (m.m00 <= 0.0) return std::nullopt;
+  return cv::Point2d(m.m10 / m.m00, m.m01 / m.m00);
+}
+
+cv::Point2d MaskAxis(const cv::Mat& mask) {
+  const cv::Moments m = cv::moments(mask != 0, true);
+  const double angle = 0.5 * std::atan2(2.0 * m.mu11, m.mu20 - m.mu02);
+  return {std::cos(angle), std::sin(angle)};
+}
+
+LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Point2d dir,
+                             double length_px, double width_px, double top_height_W_m,
+                             double tolerance_m) {
+  const cv::Point2d u = dir * (1.0 / std::hypot(dir.x, dir.y));
+  const cv::Point2d v(-u.y, u.x);
+  const cv::RotatedRect zone(
+      cv::Point2f(centre), cv::Size2f(static_cast<float>(length_px), static_cast<float>(width_px)),
+      static_cast<float>(std::atan2(u.y, u.x) * 180.0 / CV_PI));
+  const cv::Rect bounds = zone.boundingRect();
+  LandingZone result;
+  result.inside_image = (bounds & cv::Rect(0, 0, frame.depth.cols, frame.depth.rows)) == bounds;
+  const cv::Rect clipped = bounds & cv::Rect(0, 0, frame.depth.cols, frame.depth.rows);
+  for (int row = clipped.y; row < clipped.y + clipped.height; ++row) {
+    for (int col = clipped.x; col < clipped.x + clipped.width; ++col) {
+      const cv::Point2d d = cv::Point2d(col, row) - centre;
+      if (std::abs(d.dot(u)) > length_px / 2.0 || std::abs(d.dot(v)) > width_px / 2.0) continue;
+      const float z = frame.depth.at<float>(row, col);
+      if (!ValidDepth(z)) continue;
+      ++result.valid_px;
+      const Eigen::Vector3d p_W =
+          frame.X_WC * BackProject(frame.intrinsics, {double(col), double(row)}, z);
+      if (p_W.z() > top_height_W_m + tolerance_m) ++result.blocked_px;
+    }
+  }
+  return result;
+}
+
+GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const cv::Mat& mask,
+                           const PipelineSettings& settings, bool enforce) {
+  GraspAnalysis a;
+  const cv::Point2d centre(rect.x, rect.y);
+  const cv::Point2d u(std::cos(rect.theta), -std::sin(rect.theta));  // closing direction
+
+  // The mask's valid points: depths, heights in W, their mean in W.
+  std::vector<double> depths;
+  std::vector<double> heights;
+  Eigen::Vector3d sum_W = Eigen::Vector3d::Zero();
+  for (int row = 0; row < mask.rows; ++row) {
+    const auto* m = mask.ptr<unsigned char>(row);
+    const auto* z = frame.depth.ptr<float>(row);
+    for (int col = 0; col < mask.cols; ++col) {
+      if (m[col] == 0 || !ValidDepth(z[col])) continue;
+      const Eigen::Vector3d p_W =
+          frame.X_WC * BackProject(frame.intrinsics, {double(col), double(row)}, z[col]);
+      depths.push_back(z[col]);
+      heights.push_back(p_W.z());
+      sum_W += p_W;
+    }
+  }
+
+  const int pieces = CountPieces(mask, settings.min_piece_fraction);
+  a.checks.single_piece = pieces == 1;
+  if (const auto c = MaskCentroid(mask)) {
+    a.checks.centroid_px = *c;
+    a.checks.centroid_offset_px = std::hypot(c->x - centre.x, c->y - centre.y);
+  }
+  if (depths.empty()) {
+    a.rejection = pieces == 0 ? "empty mask" : "no valid depth on the mask";
+    return a;
+  }
+
+  const double depth_G = Median(depths);
+  a.p_WG = frame.X_WC * BackProject(frame.intrinsics, centre, depth_G);
+  a.yaw_W = ImageDirectionYawInW(frame.intrinsics, frame.X_WC, centre, u, a.p_WG);
+  a.p_W_centroid = sum_W / static_cast<double>(depths.size());
+  const double top_depth = Quantile(depths, kTopDepthQuantile);
+  const double top_height = Quantile(heights, kTopHeightQuantile);
+
+  // Diameter across the log axis; the silhouette's edges lie at the axis depth, a radius below
+  // the top: d = c·(z_top + d/2) with c the width in metres per metre of depth.
+  const cv::Point2d axis = MaskAxis(mask);
+  const cv::Point2d across(-axis.y, axis.x);
+  std::vector<double> widths;
+  for (int k = -kDiameterChordsPerSide; k <= kDiameterChordsPerSide; ++k) {
+    if (const auto chord =
+            ChordThrough(mask, centre + axis * (k * kDiameterChordSpacingPx), across)) {
+      widths.push_back(chord->Length());
+    }
+  }
+  const double c_across =
+      (widths.empty() ? 0.0 : Median(widths)) * MetresPerPixel(frame.intrinsics, across, 1.0);
+  a.diameter_m = c_across < 1.0 ? c_across * top_depth / (1.0 - c_across / 2.0) : 0.0;
+  const double axis_depth = top_depth + a.diameter_m / 2.0;
+
+  // Check 2: the opening along the closing direction.
+  const double m_per_px = MetresPerPixel(frame.intrinsics, u, axis_depth);
+  const auto chord = ChordThrough(mask, centre, u);
+  if (chord) {
+    const double half_px = std::max(chord->minus_px, chord->plus_px);
+    const double margin_px = settings.safety_margin_m / m_per_px;
+    a.checks.opening_px = 2.0 * half_px + 2.0 * margin_px;
+    a.checks.opening_m = 2.0 * half_px * m_per_px + 2.0 * settings.safety_margin_m;
+    a.opening_m = a.checks.opening_m;
+
+    // Check 4: each jaw's landing zone just beyond the opening.
+    const double zone_len_px = settings.landing_zone_depth_m / m_per_px;
+    const double zone_width_px =
+        settings.landing_zone_width_m / MetresPerPixel(frame.intrinsics, {-u.y, u.x}, axis_depth);
+    bool free = true;
+    std::string blocked;
+    for (const double side : {-1.0, 1.0}) {
+      const cv::Point2d zone_centre =
+          centre + u * (side * (a.checks.opening_px + zone_len_px) / 2.0);
+      const LandingZone zone = CheckLandingZone(frame, zone_centre, u, zone_len_px, zone_width_px,
+                                                top_height, settings.height_tolerance_m);
+      if (!zone.Free(settings.max_blocked_fraction) && free) {
+        free = false;
+        std::ostringstream os;
+        os << "landing zone " << (side < 0 ? "behind" : "ahead of") << " the grasp centre "
+           << (zone.inside_image
+                   ? "blocked (" + std::to_string(zone.blocked_px) + " of " +
+                         std::to_string(zone.valid_px) + " points above the log's top)"
+                   : std::string("leaves the image"));
+        blocked = os.str();
+      }
+    }
+    a.checks.landing_zones_free = free;
+    if (enforce && a.rejection.empty()) {
+      if (!a.checks.single_piece) {
+        a.rejection = "mask in " + std::to_string(pieces) + " pieces: log occluded";
+      } else if (a.opening_m > settings.grapple_max_opening_m) {
+        a.rejection = "opening " + Metres(a.opening_m) + " exceeds the grapple's " +
+                      Metres(settings.grapple_max_opening_m);
+      } else if (!free) {
+        a.rejection = blocked;
+      }
+    }
+  } else {
+    // No chord through the centre: the rectangle's own width stands for the extent.
+    const double margin_px = settings.safety_margin_m / m_per_px;
+    a.checks.opening_px = rect.w + 2.0 * margin_px;
+    a.checks.opening_m = rect.w * m_per_px + 2.0 * settings.safety_margin_m;
+    a.opening_m = a.checks.opening_m;
+  }
+  if (!chord && enforce) {
+    a.rejection = a.checks.single_piece
+                      ? "grasp centre off its mask"
+                      : "mask in " + std::to_string(pieces) + " pieces: log occluded";
+  }
+
+  // Check 3: the centroid's distance, in metres at the grasp depth.
+  if (enforce && a.rejection.empty() && settings.max_centroid_offset_m > 0.0 &&
+      a.checks.centroid_offset_px > 0.0) {
+    const cv::Point2d to_centroid = a.checks.centroid_px - centre;
+    const double offset_m =
+        a.checks.centroid_offset_px * MetresPerPixel(frame.intrinsics, to_centroid, depth_G);
+    if (offset_m > settings.max_centroid_offset_m) {
+      a.rejection = "mask centroid " + Metres(offset_m) + " from the grasp centre, more than " +
+                    Metres(settings.max_centroid_offset_m);
+    }
+  }
+  a.passed = a.rejection.empty();
+  return a;
+}
+
+}  // namespace cranepick::detection

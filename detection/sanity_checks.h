@@ -1,0 +1,90 @@
+#pragma once
+
+/// @file
+/// The segmentation sanity checks of the paper (§5) on one candidate's instance mask, the
+/// landing-zone check it left for future work, and the candidate's 3-D geometry in W:
+///
+/// 1. The mask must be one connected piece (8-connectivity; pieces smaller than
+///    `min_piece_fraction` of the largest are noise); otherwise the log is likely occluded.
+/// 2. The opening: the mask's extent along the closing direction through the grasp centre,
+///    2·max(edge distance) so that the symmetric grapple clears both edges, plus the safety
+///    margin on each side; in metres at the depth of the log's axis (its top plus a radius).
+/// 3. The mask centroid and its distance from the grasp centre.
+/// 4. Both jaws' landing zones beyond the opening, `landing_zone_depth_m` deep along the closing
+///    direction and `landing_zone_width_m` wide along the log, hold no valid depth point more than
+///    `height_tolerance_m` above the log's top (heights in W), apart from
+///    `max_blocked_fraction` of noise, and lie inside the image.
+///
+/// 3-D: the grasp-centre depth is the median of the valid depth under the mask, back-projected
+/// through the grasp centre pixel and moved to W with X_WC; the yaw is the closing direction cut
+/// with the horizontal plane of W through that point; the diameter is the mask's median width
+/// across its principal axis near the centre, in metres at the axis depth; the centroid in W is
+/// the mean of the mask's back-projected valid points.
+
+#include <optional>
+#include <string>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "detection/types.h"
+
+namespace cranepick::detection {
+
+/// Pieces of a CV_8U mask (non-zero = in) that hold at least `min_piece_fraction` of the
+/// largest piece's area; 0 for an empty mask.
+int CountPieces(const cv::Mat& mask, double min_piece_fraction);
+
+/// Distances (px) from `centre` to the mask's edges along −dir and +dir.
+struct MaskChord {
+  double minus_px = 0.0;
+  double plus_px = 0.0;
+  double Length() const { return minus_px + plus_px; }
+};
+
+/// Walks from `centre` along ±`dir` in quarter-pixel steps until the first sample off the mask
+/// (pixel centres at integer coordinates) and puts each edge half a step beyond the last sample
+/// on it; nullopt when the centre itself is off the mask.
+std::optional<MaskChord> ChordThrough(const cv::Mat& mask, cv::Point2d centre, cv::Point2d dir);
+
+/// The mask's centroid in pixels; nullopt for an empty mask.
+std::optional<cv::Point2d> MaskCentroid(const cv::Mat& mask);
+
+/// The unit direction of the mask's principal axis (the log axis), from its second moments.
+cv::Point2d MaskAxis(const cv::Mat& mask);
+
+/// A landing zone's figures.
+struct LandingZone {
+  bool inside_image = false;
+  int valid_px = 0;    ///< zone pixels with valid depth
+  int blocked_px = 0;  ///< of those, more than the tolerance above the log's top
+  bool Free(double max_blocked_fraction) const {
+    return inside_image && blocked_px <= max_blocked_fraction * valid_px;
+  }
+};
+
+/// The zone centred on `centre` (px), `length_px` along the unit `dir`, `width_px` across it:
+/// which of its pixels hold a point higher in W than `top_height_W_m + tolerance_m`.
+LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Point2d dir,
+                             double length_px, double width_px, double top_height_W_m,
+                             double tolerance_m);
+
+/// Everything the checks and the 3-D step find for one candidate.
+struct GraspAnalysis {
+  SanityChecks checks;
+  bool passed = false;
+  std::string rejection;  ///< the first failed check, empty when passed
+  Eigen::Vector3d p_WG = Eigen::Vector3d::Constant(std::nan(""));
+  double yaw_W = 0.0;
+  double diameter_m = 0.0;
+  double opening_m = 0.0;
+  Eigen::Vector3d p_W_centroid = Eigen::Vector3d::Constant(std::nan(""));
+};
+
+/// The checks and the 3-D geometry of grasp `rect` (camera pixels) with its instance `mask`
+/// (CV_8U at camera resolution) in `frame`. With `enforce` false every candidate with a 3-D
+/// position passes (the figures are still computed); a mask without valid depth never passes.
+GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const cv::Mat& mask,
+                           const PipelineSettings& settings, bool enforce);
+
+}  // namespace cranepick::detection

@@ -1,0 +1,112 @@
+#pragma once
+
+/// @file
+/// The value types of the detection runtime: camera frames, options, settings, candidates.
+/// Conventions as DESIGN.md §3 (frames, units, images, grasp rectangle).
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+namespace cranepick::detection {
+
+/// Pinhole intrinsics of the camera frame, in pixels; pixel centres at integer coordinates.
+struct CameraIntrinsics {
+  double fx = 0.0;
+  double fy = 0.0;
+  double cx = 0.0;
+  double cy = 0.0;
+  int width = 0;
+  int height = 0;
+};
+
+/// One camera frame, as DESIGN.md "Images".
+struct RgbdFrame {
+  cv::Mat bgr;    ///< CV_8UC3
+  cv::Mat depth;  ///< CV_32F metres along z_C, NaN invalid, same size as bgr
+  CameraIntrinsics intrinsics;
+  Eigen::Isometry3d X_WC = Eigen::Isometry3d::Identity();  ///< camera pose in W
+  double stamp_s = 0.0;                                    ///< s
+  std::string frame_id;
+};
+
+/// A grasp rectangle in camera pixels (DESIGN.md "Grasp rectangle"): centre (x, y), opening width
+/// w along the closing direction, jaw width h, theta the closing direction from image +x,
+/// counter-clockwise on screen, in [0, pi) rad.
+struct GraspRect {
+  double x = 0.0;
+  double y = 0.0;
+  double w = 0.0;
+  double h = 0.0;
+  double theta = 0.0;
+};
+
+/// Per-request options.
+struct DetectOptions {
+  int max_candidates = 5;     ///< candidates that get masks, checks and 3-D (best first)
+  cv::Rect roi;               ///< camera pixels; a grasp centre outside it is dropped; empty = all
+  bool return_masks = false;  ///< fill Candidate::mask
+  bool sanity_checks = true;  ///< false: report the checks' figures but pass every candidate
+};
+
+/// The sanity-check parameters (graspd reads them from its YAML). Lengths in metres in the scene,
+/// converted to pixels at the log's depth.
+struct PipelineSettings {
+  double safety_margin_m = 0.02;        ///< added on each side of the mask's extent (check 2)
+  double landing_zone_depth_m = 0.04;   ///< each jaw's landing zone beyond the opening, along it
+  double landing_zone_width_m = 0.08;   ///< the zone's extent along the log axis (plate width)
+  double height_tolerance_m = 0.01;     ///< a zone point this much above the log's top blocks it
+  double max_blocked_fraction = 0.02;   ///< of a zone's valid pixels that may lie above the top
+  double grapple_max_opening_m = 0.30;  ///< an opening beyond this fails the candidate
+  double max_centroid_offset_m = 0.0;  ///< > 0: a larger grasp-to-centroid distance fails (check 3)
+  double min_piece_fraction = 0.05;    ///< check 1 ignores pieces below this share of the largest
+  int threads = 0;                     ///< OpenCV threads; 0 leaves OpenCV's setting alone
+};
+
+/// The sanity checks of one candidate (paper §5, supplement).
+struct SanityChecks {
+  bool single_piece = false;        ///< check 1: the mask is one connected piece (else occluded)
+  bool landing_zones_free = false;  ///< both jaws land beside the log, nothing higher than its top
+  double opening_px = 0.0;          ///< check 2: mask extent along the closing direction + margins
+  double opening_m = 0.0;           ///< the same in metres
+  cv::Point2d centroid_px;          ///< check 3: mask centroid, camera pixels
+  double centroid_offset_px = 0.0;  ///< its distance from the grasp centre, px
+};
+
+/// One grasp candidate.
+struct Candidate {
+  GraspRect rect;  ///< camera pixels
+  double score = 0.0;
+  int angle_bin = 0;  ///< orientation bin in [0, num_bins), theta = bin_deg * (bin + 0.5)
+  SanityChecks checks;
+  bool passed = false;                             ///< all checks ok
+  std::string rejection;                           ///< why not, empty when passed
+  Eigen::Vector3d p_WG = Eigen::Vector3d::Zero();  ///< grasp centre on the log's surface in W, m
+  double yaw_W = 0.0;       ///< closing direction's yaw about W z, rad, in [0, pi)
+  double diameter_m = 0.0;  ///< log diameter from the mask width across its axis, m
+  double opening_m = 0.0;   ///< opening width to command, m (checks.opening_m)
+  Eigen::Vector3d p_W_centroid = Eigen::Vector3d::Zero();  ///< mask centroid in W, m
+  cv::Mat mask;  ///< CV_8U 0/255 at camera resolution, only with DetectOptions::return_masks
+};
+
+/// Wall time of the stages of one Detect call, ms.
+struct Timing {
+  double preprocess_ms = 0.0;
+  double trunk_ms = 0.0;
+  double proposals_ms = 0.0;   ///< anchors, RPN decoding, NMS, RoIAlign
+  double grasp_head_ms = 0.0;  ///< grasp head, box decoding, per-class NMS
+  double instance_ms = 0.0;    ///< CoordConv maps, instance head, mask upsampling
+  double checks_ms = 0.0;      ///< sanity checks and 3-D
+  double total_ms = 0.0;
+};
+
+struct DetectionResult {
+  std::vector<Candidate> candidates;  ///< sorted by score, best first
+  double foreground_fraction = 0.0;   ///< of the camera pixels the network calls foreground
+  Timing timing;
+};
+
+}  // namespace cranepick::detection

@@ -1,0 +1,7 @@
+# The detection runtime: unit tests against the Python reference's vectors, and parity of the
+# whole pipeline with model/cranepick_model/infer.py on fixture scenes (tests/data/detection).
+cranepick_gtest(detection_test
+  PREFIX detection.
+  SOURCES
+    geometry_vectors_test.cc
+  LIBS cranepick_detection opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
