@@ -56,7 +56,7 @@ JointLimits ParseJoint(const ConfigNode& node, int joint) {
 
 GrappleGeometry ParseGrapple(const ConfigNode& node) {
   node.ExpectOnlyKeys({"min_opening_m", "max_opening_m", "max_rate_m_s", "pivot_height_m",
-                       "pivot_spacing_m", "jaw_length_m"});
+                       "pivot_spacing_m", "jaw_length_m", "plate_width_m", "jaw_thickness_m"});
   GrappleGeometry grapple;
   grapple.min_opening = node.NumberIn("min_opening_m", 0.0, 10.0);
   grapple.max_opening = node.Positive("max_opening_m");
@@ -64,6 +64,8 @@ GrappleGeometry ParseGrapple(const ConfigNode& node) {
   grapple.pivot_height = node.Number("pivot_height_m");
   grapple.pivot_spacing = node.NumberIn("pivot_spacing_m", 0.0, 10.0);
   grapple.jaw_length = node.Positive("jaw_length_m");
+  grapple.plate_width = node.Positive("plate_width_m");
+  grapple.jaw_thickness = node.Positive("jaw_thickness_m");
   if (!(grapple.max_opening > grapple.min_opening)) {
     node.Fail("max_opening_m", "must be greater than min_opening_m");
   }

@@ -60,6 +60,8 @@ struct GrappleGeometry {
   double pivot_height = 0.0;
   double pivot_spacing = 0.0;
   double jaw_length = 0.0;
+  double plate_width = 0.0;    ///< width of the jaw plates along the log, m
+  double jaw_thickness = 0.0;  ///< room a jaw needs beyond the opening, across the log, m
 };
 
 /// Settings of the IK solver that belong to the crane (config section `ik`).

@@ -99,10 +99,17 @@ CellLayout ParseCellLayout(const ConfigNode& node) {
   CellLayout cell;
   cell.safe_height = node.Positive("safe_height_m");
   const ConfigNode container = node.Child("container");
-  container.ExpectOnlyKeys({"x_m", "y_m", "z_m", "yaw_deg"});
+  container.ExpectOnlyKeys({"x_m", "y_m", "z_m", "yaw_deg", "length_m", "width_m", "height_m"});
   cell.p_W_container =
       Eigen::Vector3d(container.Number("x_m"), container.Number("y_m"), container.Number("z_m"));
   cell.container_yaw = container.Degrees("yaw_deg");
+  // The size is optional (older configs): the default is the renderer's container, 0.80 × 0.30 m,
+  // 0.12 m high.
+  const auto size_or = [&container](const char* key, double fallback) {
+    return container.Has(key) ? container.Positive(key) : fallback;
+  };
+  cell.container_size = Eigen::Vector3d(size_or("length_m", 0.80), size_or("width_m", 0.30),
+                                        size_or("height_m", 0.12));
   cell.release_height = node.Positive("release_height_m");
   if (cell.p_W_container.z() + cell.release_height >= cell.safe_height) {
     node.Fail("release_height_m", "puts the release point above safe_height_m");

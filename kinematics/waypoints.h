@@ -20,6 +20,8 @@ struct CellLayout {
   Eigen::Vector3d p_W_container = Eigen::Vector3d::Zero();  ///< container floor centre, m
   double container_yaw = 0.0;   ///< direction of the container's long axis, rad
   double release_height = 0.0;  ///< G height above the container floor at release, m
+  /// The container's outside length (along its long axis), width and wall height, m.
+  Eigen::Vector3d container_size = Eigen::Vector3d::Zero();
 };
 
 /// One grasp as detection reports it, in W.
@@ -51,7 +53,8 @@ std::vector<Waypoint> PlanPickAndPlace(const CraneModel& model, const CellLayout
                                        const GraspInW& grasp, const Eigen::Vector3d& p_WG_now);
 
 /// Reads the `cell` section of a sequencer config: safe_height_m, container {x_m, y_m, z_m,
-/// yaw_deg}, release_height_m.
+/// yaw_deg, and optionally length_m, width_m, height_m (default 0.80, 0.30, 0.12)},
+/// release_height_m.
 CellLayout ParseCellLayout(const ConfigNode& node);
 
 }  // namespace cranepick::kinematics

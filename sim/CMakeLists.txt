@@ -19,11 +19,13 @@ add_library(cranepick_sim
   experiment.cc
   geometry.cc
   grasp_labels.cc
+  grasp_outcome.cc
   log_pile.cc
   renderer.cc
   scene_json.cc
   textures.cc
-  visualise.cc)
+  visualise.cc
+  world.cc)
 cranepick_target(cranepick_sim)
 target_include_directories(cranepick_sim PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cranepick_sim

@@ -23,6 +23,7 @@
 #include "sim/datasets/ocid_grasp.h"
 #include "sim/scene_json.h"
 #include "sim/visualise.h"
+#include "sim/world.h"
 
 namespace {
 
@@ -75,12 +76,8 @@ struct WorldOptions {
 
   Container ContainerInCell() const {
     const auto sequencer = cranepick::ConfigNode::LoadFile(sequencer_file);
-    const auto cell = cranepick::kinematics::ParseCellLayout(sequencer.Child("cell"));
-    Container container;
-    container.X_WB.translation() = cell.p_W_container;
-    container.X_WB.linear() =
-        Eigen::AngleAxisd(cell.container_yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    return container;
+    return cranepick::sim::ContainerInCell(
+        cranepick::kinematics::ParseCellLayout(sequencer.Child("cell")));
   }
 
   PileSpec Pile() const {

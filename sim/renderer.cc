@@ -6,6 +6,9 @@
 #include <cstdint>
 #include <limits>
 #include <numbers>
+#include <optional>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "sim/geometry.h"
@@ -36,6 +39,7 @@ enum class Surface : std::uint8_t {
   kLogNegativeEnd,
   kLogPositiveEnd,
   kContainer,
+  kCrane,
 };
 
 /// Pixels [u0, u1) × [v0, v1).
@@ -121,7 +125,7 @@ struct FrameBuffers {
   cv::Mat depth_exact;  // CV_32F
   cv::Mat instances;    // CV_32S
   std::vector<Surface> surface;
-  std::vector<std::uint8_t> face;  // container: 2·axis + (sign > 0)
+  std::vector<std::uint8_t> face;  // container: 2·axis + (sign > 0); crane: the part's index
   std::vector<float> direct;       // share of the distant light that arrives
   std::vector<float> ambient;      // share of the ambient light that arrives
 
@@ -150,6 +154,7 @@ class FrameRenderer {
     CastFloor();
     CastContainer();
     for (const Log& log : scene_.logs) CastLog(log);
+    for (std::size_t i = 0; i < scene_.crane.size(); ++i) CastCranePart(i);
     Frame frame;
     DrawFrameGains(frame);
     LightAndShadow();
@@ -251,6 +256,61 @@ class FrameRenderer {
         }
       }
     }
+  }
+
+  /// A crane part: exact ray–cylinder or ray–box entry in the part's frame.
+  void CastCranePart(std::size_t index) {
+    const CranePart& part = scene_.crane[index];
+    const bool cylinder = part.shape == CranePart::Shape::kCylinder;
+    const Eigen::Vector3d half =
+        cylinder ? Eigen::Vector3d(0.5 * part.length, part.radius, part.radius) : part.half_extents;
+    std::array<Eigen::Vector3d, 8> corners;
+    for (int k = 0; k < 8; ++k) {
+      corners[k] = part.X_WP * Eigen::Vector3d(((k & 1) != 0 ? 1.0 : -1.0) * half.x(),
+                                               ((k & 2) != 0 ? 1.0 : -1.0) * half.y(),
+                                               ((k & 4) != 0 ? 1.0 : -1.0) * half.z());
+    }
+    const PixelRect rect = ScreenBounds(camera_, corners);
+    const Eigen::Matrix3d R_PW = part.X_WP.linear().transpose();
+    const Eigen::Vector3d o_P = R_PW * (o_W_ - part.X_WP.translation());
+    const Eigen::Matrix3d R_PC = R_PW * R_WC_;
+    for (int v = rect.v0; v < rect.v1; ++v) {
+      for (int u = rect.u0; u < rect.u1; ++u) {
+        const Ray ray{o_P, R_PC * RayC(u, v)};
+        std::optional<double> t;
+        if (cylinder) {
+          if (const auto hit = IntersectCylinder(ray, part.radius, part.length)) t = hit->t;
+        } else if (const auto hit = IntersectBox(ray, half)) {
+          t = hit->t;
+        }
+        if (!t || !Nearer(u, v, *t)) continue;
+        buffers_.depth_exact.at<float>(v, u) = static_cast<float>(*t);
+        buffers_.instances.at<std::int32_t>(v, u) = 0;
+        const std::size_t i = buffers_.Index(u, v);
+        buffers_.surface[i] = Surface::kCrane;
+        buffers_.face[i] = static_cast<std::uint8_t>(index);
+      }
+    }
+  }
+
+  /// The outward normal of a crane part at `p_W` on its surface.
+  Eigen::Vector3d CraneNormal(const CranePart& part, const Eigen::Vector3d& p_W) const {
+    const Eigen::Vector3d p_P = part.X_WP.inverse() * p_W;
+    Eigen::Vector3d n_P = Eigen::Vector3d::Zero();
+    if (part.shape == CranePart::Shape::kCylinder) {
+      const double radial = std::hypot(p_P.y(), p_P.z());
+      const double end = std::abs(p_P.x()) - 0.5 * part.length;
+      if (end > radial - part.radius) {
+        n_P.x() = p_P.x() > 0.0 ? 1.0 : -1.0;
+      } else {
+        n_P = Eigen::Vector3d(0.0, p_P.y(), p_P.z()).normalized();
+      }
+    } else {
+      Eigen::Index axis = 0;
+      (p_P.cwiseAbs().cwiseQuotient(part.half_extents.cwiseMax(1e-9))).maxCoeff(&axis);
+      n_P[axis] = p_P[axis] > 0.0 ? 1.0 : -1.0;
+    }
+    return part.X_WP.linear() * n_P;
   }
 
   void DrawFrameGains(Frame& frame) const {
@@ -420,6 +480,12 @@ class FrameRenderer {
             }
             break;
           }
+          case Surface::kCrane: {
+            const CranePart& part = scene_.crane[buffers_.face[i]];
+            n_W = CraneNormal(part, o_W_ + depth[u] * d_W);
+            albedo = part.bgr;
+            break;
+          }
           case Surface::kContainer: {
             const Container& box = scene_.container;
             const int axis = buffers_.face[i] / 2;
@@ -557,6 +623,10 @@ class FrameRenderer {
 Renderer::Renderer(const CameraModel& camera) : camera_(camera) {}
 
 Frame Renderer::Render(const Scene& scene, const RenderOptions& options) const {
+  if (scene.crane.size() > 255) {
+    throw std::invalid_argument("renderer: " + std::to_string(scene.crane.size()) +
+                                " crane parts, at most 255");
+  }
   FrameRenderer renderer(camera_, scene, options);
   return renderer.Render();
 }

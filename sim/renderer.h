@@ -3,7 +3,8 @@
 /// @file
 /// The ceiling RGB-D camera's view of a scene, ray-cast exactly: every pixel's ray (through the
 /// pixel centre) is intersected analytically with the floor plane z = 0, each log's cylinder side
-/// and end discs, and the container's slabs; the nearest hit wins. Each log only tests the pixels
+/// and end discs, the container's slabs and the crane's parts (boxes and cylinders, flat colour,
+/// no shadow of their own); the nearest hit wins. Each log only tests the pixels
 /// inside the projection of its bounding box, so a frame costs about one ray test per pixel and
 /// log that could be there.
 ///

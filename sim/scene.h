@@ -81,13 +81,27 @@ struct GroundAppearance {
   Eigen::Vector2d texture_shift = Eigen::Vector2d::Zero();  ///< m
 };
 
+/// A solid part of the crane as the camera sees it (boom, jib, grapple, jaws): flat-coloured,
+/// not an instance (0 in the mask), casting no shadow. Frame P: a cylinder about x_P (`radius`,
+/// `length`, centred on P's origin) or a box of `half_extents` about P's origin.
+struct CranePart {
+  enum class Shape : std::uint8_t { kCylinder, kBox };
+  Shape shape = Shape::kBox;
+  Eigen::Isometry3d X_WP = Eigen::Isometry3d::Identity();
+  double radius = 0.0;                                         ///< m, cylinders
+  double length = 0.0;                                         ///< m, cylinders
+  Eigen::Vector3d half_extents = Eigen::Vector3d::Zero();      ///< m, boxes
+  Eigen::Vector3f bgr = Eigen::Vector3f(0.10F, 0.62F, 0.88F);  ///< albedo, crane yellow
+};
+
 /// Everything one frame shows.
 struct Scene {
   std::uint64_t seed = 0;
-  std::vector<Log> logs;
+  std::vector<Log> logs;  ///< ids 1…N in order: logs[i].id == i + 1
   Container container;
   Lighting lighting;
   GroundAppearance ground;
+  std::vector<CranePart> crane;  ///< at most 255 parts; empty in datasets
 };
 
 }  // namespace cranepick::sim

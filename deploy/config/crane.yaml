@@ -24,6 +24,8 @@ grapple:
   pivot_height_m: 0.09   # jaw pivots above G
   pivot_spacing_m: 0.06
   jaw_length_m: 0.14
+  plate_width_m: 0.05    # jaw plates, along the log (a grasp rectangle's h)
+  jaw_thickness_m: 0.025 # room each jaw needs beside the log, beyond the opening
 
 # Cylinders act directly across their joints. Anchors relative to the joint axis, [along, up] in
 # the parent link's frame and in the child link's frame at joint angle 0.

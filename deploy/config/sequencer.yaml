@@ -7,6 +7,9 @@ cell:
     y_m: 1.30
     z_m: 0.0
     yaw_deg: 0.0
+    length_m: 1.00          # outside, along the long axis (logs are up to 0.90 m long)
+    width_m: 0.40
+    height_m: 0.12          # wall height
 
 # Parking configuration, outside the ceiling camera's view.
 park:

@@ -33,8 +33,9 @@ void HydraulicAxis::Step(double u, double dt) {
   const double direction = map_.sensor_rate(joint_) >= 0.0 ? 1.0 : -1.0;
   const double sensor_opening = spool_ * direction;
   const double speed = sensor_opening >= 0.0 ? params_.extend_speed : params_.retract_speed;
-  sensor_ =
-      std::clamp(sensor_ + sensor_opening * speed * dt, params_.end_stop_min, params_.end_stop_max);
+  const double lower = obstacle_ ? std::max(params_.end_stop_min, std::min(*obstacle_, sensor_))
+                                 : params_.end_stop_min;
+  sensor_ = std::clamp(sensor_ + sensor_opening * speed * dt, lower, params_.end_stop_max);
   joint_ = map_.joint_from_sensor(sensor_);
   Measure();
 }

@@ -4,6 +4,7 @@
 /// One hydraulic axis of the emulated crane: proportional valve, actuator and sensor.
 
 #include <functional>
+#include <optional>
 #include <random>
 
 namespace cranepick::plc {
@@ -56,6 +57,10 @@ class HydraulicAxis {
 
   /// Puts the actuator somewhere (world set-up, tests).
   void Reset(double joint);
+  /// Something in the actuator's way (the simulated world's log between the grapple's jaws):
+  /// while set, the sensor value stops at `sensor_min` instead of falling below it; an actuator
+  /// already below stays where it is (it is never pushed back). nullopt removes the obstacle.
+  void SetObstacle(std::optional<double> sensor_min) { obstacle_ = sensor_min; }
 
  private:
   void Measure();
@@ -67,6 +72,7 @@ class HydraulicAxis {
   double spool_ = 0.0;  // joint direction: positive moves the joint value up
   double measured_sensor_ = 0.0;
   double measured_joint_ = 0.0;
+  std::optional<double> obstacle_;
   std::mt19937_64 rng_;
   std::normal_distribution<double> noise_{0.0, 1.0};
 };

@@ -1,6 +1,7 @@
 #include "plc/emulator/plc_core.h"
 
 #include <cmath>
+#include <stdexcept>
 #include <string>
 
 #include "plc/interpolation.h"
@@ -277,6 +278,21 @@ void PlcCore::SetEmergencyStop(bool active) {
   const std::lock_guard lock(mutex_);
   estop_input_ = active;
   if (active) estop_latched_ = true;
+}
+
+void PlcCore::SetObstacle(int axis, std::optional<double> joint_min) {
+  if (axis < 0 || axis >= kNumAxes || axis == static_cast<int>(Axis::kBoom) ||
+      axis == static_cast<int>(Axis::kJib)) {
+    throw std::invalid_argument("obstacle: axis " + std::to_string(axis) +
+                                " is not one whose sensor rises with the joint");
+  }
+  if (joint_min && !std::isfinite(*joint_min)) {
+    throw std::invalid_argument("obstacle: joint value is not finite");
+  }
+  const std::lock_guard lock(mutex_);
+  axes_[axis].SetObstacle(
+      joint_min ? std::optional<double>(config_.axes[axis].sensor.sensor_from_joint(*joint_min))
+                : std::nullopt);
 }
 
 Feedback PlcCore::feedback() const {

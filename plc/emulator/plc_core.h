@@ -60,6 +60,11 @@ class PlcCore final {
   /// The emergency-stop input: while set, valves are closed; a reset after it is released
   /// clears the fault.
   void SetEmergencyStop(bool active);
+  /// Something in an axis's way (the simulated world's log between the grapple's jaws): while
+  /// set, the joint stops at `joint_min` instead of falling below it (HydraulicAxis::SetObstacle);
+  /// nullopt removes it. Only for axes whose sensor rises with the joint (not the cylinder-driven
+  /// boom and jib); throws std::invalid_argument for another axis or a non-finite value.
+  void SetObstacle(int axis, std::optional<double> joint_min);
 
   Feedback feedback() const;
   Command command() const;

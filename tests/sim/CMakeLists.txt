@@ -37,3 +37,20 @@ set_tests_properties(crane_sim_refuses_bad_camera_config PROPERTIES
   PASS_REGULAR_EXPRESSION "crane-sim: .*sequencer.yaml: cell: is not a known key")
 add_test(NAME crane_sim_needs_a_subcommand COMMAND crane-sim)
 set_tests_properties(crane_sim_needs_a_subcommand PROPERTIES WILL_FAIL TRUE)
+
+# The world (crane-sim world): outcome rules, world state, the world process. CTest names start
+# with the suite's prefix so that `ctest -R sim_outcome` / `-R sim_world` select them.
+function(cranepick_sim_gtest name prefix)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  cranepick_target(${name})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CRANEPICK_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+  gtest_discover_tests(${name} TEST_PREFIX "${prefix}." DISCOVERY_TIMEOUT 60
+                       PROPERTIES ENVIRONMENT "${CRANEPICK_TEST_ENV}")
+endfunction()
+
+cranepick_sim_gtest(sim_outcome_test sim_outcome
+  SOURCES grasp_outcome_test.cc
+  LIBS cranepick_sim)

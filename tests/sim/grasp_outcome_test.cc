@@ -1,0 +1,281 @@
+// The world's grasp outcome rules on constructed cases: every failure reason, successes, and the
+// release footprint test.
+
+#include "sim/grasp_outcome.h"
+
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+#include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "kinematics/crane_model.h"
+#include "tests/sim/sim_test_support.h"
+
+namespace cranepick::sim {
+namespace {
+
+using ::testing::HasSubstr;
+using testing::LogAt;
+
+constexpr double kPi = std::numbers::pi;
+constexpr double kDeg = kPi / 180.0;
+
+const kinematics::GrappleGeometry& Grapple() {
+  static const kinematics::CraneModel model =
+      kinematics::LoadCraneModel(cranepick::testing::RepoFile("deploy/config/crane.yaml"));
+  return model.grapple;
+}
+
+/// A 40 mm log, 0.6 m long, lying on the floor along W y at x = 1.2 m.
+Log FloorLog(int id = 1, double x = 1.2, double y = 0.0) {
+  return LogAt(id, Eigen::Vector3d(x, y, 0.02), 0.5 * kPi, 0.0, 0.02, 0.6);
+}
+
+/// The grapple closing along W x (across FloorLog) with G at `p_WG`, open `opening`.
+GrappleState Closing(const Eigen::Vector3d& p_WG, double opening = 0.07, double yaw = 0.0) {
+  return GrappleState{p_WG, yaw, opening, Grapple().min_opening};
+}
+
+TEST(GraspOutcome, HoldsAnIsolatedLogTakenAtItsAxis) {
+  const std::vector<Log> pile = {FloorLog()};
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kHeld) << out.detail;
+  EXPECT_TRUE(out.held());
+  EXPECT_EQ(out.log_id, 1);
+  EXPECT_EQ(out.log_index, 0);
+  EXPECT_NEAR(out.contact_opening, 0.04, 1e-9);
+  EXPECT_NEAR(out.angle_error, 0.0, 1e-9);
+  // The tips (50 mm below G at their lowest, closing past the pivots' spacing) would go below
+  // the floor: the grapple stands on them.
+  EXPECT_NEAR(out.rest_lift, -JawTipHeight(Grapple(), Grapple().pivot_spacing) - 0.02, 1e-9);
+  EXPECT_GT(out.tip_depth, 0.25 * 0.02);
+  // Squared in the jaws: axis along y_G, level, at the axis height it had.
+  EXPECT_NEAR(std::abs(out.X_GL.linear().col(0).dot(Eigen::Vector3d::UnitY())), 1.0, 1e-9);
+  EXPECT_NEAR(out.X_GL.translation().norm(), 0.0, 1e-9);
+}
+
+TEST(GraspOutcome, HoldsWhenTheGrappleRestsOnTheLogsTop) {
+  // G commanded 60 mm below the axis: the grapple's body sits on the log, the jaws around it.
+  const std::vector<Log> pile = {FloorLog()};
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, -0.04}), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kHeld) << out.detail;
+  EXPECT_GT(out.rest_lift, 0.05);
+}
+
+TEST(GraspOutcome, HoldsTheTopLogOfACrossingAwayFromTheCrossing) {
+  // A log resting across another: taken 0.15 m from the crossing, the jaws are clear of the
+  // lower one.
+  const Log lower = LogAt(1, {1.2, 0.0, 0.025}, 0.0, 0.0, 0.025, 0.7);
+  const Log upper = LogAt(2, {1.2, 0.0, 0.07}, 0.5 * kPi, 0.0, 0.02, 0.6);
+  const std::vector<Log> pile = {lower, upper};
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.15, 0.07}), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kHeld) << out.detail;
+  EXPECT_EQ(out.log_id, 2);
+  EXPECT_NEAR(out.axial_offset, 0.15, 1e-9);
+  // Held 0.15 m off its centre: the centre sits 0.15 m from G along the log (−y_G).
+  EXPECT_NEAR(out.X_GL.translation().y(), -0.15, 1e-9);
+}
+
+TEST(GraspOutcome, HoldsWithinTheAngleTolerance) {
+  const std::vector<Log> pile = {FloorLog()};
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}, 0.07, 15 * kDeg), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kHeld) << out.detail;
+  EXPECT_NEAR(out.angle_error, 15 * kDeg, 1e-9);
+  EXPECT_NEAR(out.contact_opening, 0.04 / std::cos(15 * kDeg), 1e-9);
+}
+
+TEST(GraspOutcome, NothingBetweenTheJaws) {
+  const std::vector<Log> pile = {FloorLog()};
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.5, 0.0, 0.02}), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kNothingBetweenJaws);
+  EXPECT_EQ(out.log_id, -1);
+  EXPECT_FALSE(out.clamps());
+  // Past the log's end, the plates close on nothing either.
+  const GraspOutcome beyond = EvaluateGrasp(pile, Closing({1.2, 0.34, 0.02}), Grapple());
+  EXPECT_EQ(beyond.reason, GraspReason::kNothingBetweenJaws) << beyond.detail;
+  EXPECT_THAT(beyond.detail, HasSubstr("beyond the log's end"));
+  EXPECT_EQ(EvaluateGrasp({}, Closing({1.2, 0.0, 0.02}), Grapple()).reason,
+            GraspReason::kNothingBetweenJaws);
+}
+
+TEST(GraspOutcome, TooLittleOpening) {
+  const std::vector<Log> pile = {FloorLog()};
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}, 0.035), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kTooLittleOpening);
+  EXPECT_EQ(out.log_id, 1);
+  EXPECT_THAT(out.detail, HasSubstr("40 mm wide"));
+  // A skewed closing meets a wider section: 44 mm opens wide enough square on, not at 30°.
+  EXPECT_EQ(EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}, 0.044, 0.0), Grapple()).reason,
+            GraspReason::kHeld);
+  EXPECT_EQ(EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}, 0.044, 30 * kDeg), Grapple()).reason,
+            GraspReason::kTooLittleOpening);
+}
+
+TEST(GraspOutcome, Angle) {
+  const std::vector<Log> pile = {FloorLog()};
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}, 0.09, 30 * kDeg), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kAngle);
+  EXPECT_NEAR(out.angle_error, 30 * kDeg, 1e-9);
+  // Yaw and yaw + 180° close the same way.
+  EXPECT_EQ(EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}, 0.07, kPi + 5 * kDeg), Grapple()).reason,
+            GraspReason::kHeld);
+}
+
+TEST(GraspOutcome, OffAxis) {
+  const std::vector<Log> pile = {FloorLog()};
+  // Opening 70 mm, log 40 mm: up to 15 mm across is fine, 20 mm puts a jaw on the log.
+  EXPECT_EQ(EvaluateGrasp(pile, Closing({1.2 + 0.014, 0.0, 0.02}), Grapple()).reason,
+            GraspReason::kHeld);
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2 + 0.02, 0.0, 0.02}), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kOffAxis);
+  EXPECT_NEAR(out.lateral_offset, -0.02, 1e-9);
+}
+
+TEST(GraspOutcome, JawsLandOnANeighbour) {
+  // A parallel log 60 mm beside the target (20 mm of floor between them): a 25 mm jaw has no
+  // room there.
+  const std::vector<Log> pile = {FloorLog(1), FloorLog(2, 1.26)};
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kJawsOnOtherLog);
+  EXPECT_EQ(out.log_id, 1);
+  EXPECT_THAT(out.detail, HasSubstr("log 2"));
+  // 120 mm apart the jaws fit.
+  const std::vector<Log> apart = {FloorLog(1), FloorLog(2, 1.32)};
+  EXPECT_EQ(EvaluateGrasp(apart, Closing({1.2, 0.0, 0.02}), Grapple()).reason, GraspReason::kHeld);
+}
+
+TEST(GraspOutcome, JawsMeetTheLogBelowAtACrossing) {
+  // Taken right at the crossing, the tips closing under the upper log run into the lower one.
+  const Log lower = LogAt(1, {1.2, 0.0, 0.025}, 0.0, 0.0, 0.025, 0.7);
+  const Log upper = LogAt(2, {1.2, 0.0, 0.07}, 0.5 * kPi, 0.0, 0.02, 0.6);
+  const std::vector<Log> pile = {lower, upper};
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.07}), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kJawsOnOtherLog) << out.detail;
+  EXPECT_EQ(out.log_id, 2);
+}
+
+TEST(GraspOutcome, TooHigh) {
+  const std::vector<Log> pile = {FloorLog()};
+  // 0.1 m above the axis, the closed tips stay 50 mm above it.
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.12}), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kTooHigh);
+  EXPECT_LT(out.tip_depth, 0.0);
+  EXPECT_FALSE(out.clamps());
+}
+
+TEST(GraspOutcome, NotClosed) {
+  const std::vector<Log> pile = {FloorLog()};
+  GrappleState grapple = Closing({1.2, 0.0, 0.02});
+  grapple.closed_opening = 0.06;
+  const GraspOutcome out = EvaluateGrasp(pile, grapple, Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kNotClosed);
+  grapple.closed_opening = 0.041;  // stopped on the log
+  EXPECT_EQ(EvaluateGrasp(pile, grapple, Grapple()).reason, GraspReason::kHeld);
+}
+
+TEST(GraspOutcome, PinnedUnderAnotherLog) {
+  // A log lies across the target 0.2 m from the grasp point: the jaws are clear, the lift is not.
+  const Log target = FloorLog(1);
+  const Log across = LogAt(2, {1.2, 0.2, 0.06}, 0.0, 0.0, 0.02, 0.5);
+  const std::vector<Log> pile = {target, across};
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kPinned) << out.detail;
+  EXPECT_THAT(out.detail, HasSubstr("log 2 lies on it"));
+  EXPECT_TRUE(out.clamps());
+  // A log touching its side on the floor, end on, does not pin it.
+  const Log far_along = LogAt(2, {1.2 + 0.29, 0.25, 0.02}, 0.0, 0.0, 0.02, 0.5);
+  EXPECT_LT(CapsuleGap(target, far_along), 0.002);
+  EXPECT_EQ(EvaluateGrasp({target, far_along}, Closing({1.2, 0.0, 0.02}), Grapple()).reason,
+            GraspReason::kHeld);
+}
+
+TEST(GraspOutcome, SlipsWhenHeldFarFromItsCentre) {
+  const std::vector<Log> pile = {FloorLog()};
+  // Half length 0.3 m: within 0.18 m holds, 0.25 m slips.
+  EXPECT_EQ(EvaluateGrasp(pile, Closing({1.2, 0.17, 0.02}), Grapple()).reason, GraspReason::kHeld);
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.25, 0.02}), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kSlip);
+  EXPECT_NEAR(out.axial_offset, 0.25, 1e-9);
+  EXPECT_TRUE(out.clamps());
+}
+
+TEST(GraspOutcome, RefusesBadInput) {
+  const std::vector<Log> pile = {FloorLog()};
+  EXPECT_THAT([&] { EvaluateGrasp(pile, Closing({NAN, 0.0, 0.02}), Grapple()); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("grapple position")));
+  EXPECT_THAT([&] { EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}, 0.5), Grapple()); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("opening of 0.5")));
+  GraspRules rules;
+  rules.max_angle = 2.0;
+  EXPECT_THAT([&] { EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}), Grapple(), rules); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("max_angle")));
+}
+
+TEST(GraspOutcome, ReasonsHaveNames) {
+  EXPECT_EQ(GraspReasonName(GraspReason::kHeld), "held");
+  EXPECT_EQ(GraspReasonName(GraspReason::kJawsOnOtherLog), "jaws_on_other_log");
+  EXPECT_EQ(ReleasePlaceName(ReleasePlace::kRim), "rim");
+  for (int i = 0; i < kNumGraspReasons; ++i) {
+    EXPECT_NE(GraspReasonName(static_cast<GraspReason>(i)), "unknown");
+  }
+}
+
+Container ShippedContainer() {
+  Container box;
+  box.X_WB.translation() = Eigen::Vector3d(0.15, 1.30, 0.0);
+  box.length = 1.0;
+  box.width = 0.4;
+  return box;
+}
+
+TEST(ReleaseOutcome, FootprintInsideTheWalls) {
+  const Container box = ShippedContainer();
+  // Inner 0.976 × 0.376 m.
+  EXPECT_TRUE(FootprintInContainer({0.15, 1.30, 0.5}, 0.0, 0.9, 0.04, box));
+  EXPECT_FALSE(FootprintInContainer({0.15, 1.30, 0.5}, 0.0, 0.98, 0.02, box));
+  EXPECT_FALSE(FootprintInContainer({0.15, 1.30, 0.5}, 0.5 * kPi, 0.6, 0.02, box));
+  EXPECT_FALSE(FootprintInContainer({0.15, 1.30 + 0.17, 0.5}, 0.0, 0.6, 0.02, box));
+  EXPECT_TRUE(FootprintInContainer({0.15, 1.30 + 0.16, 0.5}, 0.0, 0.6, 0.02, box));
+  // The container turned by 90°: the same log across W x no longer fits.
+  Container turned = box;
+  turned.X_WB.linear() = Eigen::AngleAxisd(0.5 * kPi, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  EXPECT_FALSE(FootprintInContainer({0.15, 1.30, 0.5}, 0.0, 0.6, 0.02, turned));
+  EXPECT_TRUE(FootprintInContainer({0.15, 1.30, 0.5}, 0.5 * kPi, 0.6, 0.02, turned));
+}
+
+TEST(ReleaseOutcome, LandsInTheContainerAndStacks) {
+  const Container box = ShippedContainer();
+  // Released 0.1 m up, held a little tilted: it lands level on the container's floor.
+  const Log held = LogAt(3, {0.15, 1.30, 0.10}, 0.02, 0.05, 0.03, 0.7);
+  const ReleaseOutcome first = EvaluateRelease(held, box, {}, {});
+  EXPECT_TRUE(first.in_container());
+  EXPECT_NEAR(first.log.p_W().z(), box.wall + 0.03, 1e-9);
+  EXPECT_NEAR(first.log.axis_W().z(), 0.0, 1e-12);
+  EXPECT_EQ(first.log.id, 3);
+  const ReleaseOutcome second = EvaluateRelease(held, box, {first.log}, {});
+  EXPECT_TRUE(second.in_container());
+  EXPECT_NEAR(second.log.p_W().z(), first.log.p_W().z() + 0.06, 1e-6);
+}
+
+TEST(ReleaseOutcome, OnTheRimOrOnTheFloor) {
+  const Container box = ShippedContainer();
+  const Log across = LogAt(4, {0.15, 1.30, 0.10}, 0.5 * kPi, 0.0, 0.02, 0.6);
+  const ReleaseOutcome rim = EvaluateRelease(across, box, {}, {});
+  EXPECT_EQ(rim.place, ReleasePlace::kRim);
+  EXPECT_FALSE(rim.in_container());
+  EXPECT_NEAR(rim.log.p_W().z(), box.height + 0.02, 1e-9);
+  const Log away = LogAt(4, {1.0, 0.5, 0.30}, 0.3, 0.0, 0.02, 0.6);
+  const ReleaseOutcome floor = EvaluateRelease(away, box, {}, {});
+  EXPECT_EQ(floor.place, ReleasePlace::kFloor);
+  EXPECT_NEAR(floor.log.p_W().z(), 0.02, 1e-9);
+  // Onto a log already on the floor.
+  const Log below = LogAt(1, {1.0, 0.5, 0.03}, 0.3 + 0.5 * kPi, 0.0, 0.03, 0.6);
+  const ReleaseOutcome stacked = EvaluateRelease(away, box, {}, {below});
+  EXPECT_NEAR(stacked.log.p_W().z(), 0.06 + 0.02, 1e-6);
+}
+
+}  // namespace
+}  // namespace cranepick::sim
