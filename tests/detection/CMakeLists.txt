@@ -4,4 +4,5 @@ cranepick_gtest(detection_test
   PREFIX detection.
   SOURCES
     geometry_vectors_test.cc
+    parity_test.cc
   LIBS cranepick_detection opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
