@@ -100,10 +100,10 @@ void Entity::Reset() noexcept {
 namespace {
 
 dds_entity_t CreateParticipant(dds_domainid_t domain) {
-  // ROS 2 allows 0…232; Cyclone maps a domain to UDP ports 7400 + 250·domain, which must fit.
-  if (domain > 230) {
+  // ROS 2 allows 0…232 (UDP ports 7400 + 250·domain must fit); Cyclone checks the rest.
+  if (domain > 232) {
     throw DdsError("dds_create_participant(domain " + std::to_string(domain) + ")",
-                   "domain id out of range 0…230");
+                   "domain id out of range 0…232");
   }
   return dds_create_participant(domain, nullptr, nullptr);
 }

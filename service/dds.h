@@ -90,7 +90,7 @@ class Entity {
 /// A domain participant. Everything created from it dies with it.
 class Participant final : public Entity {
  public:
-  /// Joins DDS domain `domain` (0…230) with the configuration of CYCLONEDDS_URI.
+  /// Joins DDS domain `domain` (0…232) with the configuration of CYCLONEDDS_URI.
   explicit Participant(dds_domainid_t domain);
 
   dds_domainid_t domain() const { return domain_; }

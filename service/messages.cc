@@ -307,6 +307,11 @@ EncodedReply::EncodedReply(const DetectReply& reply, MaskEncoding mask_encoding)
   sample_.candidates = View<dds_sequence_cranepick_srv_dds__GraspCandidate>(candidates_);
 }
 
+void EncodedReply::SetReplyTiming(double encode_ms, double service_ms) {
+  sample_.timing.encode_ms = encode_ms;
+  sample_.timing.service_ms = service_ms;
+}
+
 DetectReply DecodeReply(const cranepick_srv_dds__DetectGrasps_Response_& sample) {
   DetectReply reply;
   reply.guid = sample.guid;

@@ -135,6 +135,8 @@ class EncodedReply final {
   EncodedReply& operator=(const EncodedReply&) = delete;
 
   const cranepick_srv_dds__DetectGrasps_Response_& sample() const { return sample_; }
+  /// Sets the timing fields known only once the reply is built (ms).
+  void SetReplyTiming(double encode_ms, double service_ms);
 
  private:
   std::deque<std::string> strings_;  // a deque keeps the addresses of earlier elements

@@ -1,0 +1,212 @@
+// graspctl: asks graspd for grasps, or whether it is there (docs/service.md).
+//
+//   graspctl detect [--rgb F --depth F [--camera YAML]] [--json] [--overlay out.png]
+//                   [--image F] [--max-candidates K] [--timeout-ms T] [--domain N]
+//   graspctl ping [--timeout-ms T] [--domain N]
+//
+// detect sends the RGB-D pair given by --rgb/--depth inline, or asks for graspd's newest frame,
+// and prints the reply (a table, or JSON with --json). --overlay draws the reply on the frame:
+// --image, else --rgb, else the newest frame on camera/rgbd. Exit status: 0 OK, 1 NO_GRASP,
+// 2 bad command line or input, 3 ERROR reply, 4 no graspd or no reply in time.
+//
+// ping waits until graspd's request and reply topics match and one graspd/status arrives, and
+// prints it.
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <optional>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "cranepick_idl/GraspdStatus.h"
+#include "idl/topics.h"
+#include "service/camera_topic.h"
+#include "service/detect_client.h"
+#include "service/frame_source.h"
+#include "service/overlay.h"
+#include "service/reply_print.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace cranepick;
+
+constexpr int kExitOk = 0;
+constexpr int kExitNoGrasp = 1;
+constexpr int kExitUsage = 2;
+constexpr int kExitErrorReply = 3;
+constexpr int kExitTimeout = 4;
+
+struct DetectArgs {
+  std::string rgb;
+  std::string depth;
+  std::string camera = "deploy/config/camera.yaml";
+  std::string image;
+  std::string overlay;
+  bool json = false;
+  int max_candidates = 5;
+};
+
+int Detect(const DetectArgs& args, std::uint32_t domain, std::chrono::milliseconds timeout) {
+  service::DetectRequest request;
+  request.max_candidates = args.max_candidates;
+  if (args.rgb.empty() != args.depth.empty()) {
+    std::fprintf(stderr, "graspctl: --rgb and --depth go together\n");
+    return kExitUsage;
+  }
+  if (!args.rgb.empty()) {
+    try {
+      request.frame = service::ReadFramePair(
+          args.rgb, args.depth, fs::path(args.rgb).parent_path() / "scene.json", args.camera);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "graspctl: %s\n", e.what());
+      return kExitUsage;
+    }
+  }
+  cv::Mat background;
+  const std::string image = !args.image.empty() ? args.image : args.rgb;
+  if (!args.overlay.empty() && !image.empty()) {
+    background = cv::imread(image, cv::IMREAD_COLOR);
+    if (background.empty()) {
+      std::fprintf(stderr, "graspctl: %s: missing or not an image\n", image.c_str());
+      return kExitUsage;
+    }
+  }
+  request.return_masks = !args.overlay.empty();
+
+  const dds::Participant participant(domain);
+  std::optional<service::CameraSubscriber> camera;
+  if (!args.overlay.empty() && background.empty()) camera.emplace(participant);
+  service::DetectClient client(participant);
+  service::DetectReply reply;
+  try {
+    reply = client.Detect(request, timeout);
+  } catch (const service::DetectTimeout& e) {
+    std::fprintf(stderr, "graspctl: %s\n", e.what());
+    return kExitTimeout;
+  }
+  if (args.json) {
+    std::cout << service::ReplyJson(reply).dump(1) << "\n";
+  } else {
+    std::cout << service::ReplyText(reply);
+  }
+  if (!args.overlay.empty()) {
+    if (camera) {
+      std::optional<detection::RgbdFrame> frame;
+      try {
+        frame = camera->WaitForFrame(timeout);
+      } catch (const detection::FrameError& e) {
+        std::fprintf(stderr, "graspctl: camera/rgbd: %s\n", e.what());
+      }
+      if (!frame) {
+        std::fprintf(stderr,
+                     "graspctl: no picture for --overlay: no frame on camera/rgbd (give "
+                     "--image)\n");
+        return kExitUsage;
+      }
+      background = frame->bgr;
+    }
+    try {
+      if (!cv::imwrite(args.overlay, service::DrawDetections(background, reply))) {
+        throw std::runtime_error("OpenCV cannot write it");
+      }
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "graspctl: %s: %s\n", args.overlay.c_str(), e.what());
+      return kExitUsage;
+    }
+    std::fprintf(stderr, "graspctl: overlay %s\n", args.overlay.c_str());
+  }
+  switch (reply.status) {
+    case service::DetectStatus::kOk:
+      return kExitOk;
+    case service::DetectStatus::kNoGrasp:
+      return kExitNoGrasp;
+    case service::DetectStatus::kError:
+      return kExitErrorReply;
+  }
+  return kExitErrorReply;
+}
+
+int Ping(std::uint32_t domain, std::chrono::milliseconds timeout) {
+  const auto start = std::chrono::steady_clock::now();
+  const dds::Participant participant(domain);
+  const dds::Topic status_topic(participant, cranepick_msg_GraspdStatus_desc,
+                                idl::kGraspdStatusTopic);
+  const dds::Reader<cranepick_msg_GraspdStatus> status_reader(participant, status_topic,
+                                                              dds::LatestOnlyQos());
+  const dds::ReadCondition status_ready(status_reader);
+  const dds::WaitSet waitset(participant);
+  waitset.Attach(status_ready, 1);
+  const service::DetectClient client(participant);
+  if (!client.WaitForService(timeout)) {
+    std::fprintf(stderr, "graspctl: no graspd in DDS domain %u within %lld ms\n", domain,
+                 static_cast<long long>(timeout.count()));
+    return kExitTimeout;
+  }
+  const auto deadline = start + timeout;
+  for (;;) {
+    bool printed = false;
+    status_reader.TakeEach([&](const cranepick_msg_GraspdStatus& s, const dds_sample_info_t&) {
+      if (printed) return;
+      std::printf(
+          "graspd: %s pid=%u model=%s source=%s requests=%llu errors=%llu queued=%u "
+          "uptime_s=%.1f last_pipeline_ms=%.1f\n",
+          s.state, s.pid, s.model_id, s.frame_source, static_cast<unsigned long long>(s.requests),
+          static_cast<unsigned long long>(s.errors), s.queued, s.uptime_s, s.last_pipeline_ms);
+      printed = true;
+    });
+    if (printed) return kExitOk;
+    const auto left = deadline - std::chrono::steady_clock::now();
+    if (left <= std::chrono::nanoseconds::zero()) break;
+    waitset.Wait(left);
+  }
+  std::fprintf(stderr, "graspctl: graspd matched but published no graspd/status within %lld ms\n",
+               static_cast<long long>(timeout.count()));
+  return kExitTimeout;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"graspctl: ask graspd for grasps"};
+  app.require_subcommand(1);
+  std::uint32_t domain = 0;
+  int timeout_ms = 30000;
+  app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 232));
+  app.add_option("--timeout-ms", timeout_ms, "how long to wait for graspd")
+      ->check(CLI::Range(1, 3600000));
+
+  DetectArgs args;
+  CLI::App* detect = app.add_subcommand("detect", "detect grasps and print the reply");
+  detect->add_option("--rgb", args.rgb, "colour PNG to send inline (with --depth)");
+  detect->add_option("--depth", args.depth, "16-bit depth PNG in mm to send inline");
+  detect
+      ->add_option("--camera", args.camera,
+                   "camera.yaml for --rgb/--depth without a scene.json beside them")
+      ->capture_default_str();
+  detect->add_option("--image", args.image, "picture to draw --overlay on");
+  detect->add_option("--overlay", args.overlay, "write the reply drawn on the frame here");
+  detect->add_option("--max-candidates", args.max_candidates, "candidates to return")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
+  detect->add_flag("--json", args.json, "print the reply as JSON");
+  for (CLI::App* sub : {detect, app.add_subcommand("ping", "is graspd there?")}) {
+    sub->add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 232));
+    sub->add_option("--timeout-ms", timeout_ms, "how long to wait for graspd")
+        ->check(CLI::Range(1, 3600000));
+  }
+  CLI11_PARSE(app, argc, argv);
+
+  const std::chrono::milliseconds timeout(timeout_ms);
+  try {
+    if (app.got_subcommand("detect")) return Detect(args, domain, timeout);
+    return Ping(domain, timeout);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "graspctl: %s\n", e.what());
+    return kExitUsage;
+  }
+}

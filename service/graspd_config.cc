@@ -1,0 +1,98 @@
+#include "service/graspd_config.h"
+
+#include <stdexcept>
+
+namespace cranepick::service {
+
+namespace {
+
+std::chrono::milliseconds Milliseconds(const ConfigNode& node, std::string_view key, double lo_s,
+                                       double hi_s) {
+  return std::chrono::milliseconds(
+      static_cast<std::int64_t>(node.NumberIn(key, lo_s, hi_s) * 1000.0 + 0.5));
+}
+
+std::filesystem::path PathAt(const ConfigNode& node, std::string_view key,
+                             const std::filesystem::path& base_dir) {
+  const std::filesystem::path path = node.String(key);
+  if (path.empty()) node.Fail(key, "must not be empty");
+  return std::filesystem::absolute(base_dir / path).lexically_normal();
+}
+
+}  // namespace
+
+const char* ToString(FrameSourceKind kind) {
+  switch (kind) {
+    case FrameSourceKind::kDds:
+      return "dds";
+    case FrameSourceKind::kFiles:
+      return "files";
+    case FrameSourceKind::kInline:
+      return "inline";
+  }
+  return "?";
+}
+
+FrameSourceKind ParseFrameSourceKind(const std::string& name) {
+  if (name == "dds") return FrameSourceKind::kDds;
+  if (name == "files") return FrameSourceKind::kFiles;
+  if (name == "inline") return FrameSourceKind::kInline;
+  throw std::invalid_argument("frame source '" + name + "' is not one of dds, files, inline");
+}
+
+GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::path& base_dir) {
+  root.ExpectOnlyKeys({"dds", "model", "frames", "checks", "watchdog"});
+  GraspdConfig config;
+
+  const ConfigNode dds = root.Child("dds");
+  dds.ExpectOnlyKeys({"domain", "queue_limit", "status_period_s", "reply_match_timeout_s"});
+  config.domain = static_cast<std::uint32_t>(dds.Integer("domain", 0, 232));
+  config.queue_limit = dds.Integer("queue_limit", 1, 100000);
+  config.status_period = Milliseconds(dds, "status_period_s", 0.01, 3600.0);
+  config.reply_match_timeout = Milliseconds(dds, "reply_match_timeout_s", 0.0, 60.0);
+
+  const ConfigNode model = root.Child("model");
+  model.ExpectOnlyKeys({"dir", "threads"});
+  config.model_dir = PathAt(model, "dir", base_dir);
+  config.pipeline.threads = model.Integer("threads", 0, 256);
+
+  const ConfigNode frames = root.Child("frames");
+  frames.ExpectOnlyKeys({"source", "max_age_s", "wait_s", "directory", "camera"});
+  try {
+    config.source = ParseFrameSourceKind(frames.String("source"));
+  } catch (const std::invalid_argument&) {
+    frames.Fail("source",
+                std::string("'") + frames.String("source") + "' is not one of dds, files, inline");
+  }
+  config.max_frame_age = Milliseconds(frames, "max_age_s", 0.001, 3600.0);
+  config.frame_wait = Milliseconds(frames, "wait_s", 0.0, 3600.0);
+  if (frames.Has("directory")) config.frames_dir = PathAt(frames, "directory", base_dir);
+  config.camera_file = PathAt(frames, "camera", base_dir);
+  if (config.source == FrameSourceKind::kFiles && config.frames_dir.empty()) {
+    frames.Fail("directory", "is missing (the files source needs it)");
+  }
+
+  const ConfigNode checks = root.Child("checks");
+  checks.ExpectOnlyKeys({"safety_margin_m", "landing_zone_depth_m", "landing_zone_width_m",
+                         "height_tolerance_m", "max_blocked_fraction", "grapple_max_opening_m",
+                         "max_centroid_offset_m"});
+  detection::PipelineSettings& p = config.pipeline;
+  p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
+  p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
+  p.landing_zone_width_m = checks.NumberIn("landing_zone_width_m", 0.0, 1.0);
+  p.height_tolerance_m = checks.NumberIn("height_tolerance_m", 0.0, 0.5);
+  p.max_blocked_fraction = checks.NumberIn("max_blocked_fraction", 0.0, 1.0);
+  p.grapple_max_opening_m = checks.Positive("grapple_max_opening_m");
+  p.max_centroid_offset_m = checks.NumberIn("max_centroid_offset_m", 0.0, 10.0);
+
+  const ConfigNode watchdog = root.Child("watchdog");
+  watchdog.ExpectOnlyKeys({"stuck_after_s"});
+  config.stuck_after = Milliseconds(watchdog, "stuck_after_s", 1.0, 3600.0);
+  return config;
+}
+
+GraspdConfig LoadGraspdConfig(const std::filesystem::path& file) {
+  return ParseGraspdConfig(ConfigNode::LoadFile(file), file.parent_path());
+}
+
+}  // namespace cranepick::service

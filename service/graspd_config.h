@@ -1,0 +1,54 @@
+#pragma once
+
+/// @file
+/// graspd's configuration (`deploy/config/graspd.yaml`, docs/service.md explains every key).
+
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+#include "common/config.h"
+#include "detection/pipeline.h"
+
+namespace cranepick::service {
+
+/// Where graspd takes the frame of a request that carries none.
+enum class FrameSourceKind {
+  kDds,     ///< the newest frame on `camera/rgbd`
+  kFiles,   ///< the RGB-D pairs of a directory, one after the other
+  kInline,  ///< none: every request must carry its frame
+};
+
+/// "dds", "files", "inline".
+const char* ToString(FrameSourceKind kind);
+
+struct GraspdConfig {
+  std::uint32_t domain = 0;  ///< DDS domain id
+  int queue_limit = 64;      ///< requests waiting beyond this are answered ERROR at once
+  std::chrono::milliseconds status_period{1000};  ///< graspd/status publication period
+  /// How long a reply waits for graspd's reply writer to match the requesting client's reader.
+  std::chrono::milliseconds reply_match_timeout{5000};
+
+  std::filesystem::path model_dir;  ///< the exported model (manifest.json and three graphs)
+  detection::PipelineSettings pipeline;
+
+  FrameSourceKind source = FrameSourceKind::kDds;
+  std::chrono::milliseconds max_frame_age{1000};  ///< dds: by arrival at graspd
+  std::chrono::milliseconds frame_wait{2000};  ///< dds: how long a request waits for a fresh frame
+  std::filesystem::path frames_dir;            ///< files: the directory
+  std::filesystem::path camera_file;  ///< files: camera.yaml for pairs without a scene.json
+
+  /// The serving loop stops its watchdog pings when one request has run longer than this.
+  std::chrono::milliseconds stuck_after{60000};
+};
+
+/// Reads `file`. Relative paths in it are taken from the file's directory. Throws ConfigError
+/// naming the file, the key and the problem.
+GraspdConfig LoadGraspdConfig(const std::filesystem::path& file);
+/// Same, from a parsed document; `base_dir` resolves relative paths.
+GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::path& base_dir);
+/// `name` as a source kind; throws std::invalid_argument naming it otherwise.
+FrameSourceKind ParseFrameSourceKind(const std::string& name);
+
+}  // namespace cranepick::service

@@ -1,0 +1,104 @@
+// graspd: the detection daemon (DESIGN.md §3, docs/service.md).
+//
+//   graspd --config deploy/config/graspd.yaml [--domain N] [--model DIR]
+//          [--source dds|files|inline] [--frames-dir DIR]
+//
+// Loads the model once, serves detection requests over DDS until SIGTERM or SIGINT, then stops
+// cleanly (exit 0). systemd: READY=1 once the model is loaded and DDS is up, WATCHDOG=1 from the
+// serving loop, STOPPING=1 on the signal. Exit 2: bad configuration or command line; 1: the model
+// or DDS failed.
+
+#include <cstdio>
+#include <ctime>
+#include <optional>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <signal.h>
+
+#include "service/graspd.h"
+#include "service/graspd_config.h"
+#include "service/systemd.h"
+
+namespace {
+
+using cranepick::service::Log;
+using cranepick::service::LogPriority;
+
+int Serve(cranepick::service::GraspdConfig config, const sigset_t& signals) {
+  Log(LogPriority::kInfo, "loading model " + config.model_dir.string());
+  cranepick::detection::Pipeline pipeline(config.model_dir, config.pipeline);
+  cranepick::service::GraspServer server(config, pipeline);
+  server.Start();
+  const std::string ready = "model " + pipeline.model_id() + ", frame source " +
+                            cranepick::service::ToString(config.source) + ", DDS domain " +
+                            std::to_string(config.domain);
+  cranepick::service::Notify("READY=1\nSTATUS=serving: " + ready);
+  Log(LogPriority::kNotice, "ready: " + ready);
+
+  const timespec poll{0, 200'000'000};
+  while (server.Running()) {
+    siginfo_t info{};
+    const int signal = sigtimedwait(&signals, &info, &poll);
+    if (signal == SIGTERM || signal == SIGINT) {
+      Log(LogPriority::kNotice,
+          std::string(signal == SIGTERM ? "SIGTERM" : "SIGINT") + ": stopping");
+      cranepick::service::Notify("STOPPING=1\nSTATUS=stopping");
+      break;
+    }
+  }
+  server.Stop();
+  server.Wait();  // rethrows what ended the server early
+  const cranepick::service::GraspServerStats stats = server.stats();
+  Log(LogPriority::kNotice, "stopped after " + std::to_string(stats.requests) + " replies (" +
+                                std::to_string(stats.errors) + " errors)");
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Signals are read by sigtimedwait on the main thread: block them before any thread starts
+  // (Cyclone's included), so that every thread inherits the mask.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  CLI::App app{"graspd: grasp detection over DDS"};
+  std::string config_file;
+  std::optional<std::uint32_t> domain;
+  std::string model_dir;
+  std::string source;
+  std::string frames_dir;
+  app.add_option("--config", config_file, "graspd.yaml")->required();
+  app.add_option("--domain", domain, "DDS domain id (overrides dds.domain)")
+      ->check(CLI::Range(0, 232));
+  app.add_option("--model", model_dir, "model directory (overrides model.dir)");
+  app.add_option("--source", source, "frame source dds|files|inline (overrides frames.source)");
+  app.add_option("--frames-dir", frames_dir, "files source directory (overrides frames.directory)");
+  CLI11_PARSE(app, argc, argv);
+
+  cranepick::service::GraspdConfig config;
+  try {
+    config = cranepick::service::LoadGraspdConfig(config_file);
+    if (domain) config.domain = *domain;
+    if (!model_dir.empty()) config.model_dir = model_dir;
+    if (!source.empty()) config.source = cranepick::service::ParseFrameSourceKind(source);
+    if (!frames_dir.empty()) config.frames_dir = frames_dir;
+    if (config.source == cranepick::service::FrameSourceKind::kFiles && config.frames_dir.empty()) {
+      throw std::invalid_argument("the files source needs frames.directory or --frames-dir");
+    }
+  } catch (const std::exception& e) {
+    Log(LogPriority::kError, e.what());
+    return 2;
+  }
+  try {
+    return Serve(config, signals);
+  } catch (const std::exception& e) {
+    Log(LogPriority::kError, e.what());
+    cranepick::service::Notify("STATUS=failed: " + std::string(e.what()));
+    return 1;
+  }
+}

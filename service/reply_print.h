@@ -1,0 +1,21 @@
+#pragma once
+
+/// @file
+/// A detection reply for people (a table) and for programs (JSON), as graspctl prints it.
+/// Angles in degrees, lengths in metres, image coordinates in pixels, times in milliseconds.
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "service/messages.h"
+
+namespace cranepick::service {
+
+/// Every field of the reply; masks as their pixel count and bounding box (not the pixels).
+nlohmann::json ReplyJson(const DetectReply& reply);
+
+/// A summary line, then one line per candidate.
+std::string ReplyText(const DetectReply& reply);
+
+}  // namespace cranepick::service
