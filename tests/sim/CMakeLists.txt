@@ -54,3 +54,7 @@ endfunction()
 cranepick_sim_gtest(sim_outcome_test sim_outcome
   SOURCES grasp_outcome_test.cc
   LIBS cranepick_sim)
+
+cranepick_sim_gtest(sim_world_test sim_world
+  SOURCES world_test.cc
+  LIBS cranepick_sim cranepick_plc_emulator)

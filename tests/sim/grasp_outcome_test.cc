@@ -81,7 +81,8 @@ TEST(GraspOutcome, HoldsTheTopLogOfACrossingAwayFromTheCrossing) {
 
 TEST(GraspOutcome, HoldsWithinTheAngleTolerance) {
   const std::vector<Log> pile = {FloorLog()};
-  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}, 0.07, 15 * kDeg), Grapple());
+  const GraspOutcome out =
+      EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}, 0.07, 15 * kDeg), Grapple());
   EXPECT_EQ(out.reason, GraspReason::kHeld) << out.detail;
   EXPECT_NEAR(out.angle_error, 15 * kDeg, 1e-9);
   EXPECT_NEAR(out.contact_opening, 0.04 / std::cos(15 * kDeg), 1e-9);
@@ -116,7 +117,8 @@ TEST(GraspOutcome, TooLittleOpening) {
 
 TEST(GraspOutcome, Angle) {
   const std::vector<Log> pile = {FloorLog()};
-  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}, 0.09, 30 * kDeg), Grapple());
+  const GraspOutcome out =
+      EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}, 0.09, 30 * kDeg), Grapple());
   EXPECT_EQ(out.reason, GraspReason::kAngle);
   EXPECT_NEAR(out.angle_error, 30 * kDeg, 1e-9);
   // Yaw and yaw + 180° close the same way.
@@ -204,14 +206,23 @@ TEST(GraspOutcome, SlipsWhenHeldFarFromItsCentre) {
 
 TEST(GraspOutcome, RefusesBadInput) {
   const std::vector<Log> pile = {FloorLog()};
-  EXPECT_THAT([&] { EvaluateGrasp(pile, Closing({NAN, 0.0, 0.02}), Grapple()); },
-              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("grapple position")));
-  EXPECT_THAT([&] { EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}, 0.5), Grapple()); },
-              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("opening of 0.5")));
+  EXPECT_THAT(
+      [&] {
+        EvaluateGrasp(pile, Closing({NAN, 0.0, 0.02}), Grapple());
+      },
+      ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("grapple position")));
+  EXPECT_THAT(
+      [&] {
+        EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}, 0.5), Grapple());
+      },
+      ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("opening of 0.5")));
   GraspRules rules;
   rules.max_angle = 2.0;
-  EXPECT_THAT([&] { EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}), Grapple(), rules); },
-              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("max_angle")));
+  EXPECT_THAT(
+      [&] {
+        EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}), Grapple(), rules);
+      },
+      ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("max_angle")));
 }
 
 TEST(GraspOutcome, ReasonsHaveNames) {
