@@ -1,4 +1,6 @@
-# crane-sequencer: the cell around the crane and where the crane waits (W frame, degrees).
+# crane-sequencer: the cell around the crane, where the crane waits, and how the sequencer moves
+# it (W frame; degrees and milliseconds here, SI inside the code). docs/sequencer.md explains
+# every key. crane-plan and crane-sim read the `cell` and `park` sections too.
 cell:
   safe_height_m: 0.55       # G height for every sideways motion, above the pile and the container
   release_height_m: 0.12    # G above the container floor when the log is released
@@ -11,10 +13,61 @@ cell:
     width_m: 0.40
     height_m: 0.12          # wall height
 
-# Parking configuration, outside the ceiling camera's view.
+# Parking configuration, outside the ceiling camera's view. G must lie at or above the safe height.
 park:
   slew_deg: -90
   boom_deg: 45
   jib_deg: -95
   telescope_m: 0.0
   rotator_deg: 0
+
+# Motion. Times marked "PLC" are the PLC's own (simulated) time, counted on its scan counter;
+# "real" times are wall clock. Paths are streamed at the PLC's pace, so a world running --speed K
+# times faster needs no other setting.
+motion:
+  speed_fraction: 0.6       # of each joint's rate limit: the PLC's ramp always keeps up
+  path_step_m: 0.01         # task-space spacing of the streamed path points
+  path_yaw_step_deg: 2.0
+  max_joint_step: 0.05      # normalised joint step between path points (larger: IK jumped)
+  ik_budget_ms: 50          # per path point (real time; the solver stops as soon as it solves)
+  dwell_ms: 150             # PLC: inside the tolerance this long before a waypoint counts
+  settle_timeout_s: 10      # PLC: a waypoint's deadline after its planned motion
+  grip_stall_window_ms: 300 # PLC: the closing grapple stalled on a log when it moved less than
+  grip_stall_motion_m: 0.002  # this over the window
+  plc_clock_stall_ms: 1000  # real: no new PLC scan count this long while linked is a PLC fault
+  tolerance:                # in-position tolerance per axis
+    slew_deg: 0.3
+    boom_deg: 0.3
+    jib_deg: 0.3
+    telescope_m: 0.003
+    rotator_deg: 1.0
+    grapple_m: 0.005
+
+detect:
+  timeout_ms: 5000          # real: one request (inference takes real time)
+  retries: 2                # further requests after a timeout or an ERROR reply
+  retry_delay_ms: 500       # real
+  settle_ms: 300            # PLC: wait at park before detecting
+  max_candidates: 5
+  sanity_checks: true
+  max_unusable_detections: 2  # detections in a row with candidates but none usable: run ends
+
+recovery:
+  raise_after_stop: true    # after a safe stop, raise to the safe height when link and PLC allow
+  reconnect_wait_ms: 2000   # real: how long to wait for a lost link to come back first
+
+plc:
+  host: 127.0.0.1
+  port: 5020
+  rate_hz: 100              # client cycle at speed 1; scaled by the speed, at most 1000 Hz
+  transaction_timeout_ms: 50   # real
+  connect_timeout_ms: 2000     # real
+  activate_timeout_ms: 2000    # real
+
+dds:
+  domain: 0
+  state_rate_hz: 20         # crane/state publication rate (real time)
+
+run:
+  max_attempts: 0           # picks per run; 0: until detection finds no grasp
+  speed: 1.0                # simulated time per real time of the world behind the PLC

@@ -1,0 +1,161 @@
+#pragma once
+
+/// @file
+/// The motion sequencer: the paper's pick cycle as a state machine over the PLC link and a
+/// detection source.
+
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "kinematics/ik_solver.h"
+#include "plc/client.h"
+#include "sequencer/config.h"
+#include "sequencer/detection_source.h"
+#include "sequencer/motion_executor.h"
+#include "sequencer/path_planner.h"
+
+namespace cranepick::sequencer {
+
+/// Why a run ended.
+enum class EndReason {
+  kNoGrasp,            ///< detection found no grasp candidate: the pile is done
+  kAttemptLimit,       ///< the configured number of picks was made
+  kNoUsableCandidate,  ///< detections in a row had candidates, none passing checks and IK
+  kDetectionFailed,    ///< the detector timed out or failed on every retry
+  kMotionFailed,       ///< a motion failed (timeout, PLC fault, lost link): stopped safely
+  kPlcUnavailable,     ///< the PLC could not be enabled
+  kStopped,            ///< a stop was requested (SIGTERM)
+};
+std::string_view EndReasonName(EndReason reason);
+
+/// A candidate that was passed over, and why.
+struct SkippedCandidate {
+  int index = 0;  ///< in the detection's list, best first
+  std::string reason;
+};
+
+/// What a detection request brought.
+struct DetectionRecord {
+  DetectionStatus status = DetectionStatus::kError;
+  int candidates = 0;
+  int requests = 0;  ///< requests made, retries included
+  std::string message;
+  std::vector<SkippedCandidate> skipped;
+  int chosen = -1;  ///< index of the candidate picked, -1 for none
+};
+
+/// How a failed motion was made safe.
+struct SafeStopRecord {
+  MotionFailure failure = MotionFailure::kNone;
+  std::string reason;
+  std::string segment;        ///< the waypoint being approached
+  plc::AxisValues held_at{};  ///< measured configuration at the stop
+  bool raised = false;        ///< raised to the safe height afterwards
+  std::string raise_note;     ///< why not, or how it went
+};
+
+/// One pick: from the chosen candidate to parked again (or the failure).
+struct AttemptRecord {
+  int number = 0;     ///< 1-based
+  int detection = 0;  ///< index into RunResult::detections
+  int candidate_index = 0;
+  DetectedGrasp candidate;
+  bool completed = false;     ///< every segment executed and the crane parked
+  std::string last_segment;   ///< the segment reached (or failed in)
+  double held_opening = 0.0;  ///< grapple opening measured after closing, m
+  double seconds = 0.0;       ///< real time from approach to parked
+};
+
+struct RunResult {
+  EndReason reason = EndReason::kStopped;
+  std::string detail;  ///< human-readable, with the cause
+  std::vector<DetectionRecord> detections;
+  std::vector<AttemptRecord> attempts;
+  std::optional<SafeStopRecord> safe_stop;  ///< set when a motion failed
+};
+
+/// One phase of a pick, for monitors and the world (`crane/pick_events`).
+struct PickEvent {
+  std::string run_id;
+  int attempt = 0;                     ///< 0 for events outside an attempt (detection)
+  std::string phase;                   ///< detect, approach, close, lift, release, done, failed
+  std::optional<DetectedGrasp> grasp;  ///< the commanded grasp, from approach on
+  std::string outcome;
+};
+
+/// Told what the sequencer does, on the sequencer's thread. Keep the callbacks short.
+class SequencerObserver {
+ public:
+  virtual ~SequencerObserver() = default;
+  virtual void OnState(std::string_view /*state*/) {}
+  virtual void OnPickEvent(const PickEvent& /*event*/) {}
+};
+
+/// The pick cycle: park (outside the camera's view) → detect → choose → execute → detect again,
+/// until detection finds no grasp or the attempt limit is reached.
+///
+/// Detect: a request with the configured timeout; a timeout or an ERROR reply is retried up to
+/// `detect.retries` times, then the run ends. Choose: candidates in score order; the first that
+/// passed detection's sanity checks (unless they are off) and whose whole motion (waypoints
+/// from PlanPickAndPlace, every streamed point between them, and the way back to park) has IK
+/// solutions, seeded along the chain from the measured configuration, is executed; the others
+/// are recorded with the reason. Execute: segment by segment through MotionExecutor. A failed
+/// motion is never retried: the crane is held (SafeStop), raised to the safe height if the link
+/// comes back and the PLC reports neither an emergency stop nor a limit fault, held again, and
+/// the run ends with kMotionFailed.
+///
+/// The client must be configured (Client::Configure) before Run(); Run() activates it and leaves
+/// it deactivated (holding).
+class Sequencer final {
+ public:
+  /// `scan_period`: the PLC's scan period, s (crane.yaml hydraulics.scan_rate_hz).
+  Sequencer(SequencerConfig config, kinematics::CraneModel model, plc::Client& client,
+            DetectionSource& detector, double scan_period, std::string run_id,
+            SequencerObserver* observer = nullptr);
+  Sequencer(const Sequencer&) = delete;
+  Sequencer& operator=(const Sequencer&) = delete;
+
+  /// Runs until the end; never throws for what the crane or the detector does.
+  RunResult Run();
+
+  /// From any thread (a signal handler's helper thread): the crane holds, Run() returns.
+  void RequestStop();
+
+  /// The current state's name ("park", "detect", "descend_pick", ...). Thread-safe.
+  std::string state() const;
+  const std::string& run_id() const { return run_id_; }
+
+ private:
+  struct Choice {
+    int index = -1;
+    PlannedMotion motion;
+  };
+
+  void SetState(std::string_view state);
+  void Emit(int attempt, std::string_view phase, const std::optional<DetectedGrasp>& grasp,
+            std::string outcome);
+  std::optional<Detection> DetectWithRetries(DetectionRecord& record, std::string& failure);
+  Choice Choose(const Detection& detection, DetectionRecord& record);
+  /// Executes `motion`; on failure makes the crane safe, fills result.safe_stop and returns false.
+  bool Execute(const PlannedMotion& motion, int attempt, const std::optional<DetectedGrasp>& grasp,
+               RunResult& result, AttemptRecord* record);
+  void MakeSafe(const std::string& segment, const MotionOutcome& outcome, double opening,
+                bool holding, RunResult& result);
+  kinematics::JointVector MeasuredJoints(double* opening) const;
+
+  const SequencerConfig config_;
+  const kinematics::IkSolver solver_;
+  plc::Client& client_;
+  DetectionSource& detector_;
+  MotionExecutor executor_;
+  const std::string run_id_;
+  SequencerObserver* observer_;
+  mutable std::mutex state_mutex_;
+  std::string state_ = "idle";
+};
+
+}  // namespace cranepick::sequencer

@@ -1,0 +1,394 @@
+// The sequencer against the real PLC emulator over loopback TCP: whole runs with a scripted
+// detector, the recorded trajectory, link cuts, infeasible candidates and the attempt limit.
+
+#include "sequencer/sequencer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <numbers>
+#include <thread>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "kinematics/waypoints.h"
+#include "plc/client.h"
+#include "tests/sequencer/sequencer_test_support.h"
+
+namespace cranepick::sequencer {
+namespace {
+
+using ::testing::HasSubstr;
+using namespace testing;  // NOLINT(google-build-using-namespace)
+
+/// Events as the observer saw them.
+class EventLog final : public SequencerObserver {
+ public:
+  void OnState(std::string_view state) override {
+    const std::lock_guard lock(mutex_);
+    states_.emplace_back(state);
+  }
+  void OnPickEvent(const PickEvent& event) override {
+    const std::lock_guard lock(mutex_);
+    events_.push_back(event);
+  }
+  std::vector<std::string> phases() const {
+    const std::lock_guard lock(mutex_);
+    std::vector<std::string> out;
+    for (const PickEvent& e : events_) out.push_back(e.phase);
+    return out;
+  }
+  std::vector<PickEvent> events() const {
+    const std::lock_guard lock(mutex_);
+    return events_;
+  }
+
+ private:
+  mutable std::mutex mutex_;
+  std::vector<std::string> states_;
+  std::vector<PickEvent> events_;
+};
+
+class SequencerRunTest : public ::testing::Test {
+ protected:
+  /// Configures a client on the emulator and makes a sequencer over `detector`.
+  void Make(DetectionSource& detector) {
+    client_ = std::make_unique<plc::Client>(MakeClientOptions(config_, model_));
+    ASSERT_EQ(client_->Configure(5s), "");
+    sequencer_ =
+        std::make_unique<Sequencer>(config_, model_, *client_, detector,
+                                    emulator_.core().config().scan_period, "test-run", &events_);
+    recorder_ = std::make_unique<TrajectoryRecorder>(emulator_.core(), model_, sequencer_.get());
+  }
+
+  RunResult RunToEnd() {
+    RunResult result = sequencer_->Run();
+    recorder_->Stop();
+    return result;
+  }
+
+  /// The waypoints the sequencer plans for `grasp` from park (the pick and place points).
+  std::vector<kinematics::Waypoint> PlanFromPark(const DetectedGrasp& grasp) const {
+    const Eigen::Vector3d p_park = kinematics::ComputeGrapplePose(model_, config_.park).p_WG;
+    return kinematics::PlanPickAndPlace(model_, config_.cell, grasp.grasp, p_park);
+  }
+
+  static const kinematics::Waypoint& Find(const std::vector<kinematics::Waypoint>& plan,
+                                          const std::string& name) {
+    for (const kinematics::Waypoint& w : plan) {
+      if (w.name == name) return w;
+    }
+    throw std::runtime_error("no waypoint " + name);
+  }
+
+  kinematics::CraneModel model_ = DefaultCrane();
+  Emulator emulator_;
+  SequencerConfig config_ = TestConfig(model_, emulator_.port());
+  EventLog events_;
+  std::unique_ptr<plc::Client> client_;
+  std::unique_ptr<Sequencer> sequencer_;
+  std::unique_ptr<TrajectoryRecorder> recorder_;
+};
+
+// Horizontal distance within which G counts as over a descent point, and how far below the safe
+// height G may sag before that counts as being below it. The joint tolerances (0.3° at up to
+// 1.3 m) allow about 7 mm; the P-loops' lag on the way a little more.
+constexpr double kOverPointTolerance = 0.02;   // m
+constexpr double kSafeHeightTolerance = 0.02;  // m
+
+TEST_F(SequencerRunTest, PicksAndPlacesOneLogThenEndsOnNoGrasp) {
+  const DetectedGrasp grasp = Grasp({1.25, 0.10, 0.04}, 30 * kDeg);
+  ScriptedDetector detector({Found({grasp})});
+  Make(detector);
+  const RunResult result = RunToEnd();
+
+  EXPECT_EQ(result.reason, EndReason::kNoGrasp) << result.detail;
+  ASSERT_EQ(result.attempts.size(), 1u) << result.detail;
+  EXPECT_TRUE(result.attempts[0].completed);
+  EXPECT_EQ(result.attempts[0].last_segment, "park");
+  EXPECT_FALSE(result.safe_stop.has_value());
+  EXPECT_EQ(detector.requests(), 2);
+  ASSERT_EQ(result.detections.size(), 2u);
+  EXPECT_EQ(result.detections[1].status, DetectionStatus::kNoGrasp);
+
+  // The recorded motion reached the grasp with the grapple open, closed there (on nothing: the
+  // world is empty), reached the release point over the container and ended at park.
+  const std::vector<TrajectorySample> samples = recorder_->samples();
+  ASSERT_FALSE(samples.empty());
+  const auto plan = PlanFromPark(grasp);
+  EXPECT_LT(ClosestApproach(samples, grasp.grasp.p_WG), 0.015);
+  EXPECT_LT(ClosestApproach(samples, Find(plan, "release").target.p_WG), 0.015);
+  bool closed_at_pick = false;
+  bool opened_at_release = false;
+  for (const TrajectorySample& s : samples) {
+    if ((s.p_WG - grasp.grasp.p_WG).norm() < 0.015 && s.opening < 0.01) closed_at_pick = true;
+    if ((s.p_WG - Find(plan, "release").target.p_WG).norm() < 0.015 &&
+        std::abs(s.opening - grasp.grasp.opening) < 0.01) {
+      opened_at_release = true;
+    }
+  }
+  EXPECT_TRUE(closed_at_pick);
+  EXPECT_TRUE(opened_at_release);
+  const Eigen::Vector3d p_park = kinematics::ComputeGrapplePose(model_, config_.park).p_WG;
+  EXPECT_LT((samples.back().p_WG - p_park).norm(), 0.015);
+
+  // One event per phase, in order, the commanded grasp on the close.
+  EXPECT_THAT(events_.phases(), ::testing::ElementsAre("detect", "approach", "close", "lift",
+                                                       "release", "done", "detect"));
+  for (const PickEvent& e : events_.events()) {
+    if (e.phase != "close") continue;
+    ASSERT_TRUE(e.grasp.has_value());
+    EXPECT_EQ(e.grasp->grasp.p_WG, grasp.grasp.p_WG);
+    EXPECT_EQ(e.attempt, 1);
+    EXPECT_EQ(e.run_id, "test-run");
+  }
+}
+
+/// Whether G at `p` is over the container's floor (0.80 × 0.30 m, sim's Container), with margin.
+bool OverContainer(const kinematics::CellLayout& cell, const Eigen::Vector3d& p, double margin) {
+  const Eigen::Vector2d d = p.head<2>() - cell.p_W_container.head<2>();
+  const Eigen::Vector2d local = Eigen::Rotation2Dd(-cell.container_yaw) * d;
+  return std::abs(local.x()) <= 0.40 + margin && std::abs(local.y()) <= 0.15 + margin;
+}
+
+TEST_F(SequencerRunTest, MovesSidewaysOnlyAtTheSafeHeightOnTheRecordedTrajectory) {
+  // A grasp whose log must turn at the container, its centroid off the grasp centre.
+  const DetectedGrasp grasp = Grasp({1.10, -0.25, 0.05}, 110 * kDeg, 0.12, -0.08);
+  ScriptedDetector detector({Found({grasp})});
+  Make(detector);
+  ASSERT_TRUE(cranepick::testing::WaitFor([&] { return recorder_->latest().has_value(); }, 10s));
+  const Eigen::Vector3d p_start = recorder_->latest()->p_WG;
+  const RunResult result = RunToEnd();
+  ASSERT_EQ(result.reason, EndReason::kNoGrasp) << result.detail;
+  const std::vector<TrajectorySample> samples = recorder_->samples();
+  ASSERT_GT(samples.size(), 100u);
+
+  // Below the safe height (less its tolerance) G is only ever on the vertical over the start,
+  // over the pick point, or over the container.
+  const double low = config_.cell.safe_height - kSafeHeightTolerance;
+  double sag = 0.0;
+  int below = 0;
+  bool picking = false;  // from the first detection on (the first park starts below)
+  for (const TrajectorySample& s : samples) {
+    picking = picking || s.state == "detect";
+    if (picking && (s.state == "above_pick" || s.state == "above_container" || s.state == "park")) {
+      sag = std::max(sag, config_.cell.safe_height - s.p_WG.z());
+    }
+    if (s.p_WG.z() >= low) continue;
+    ++below;
+    const bool over_start = (s.p_WG - p_start).head<2>().norm() < kOverPointTolerance;
+    const bool over_pick = (s.p_WG - grasp.grasp.p_WG).head<2>().norm() < kOverPointTolerance;
+    const bool over_container = OverContainer(config_.cell, s.p_WG, 0.0);
+    EXPECT_TRUE(over_start || over_pick || over_container)
+        << "G at (" << s.p_WG.transpose() << ") below the safe height in state " << s.state
+        << " at PLC time " << s.t;
+  }
+  EXPECT_GT(below, 100) << "the crane never went down";
+  std::printf("largest sag below the safe height on sideways moves: %.1f mm\n", sag * 1e3);
+
+  // Before it went down at the pick, the grapple was open to the optimised width and turned to
+  // the grasp yaw.
+  const auto first_low_at_pick =
+      std::find_if(samples.begin(), samples.end(), [&](const TrajectorySample& s) {
+        return s.p_WG.z() < low &&
+               (s.p_WG - grasp.grasp.p_WG).head<2>().norm() < kOverPointTolerance;
+      });
+  ASSERT_NE(first_low_at_pick, samples.end());
+  EXPECT_NEAR(first_low_at_pick->opening, grasp.grasp.opening, 0.01);
+  EXPECT_NEAR(kinematics::GraspYawDifference(first_low_at_pick->yaw, grasp.grasp.yaw), 0.0,
+              2 * kDeg);
+
+  // The log turned with the grapple lands centred and along the container's long axis: the
+  // physical turn between closing and releasing carries the grasp-to-centroid vector.
+  const auto plan = PlanFromPark(grasp);
+  const TrajectorySample* at_grip = nullptr;
+  const TrajectorySample* at_release = nullptr;
+  for (const TrajectorySample& s : samples) {
+    if (s.state == "grip" && at_grip == nullptr) at_grip = &s;
+    if (s.state == "release" && at_release == nullptr) at_release = &s;
+  }
+  ASSERT_NE(at_grip, nullptr);
+  ASSERT_NE(at_release, nullptr);
+  EXPECT_LT((at_release->p_WG - Find(plan, "release").target.p_WG).norm(), 0.015);
+  const double turn = kinematics::WrapAngle(at_release->yaw - at_grip->yaw);
+  const Eigen::Vector2d offset = (grasp.grasp.p_W_centroid - grasp.grasp.p_WG).head<2>();
+  const Eigen::Vector2d centroid = at_release->p_WG.head<2>() + Eigen::Rotation2Dd(turn) * offset;
+  EXPECT_LT((centroid - config_.cell.p_W_container.head<2>()).norm(), 0.015)
+      << "log centroid lands at (" << centroid.transpose() << ")";
+  const double log_axis = at_release->yaw + std::numbers::pi / 2.0;
+  EXPECT_NEAR(kinematics::GraspYawDifference(log_axis, config_.cell.container_yaw), 0.0, 2 * kDeg);
+}
+
+TEST_F(SequencerRunTest, SkipsCandidatesThatFailTheChecksOrHaveNoIkSolution) {
+  DetectedGrasp rejected = Grasp({1.20, 0.0, 0.04}, 0.0);
+  rejected.passed = false;
+  rejected.rejection = "two pieces under the jaws";
+  const DetectedGrasp out_of_reach = Grasp({2.60, 0.0, 0.04}, 0.0);
+  const DetectedGrasp reachable = Grasp({1.00, 0.20, 0.04}, 60 * kDeg);
+  ScriptedDetector detector({Found({rejected, out_of_reach, reachable})});
+  Make(detector);
+  const RunResult result = RunToEnd();
+
+  ASSERT_EQ(result.reason, EndReason::kNoGrasp) << result.detail;
+  ASSERT_EQ(result.attempts.size(), 1u);
+  EXPECT_EQ(result.attempts[0].candidate_index, 2);
+  EXPECT_TRUE(result.attempts[0].completed);
+  const DetectionRecord& detection = result.detections.at(0);
+  EXPECT_EQ(detection.chosen, 2);
+  ASSERT_EQ(detection.skipped.size(), 2u);
+  EXPECT_EQ(detection.skipped[0].index, 0);
+  EXPECT_THAT(detection.skipped[0].reason, HasSubstr("two pieces under the jaws"));
+  EXPECT_EQ(detection.skipped[1].index, 1);
+  EXPECT_THAT(detection.skipped[1].reason, HasSubstr("no IK solution"));
+  const std::vector<TrajectorySample> samples = recorder_->samples();
+  EXPECT_LT(ClosestApproach(samples, reachable.grasp.p_WG), 0.015);
+  EXPECT_GT(ClosestApproach(samples, rejected.grasp.p_WG), 0.10);
+}
+
+TEST_F(SequencerRunTest, EndsAtTheAttemptLimit) {
+  config_.max_attempts = 2;
+  // A detector that would find this grasp for ever (the empty world never changes).
+  ScriptedDetector detector({Found({Grasp({1.25, 0.10, 0.04}, 30 * kDeg)})}, /*repeat=*/true);
+  Make(detector);
+  const RunResult result = RunToEnd();
+  EXPECT_EQ(result.reason, EndReason::kAttemptLimit) << result.detail;
+  EXPECT_EQ(result.attempts.size(), 2u);
+  EXPECT_EQ(detector.requests(), 2);
+  for (const AttemptRecord& a : result.attempts) EXPECT_TRUE(a.completed) << a.number;
+}
+
+TEST_F(SequencerRunTest, EndsWhenNoCandidateIsUsable) {
+  const DetectedGrasp out_of_reach = Grasp({2.60, 0.0, 0.04}, 0.0);
+  ScriptedDetector detector({Found({out_of_reach})}, /*repeat=*/true);
+  Make(detector);
+  const RunResult result = RunToEnd();
+  EXPECT_EQ(result.reason, EndReason::kNoUsableCandidate) << result.detail;
+  EXPECT_THAT(result.detail, HasSubstr("no IK solution"));
+  EXPECT_TRUE(result.attempts.empty());
+  EXPECT_EQ(detector.requests(), config_.detect.max_unusable_detections);
+}
+
+/// Starts a one-grasp run on its own thread, to be interfered with once G is on its way down.
+class SequencerFailureTest : public SequencerRunTest {
+ protected:
+  void StartRun() {
+    detector_ = std::make_unique<ScriptedDetector>(std::deque<Detection>{Found({grasp_})});
+    Make(*detector_);
+    run_ = std::thread([this] { result_ = sequencer_->Run(); });
+  }
+  /// Waits until G is 10 cm below the safe height on its way down to the pick.
+  void WaitUntilDescending() {
+    ASSERT_TRUE(cranepick::testing::WaitFor(
+        [&] {
+          const auto s = recorder_->latest();
+          return s && s->state == "descend_pick" && s->p_WG.z() < config_.cell.safe_height - 0.10;
+        },
+        60s))
+        << "the crane never descended";
+    stopped_at_ = recorder_->latest()->p_WG;
+    stopped_time_ = emulator_.core().time();
+  }
+  void Join() {
+    run_.join();
+    recorder_->Stop();
+  }
+  /// G's displacement over a span of real time (the crane should stand still).
+  double MotionOver(std::chrono::milliseconds span) {
+    const plc::AxisValues before = emulator_.core().true_joints();
+    std::this_thread::sleep_for(span);
+    const plc::AxisValues after = emulator_.core().true_joints();
+    kinematics::JointVector a;
+    kinematics::JointVector b;
+    for (int i = 0; i < kinematics::kNumJoints; ++i) {
+      a[i] = before[i];
+      b[i] = after[i];
+    }
+    return (kinematics::ComputeGrapplePose(model_, a).p_WG -
+            kinematics::ComputeGrapplePose(model_, b).p_WG)
+        .norm();
+  }
+  ~SequencerFailureTest() override {
+    if (run_.joinable()) {
+      sequencer_->RequestStop();
+      run_.join();
+    }
+  }
+
+  DetectedGrasp grasp_ = Grasp({1.25, 0.10, 0.04}, 30 * kDeg);
+  std::unique_ptr<ScriptedDetector> detector_;
+  std::thread run_;
+  RunResult result_;
+  Eigen::Vector3d stopped_at_ = Eigen::Vector3d::Zero();
+  double stopped_time_ = 0.0;  // PLC time of the interference, s
+};
+
+TEST_F(SequencerFailureTest, LinkCutMidMotionStopsSafelyAndIsReported) {
+  StartRun();
+  WaitUntilDescending();
+  emulator_.CutLink();
+  Join();
+
+  EXPECT_EQ(result_.reason, EndReason::kMotionFailed) << result_.detail;
+  EXPECT_THAT(result_.detail, HasSubstr("descend_pick"));
+  ASSERT_TRUE(result_.safe_stop.has_value());
+  EXPECT_EQ(result_.safe_stop->failure, MotionFailure::kLinkLost) << result_.safe_stop->reason;
+  EXPECT_EQ(result_.safe_stop->segment, "descend_pick");
+  EXPECT_FALSE(result_.safe_stop->raised);
+  EXPECT_THAT(result_.safe_stop->raise_note, HasSubstr("link is still down"));
+  ASSERT_EQ(result_.attempts.size(), 1u);
+  EXPECT_FALSE(result_.attempts[0].completed);
+  EXPECT_THAT(events_.phases(), ::testing::ElementsAre("detect", "approach", "failed"));
+
+  // The PLC's watchdog closed the valves: the crane stands where the link went, nothing moved on.
+  EXPECT_NE(emulator_.core().feedback().status & plc::status::kWatchdogTripped, 0);
+  EXPECT_LT(MotionOver(500ms), 1e-3);
+  const Eigen::Vector3d p_now = recorder_->samples().back().p_WG;
+  EXPECT_LT((p_now - stopped_at_).head<2>().norm(), kOverPointTolerance);
+  EXPECT_GT(p_now.z(), grasp_.grasp.p_WG.z() + 0.03) << "it went on down to the pick";
+}
+
+TEST_F(SequencerFailureTest, AfterALinkCutItRaisesToTheSafeHeightOnceTheLinkIsBack) {
+  StartRun();
+  WaitUntilDescending();
+  emulator_.CutLink();
+  std::this_thread::sleep_for(300ms);
+  emulator_.RestoreLink();
+  Join();
+
+  EXPECT_EQ(result_.reason, EndReason::kMotionFailed) << result_.detail;
+  ASSERT_TRUE(result_.safe_stop.has_value());
+  EXPECT_EQ(result_.safe_stop->failure, MotionFailure::kLinkLost) << result_.safe_stop->reason;
+  EXPECT_TRUE(result_.safe_stop->raised) << result_.safe_stop->raise_note;
+  // Straight up from where it stood, and held there.
+  const std::vector<TrajectorySample> samples = recorder_->samples();
+  const Eigen::Vector3d p_end = samples.back().p_WG;
+  EXPECT_GT(p_end.z(), config_.cell.safe_height - 0.01);
+  EXPECT_LT((p_end - stopped_at_).head<2>().norm(), kOverPointTolerance);
+  for (const TrajectorySample& s : samples) {
+    if (s.t >= stopped_time_) {
+      EXPECT_LT((s.p_WG - stopped_at_).head<2>().norm(), kOverPointTolerance) << s.state;
+    }
+  }
+  EXPECT_LT(MotionOver(300ms), 2e-3);
+  EXPECT_EQ(emulator_.core().feedback().status & plc::status::kEnabled, 0) << "not held";
+}
+
+TEST_F(SequencerFailureTest, EmergencyStopIsAFaultAndTheCraneIsNotRaised) {
+  StartRun();
+  WaitUntilDescending();
+  emulator_.core().SetEmergencyStop(true);
+  Join();
+
+  EXPECT_EQ(result_.reason, EndReason::kMotionFailed) << result_.detail;
+  ASSERT_TRUE(result_.safe_stop.has_value());
+  EXPECT_EQ(result_.safe_stop->failure, MotionFailure::kFault);
+  EXPECT_THAT(result_.safe_stop->reason, HasSubstr("emergency stop"));
+  EXPECT_FALSE(result_.safe_stop->raised);
+  EXPECT_THAT(result_.safe_stop->raise_note, HasSubstr("emergency stop"));
+  EXPECT_LT(MotionOver(300ms), 1e-3);
+}
+
+}  // namespace
+}  // namespace cranepick::sequencer
