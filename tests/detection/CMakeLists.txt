@@ -3,6 +3,10 @@
 cranepick_gtest(detection_test
   PREFIX detection.
   SOURCES
+    camera_geometry_test.cc
+    coordconv_test.cc
     geometry_vectors_test.cc
     parity_test.cc
+    pipeline_test.cc
+    sanity_checks_test.cc
   LIBS cranepick_detection opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)

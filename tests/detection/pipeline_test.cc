@@ -1,0 +1,336 @@
+// The pipeline as graspd uses it: manifest and model refusals, bad frames, options, the checks
+// and 3-D on a fixture scene, and a per-stage timing print (no timed assertion).
+
+#include "detection/pipeline.h"
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <limits>
+
+#include <gtest/gtest.h>
+
+#include "detection/manifest.h"
+#include "tests/detection/detection_test_support.h"
+
+namespace cranepick::detection {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::DefaultModel;
+using testing::LoadFixtureFrame;
+using testing::ReadJson;
+using testing::RepoFile;
+
+Pipeline& SharedPipeline() {
+  static Pipeline pipeline(DefaultModel());
+  return pipeline;
+}
+
+const RgbdFrame& Scene() {
+  static const RgbdFrame frame =
+      LoadFixtureFrame(RepoFile("tests/data/detection/scene_seed12_480x360"));
+  return frame;
+}
+
+/// A model directory in a scratch folder: the shipped graphs (linked) and an edited manifest.
+class EditedModel {
+ public:
+  explicit EditedModel(const std::function<void(nlohmann::json&)>& edit) {
+    std::string pattern = (fs::temp_directory_path() / "cranepick-model-XXXXXX").string();
+    if (mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
+    dir_ = pattern;
+    for (const char* graph : {"trunk.onnx", "grasp_head.onnx", "instance_head.onnx"}) {
+      fs::create_symlink(DefaultModel() / graph, dir_ / graph);
+    }
+    nlohmann::json manifest = ReadJson(DefaultModel() / "manifest.json");
+    edit(manifest);
+    std::ofstream(dir_ / "manifest.json") << manifest.dump();
+  }
+  ~EditedModel() {
+    std::error_code ignored;
+    fs::remove_all(dir_, ignored);
+  }
+  EditedModel(const EditedModel&) = delete;
+  EditedModel& operator=(const EditedModel&) = delete;
+  const fs::path& dir() const { return dir_; }
+
+ private:
+  fs::path dir_;
+};
+
+/// The ModelError message of loading a manifest edited by `edit`.
+std::string ManifestError(const std::function<void(nlohmann::json&)>& edit) {
+  nlohmann::json manifest = ReadJson(DefaultModel() / "manifest.json");
+  edit(manifest);
+  try {
+    ParseManifest(manifest.dump(), "weights/x/manifest.json");
+  } catch (const ModelError& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
+
+TEST(Manifest, ReadsTheShippedModel) {
+  const ModelManifest m = LoadManifest(DefaultModel() / "manifest.json");
+  const nlohmann::json j = ReadJson(DefaultModel() / "manifest.json");
+  EXPECT_EQ(m.name, j.at("name").get<std::string>());
+  EXPECT_EQ(m.input_width, j.at("input").at("width").get<int>());
+  EXPECT_EQ(m.num_classes, m.num_bins + 1);
+  EXPECT_EQ(m.cell_anchors.size(), m.anchor_levels.size());
+  EXPECT_EQ(m.coordconv_variant, j.at("instance").at("coordconv").at("variant").get<std::string>());
+  EXPECT_FLOAT_EQ(m.score_threshold, j.at("roi").at("score_threshold").get<float>());
+}
+
+TEST(Manifest, RefusesWhatItDoesNotUnderstand) {
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) { m["format"] = "cranepick-model/2"; }),
+            "weights/x/manifest.json: format: unknown manifest format 'cranepick-model/2' (this "
+            "runtime reads 'cranepick-model/1')");
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) { m.erase("format"); }),
+            "weights/x/manifest.json: format: missing");
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) { m["roi"].erase("nms_iou"); }),
+            "weights/x/manifest.json: roi.nms_iou: missing");
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) { m["rpn"]["pre_nms_top_n"] = "500"; }),
+            "weights/x/manifest.json: rpn.pre_nms_top_n: must be an integer, got \"500\"");
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) {
+              m["input"]["mean"] = {0.4, 0.5};
+            }),
+            "weights/x/manifest.json: input.mean: must be a list of 3 numbers, got [0.4,0.5]");
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) { m["roi"]["score_threshold"] = 1.5; }),
+            "weights/x/manifest.json: roi.score_threshold: 1.5 is outside [0, 1]");
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) { m["input"]["channel_order"] = "BGRA"; }),
+            "weights/x/manifest.json: input.channel_order: must be BGR or RGB, got BGRA");
+  EXPECT_EQ(
+      ManifestError([](nlohmann::json& m) { m["instance"]["coordconv"]["variant"] = "polar"; }),
+      "weights/x/manifest.json: instance.coordconv.variant: unknown CoordConv variant 'polar'");
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) { m["roi"]["num_classes"] = 37; }),
+            "weights/x/manifest.json: angles.num_bins: must be roi.num_classes - 1 (36)");
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) {
+              m["anchors"]["cell_anchors"]["p3"][0] = {1, 2, 3};
+            }),
+            "weights/x/manifest.json: anchors.cell_anchors.p3[0]: must be a box of 4 numbers");
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) { m["graphs"]["trunk"]["outputs"].erase(0); }),
+            "weights/x/manifest.json: graphs.trunk.outputs: lacks 'p2'");
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) { m["roi"]["aligned"] = 1; }),
+            "weights/x/manifest.json: roi.aligned: must be true or false, got 1");
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) { m = nlohmann::json::array(); }),
+            "weights/x/manifest.json: not a JSON object");
+  EXPECT_THROW(ParseManifest("{\"format\": ", "m.json"), ModelError);
+}
+
+TEST(Manifest, FileErrorsNameTheFile) {
+  try {
+    LoadManifest("/nonexistent/manifest.json");
+    FAIL() << "loaded a missing manifest";
+  } catch (const ModelError& e) {
+    EXPECT_STREQ(e.what(), "/nonexistent/manifest.json: cannot read the model manifest");
+  }
+}
+
+TEST(PipelineModel, RefusesMissingGraphsAndGraphsThatDisagreeWithTheManifest) {
+  EXPECT_THROW(Pipeline("/nonexistent/model"), ModelError);
+  {
+    const EditedModel model([](nlohmann::json& m) { m["graphs"]["trunk"]["file"] = "lost.onnx"; });
+    try {
+      Pipeline p(model.dir());
+      FAIL() << "loaded a model without its trunk";
+    } catch (const ModelError& e) {
+      EXPECT_NE(
+          std::string(e.what()).find("lost.onnx: graph file named in manifest.json is missing"),
+          std::string::npos)
+          << e.what();
+    }
+  }
+  {
+    const EditedModel model(
+        [](nlohmann::json& m) { m["graphs"]["grasp_head"]["file"] = "manifest.json"; });
+    try {
+      Pipeline p(model.dir());
+      FAIL() << "loaded JSON as an ONNX graph";
+    } catch (const ModelError& e) {
+      EXPECT_NE(std::string(e.what()).find("OpenCV DNN cannot load the graph"), std::string::npos)
+          << e.what();
+    }
+  }
+  {
+    // Five anchors per cell where the graph's RPN has six: found at load, not on the first frame.
+    const EditedModel model([](nlohmann::json& m) {
+      for (auto& [level, anchors] : m["anchors"]["cell_anchors"].items()) anchors.erase(0);
+    });
+    try {
+      Pipeline p(model.dir());
+      FAIL() << "loaded a manifest whose anchors do not fit the RPN";
+    } catch (const ModelError& e) {
+      EXPECT_NE(std::string(e.what()).find("graphs.trunk: RPN outputs of p2"), std::string::npos)
+          << e.what();
+    }
+  }
+}
+
+TEST(PipelineModel, RefusesSettingsOutOfRange) {
+  PipelineSettings s;
+  s.max_blocked_fraction = 1.5;
+  EXPECT_THROW(Pipeline(DefaultModel(), s), std::invalid_argument);
+  s = {};
+  s.safety_margin_m = -0.01;
+  EXPECT_THROW(Pipeline(DefaultModel(), s), std::invalid_argument);
+}
+
+std::string FrameErrorOf(const std::function<void(RgbdFrame&)>& edit) {
+  RgbdFrame frame = Scene();
+  frame.bgr = frame.bgr.clone();
+  frame.depth = frame.depth.clone();
+  edit(frame);
+  try {
+    SharedPipeline().Detect(frame, {});
+  } catch (const FrameError& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
+
+TEST(PipelineFrames, BadFramesGetErrorsNamingTheProblem) {
+  EXPECT_EQ(FrameErrorOf([](RgbdFrame& f) { f.bgr.release(); }), "frame has no colour image");
+  EXPECT_EQ(FrameErrorOf([](RgbdFrame& f) { f.depth.release(); }), "frame has no depth image");
+  EXPECT_EQ(FrameErrorOf([](RgbdFrame& f) { f.bgr = cv::Mat(360, 480, CV_8UC1, cv::Scalar(0)); }),
+            "colour image must be CV_8UC3 (BGR8), got CV_8UC1");
+  EXPECT_EQ(FrameErrorOf([](RgbdFrame& f) { f.depth.convertTo(f.depth, CV_16U, 1000.0); }),
+            "depth image must be CV_32FC1 (metres), got CV_16UC1");
+  EXPECT_EQ(FrameErrorOf([](RgbdFrame& f) { f.depth = f.depth(cv::Rect(0, 0, 320, 240)).clone(); }),
+            "depth size 320x240 differs from colour size 480x360");
+  EXPECT_EQ(FrameErrorOf([](RgbdFrame& f) { f.intrinsics.width = 640; }),
+            "intrinsics are for 640x360, the images are 480x360");
+  EXPECT_EQ(FrameErrorOf([](RgbdFrame& f) { f.intrinsics.fx = 0.0; }).rfind("intrinsics need", 0),
+            0u);
+  EXPECT_EQ(FrameErrorOf([](RgbdFrame& f) { f.X_WC.translation().x() = std::nan(""); }),
+            "camera pose X_WC is not finite");
+  const std::string no_depth = "depth image holds no valid value (all NaN, infinite or <= 0)";
+  EXPECT_EQ(FrameErrorOf([](RgbdFrame& f) { f.depth.setTo(std::nanf("")); }), no_depth);
+  EXPECT_EQ(FrameErrorOf([](RgbdFrame& f) { f.depth.setTo(0.0f); }), no_depth);
+  EXPECT_EQ(
+      FrameErrorOf([](RgbdFrame& f) { f.depth.setTo(std::numeric_limits<float>::infinity()); }),
+      no_depth);
+}
+
+TEST(PipelineFrames, BadOptionsAreRefused) {
+  DetectOptions o;
+  o.max_candidates = 0;
+  EXPECT_THROW(SharedPipeline().Detect(Scene(), o), std::invalid_argument);
+  o = {};
+  o.roi = cv::Rect(1000, 1000, 50, 50);
+  try {
+    SharedPipeline().Detect(Scene(), o);
+    FAIL() << "accepted a region of interest outside the image";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(),
+                 "region of interest [50 x 50 from (1000, 1000)] lies outside the 480x360 image");
+  }
+}
+
+TEST(PipelineScene, CandidatesCarryChecksAnd3D) {
+  DetectOptions options;
+  options.max_candidates = 3;
+  options.return_masks = true;
+  const DetectionResult r = SharedPipeline().Detect(Scene(), options);
+  ASSERT_FALSE(r.candidates.empty());
+  int passed = 0;
+  for (std::size_t i = 0; i < r.candidates.size(); ++i) {
+    const Candidate& c = r.candidates[i];
+    if (i > 0) {
+      EXPECT_LE(c.score, r.candidates[i - 1].score);
+    }
+    EXPECT_EQ(c.passed, c.rejection.empty()) << c.rejection;
+    EXPECT_EQ(c.mask.size(), Scene().bgr.size());
+    EXPECT_GE(c.rect.theta, 0.0);
+    EXPECT_LT(c.rect.theta, M_PI);
+    // The bin's mean angle (the image is scaled evenly, so theta keeps its bin).
+    EXPECT_NEAR(c.rect.theta, (c.angle_bin + 0.5) * M_PI / 18.0, 1e-6);
+    if (!c.passed) continue;
+    ++passed;
+    EXPECT_TRUE(c.checks.single_piece);
+    EXPECT_TRUE(c.checks.landing_zones_free);
+    // The floor in view spans x 0.45..1.99 m, y −1.03..1.03 m; logs lie on it, at most a few
+    // diameters high (docs/sim.md).
+    EXPECT_GT(c.p_WG.x(), 0.4);
+    EXPECT_LT(c.p_WG.x(), 2.0);
+    EXPECT_LT(std::abs(c.p_WG.y()), 1.05);
+    EXPECT_GT(c.p_WG.z(), 0.0);
+    EXPECT_LT(c.p_WG.z(), 0.5);
+    EXPECT_GT(c.diameter_m, 0.015);  // logs are 3..8 cm thick; masks are coarse
+    EXPECT_LT(c.diameter_m, 0.16);
+    EXPECT_GE(c.opening_m, c.diameter_m);
+    EXPECT_LE(c.opening_m, PipelineSettings{}.grapple_max_opening_m);
+    EXPECT_GE(c.yaw_W, 0.0);
+    EXPECT_LT(c.yaw_W, M_PI);
+    // The camera looks straight down with image right along W −y: yaw = theta − 90° (mod 180°).
+    const double expected_yaw = std::fmod(c.rect.theta - M_PI / 2 + 2 * M_PI, M_PI);
+    EXPECT_NEAR(std::remainder(c.yaw_W - expected_yaw, M_PI), 0.0, 1e-6);
+  }
+  EXPECT_LE(passed, options.max_candidates);
+  EXPECT_GT(r.foreground_fraction, 0.0);
+  std::printf("scene: candidates=%zu passed=%d\n", r.candidates.size(), passed);
+  for (const Candidate& c : r.candidates) {
+    std::printf(
+        "  score=%.3f bin=%d passed=%d p_WG=(%.3f %.3f %.3f) yaw=%.1f deg d=%.3f m open=%.3f m "
+        "%s\n",
+        c.score, c.angle_bin, c.passed, c.p_WG.x(), c.p_WG.y(), c.p_WG.z(), c.yaw_W * 180 / M_PI,
+        c.diameter_m, c.opening_m, c.rejection.c_str());
+  }
+}
+
+TEST(PipelineScene, SameFrameSameResultAndMasksOnlyOnRequest) {
+  DetectOptions options;
+  options.max_candidates = 2;
+  const DetectionResult a = SharedPipeline().Detect(Scene(), options);
+  const DetectionResult b = SharedPipeline().Detect(Scene(), options);
+  ASSERT_EQ(a.candidates.size(), b.candidates.size());
+  for (std::size_t i = 0; i < a.candidates.size(); ++i) {
+    EXPECT_EQ(a.candidates[i].score, b.candidates[i].score);
+    EXPECT_EQ(a.candidates[i].rect.x, b.candidates[i].rect.x);
+    EXPECT_EQ(a.candidates[i].p_WG, b.candidates[i].p_WG);
+    EXPECT_TRUE(a.candidates[i].mask.empty());
+  }
+}
+
+TEST(PipelineScene, RegionOfInterestKeepsCentresInside) {
+  DetectOptions all;
+  all.max_candidates = 100;
+  all.sanity_checks = false;
+  const DetectionResult everything = SharedPipeline().Detect(Scene(), all);
+  ASSERT_GE(everything.candidates.size(), 2u);
+  // A region around the best candidate's centre only.
+  const Candidate& best = everything.candidates.front();
+  DetectOptions some = all;
+  some.roi =
+      cv::Rect(static_cast<int>(best.rect.x) - 20, static_cast<int>(best.rect.y) - 20, 40, 40);
+  const DetectionResult inside = SharedPipeline().Detect(Scene(), some);
+  ASSERT_FALSE(inside.candidates.empty());
+  EXPECT_LT(inside.candidates.size(), everything.candidates.size());
+  EXPECT_EQ(inside.candidates.front().score, best.score);
+  for (const Candidate& c : inside.candidates) {
+    EXPECT_TRUE(
+        some.roi.contains(cv::Point(static_cast<int>(c.rect.x), static_cast<int>(c.rect.y))));
+  }
+}
+
+TEST(PipelineScene, PrintsStageTiming) {
+  DetectOptions options;
+  options.max_candidates = 5;
+  const DetectionResult r = SharedPipeline().Detect(Scene(), options);
+  const Timing& t = r.timing;
+  std::printf(
+      "timing %s (%dx%d, %zu candidates): preprocess=%.1f trunk=%.1f proposals=%.1f "
+      "grasp_head=%.1f instance=%.1f checks=%.1f total=%.1f ms\n",
+      Scene().frame_id.c_str(), Scene().bgr.cols, Scene().bgr.rows, r.candidates.size(),
+      t.preprocess_ms, t.trunk_ms, t.proposals_ms, t.grasp_head_ms, t.instance_ms, t.checks_ms,
+      t.total_ms);
+  const double stages =
+      t.preprocess_ms + t.trunk_ms + t.proposals_ms + t.grasp_head_ms + t.instance_ms + t.checks_ms;
+  EXPECT_GT(t.trunk_ms, 0.0);
+  EXPECT_LE(stages, t.total_ms + 1e-6);
+}
+
+}  // namespace
+}  // namespace cranepick::detection

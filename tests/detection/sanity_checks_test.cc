@@ -1,0 +1,230 @@
+// The sanity checks and the 3-D step on hand-made masks and a synthetic log under the ceiling
+// camera (straight down from 1.7 m, image right along W −y, image down along W −x).
+
+#include "detection/sanity_checks.h"
+
+#include <cmath>
+#include <numbers>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+namespace cranepick::detection {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+constexpr double kCameraHeightM = 1.7;
+
+cv::Mat RectMask(cv::Size size, const cv::Rect& rect) {
+  cv::Mat mask(size, CV_8U, cv::Scalar(0));
+  mask(rect).setTo(255);
+  return mask;
+}
+
+TEST(SanityChecks, CountsConnectedPiecesIgnoringSpecks) {
+  const cv::Size size(80, 60);
+  cv::Mat mask = RectMask(size, {10, 10, 30, 10});
+  EXPECT_EQ(CountPieces(mask, 0.05), 1);
+  mask(cv::Rect(60, 40, 2, 2)).setTo(255);  // a 4-pixel speck: 1.3 % of the log
+  EXPECT_EQ(CountPieces(mask, 0.05), 1);
+  EXPECT_EQ(CountPieces(mask, 0.0), 2);
+  mask(cv::Rect(50, 30, 20, 8)).setTo(255);  // a second real piece
+  EXPECT_EQ(CountPieces(mask, 0.05), 2);
+  // Diagonal neighbours are connected (8-connectivity).
+  cv::Mat diagonal(size, CV_8U, cv::Scalar(0));
+  for (int i = 0; i < 20; ++i) diagonal.at<unsigned char>(10 + i, 10 + i) = 255;
+  EXPECT_EQ(CountPieces(diagonal, 0.05), 1);
+  EXPECT_EQ(CountPieces(cv::Mat(size, CV_8U, cv::Scalar(0)), 0.05), 0);
+}
+
+TEST(SanityChecks, ChordReachesTheMaskEdges) {
+  // Columns 100..139 span [99.5, 139.5]; from x = 119.5 both edges are 20 px away.
+  const cv::Mat mask = RectMask({200, 100}, {100, 50, 40, 20});
+  const auto along = ChordThrough(mask, {119.5, 60.0}, {1.0, 0.0});
+  ASSERT_TRUE(along.has_value());
+  EXPECT_NEAR(along->minus_px, 20.0, 0.25);
+  EXPECT_NEAR(along->plus_px, 20.0, 0.25);
+  const auto off_centre = ChordThrough(mask, {104.5, 60.0}, {-2.0, 0.0});  // dir need not be unit
+  ASSERT_TRUE(off_centre.has_value());
+  EXPECT_NEAR(off_centre->plus_px, 5.0, 0.25);
+  EXPECT_NEAR(off_centre->minus_px, 35.0, 0.25);
+  const auto across = ChordThrough(mask, {119.5, 59.5}, {0.0, -1.0});
+  ASSERT_TRUE(across.has_value());
+  EXPECT_NEAR(across->Length(), 20.0, 0.5);
+  EXPECT_FALSE(ChordThrough(mask, {20.0, 20.0}, {1.0, 0.0}).has_value());
+}
+
+TEST(SanityChecks, CentroidAndAxisOfARotatedLog) {
+  cv::Mat mask(200, 300, CV_8U, cv::Scalar(0));
+  // A 160 x 20 px bar turned 30° (clockwise on screen in OpenCV's y-down angle).
+  const cv::RotatedRect bar({150.0f, 100.0f}, {160.0f, 20.0f}, 30.0f);
+  cv::Point2f corners[4];
+  bar.points(corners);
+  std::vector<cv::Point> polygon;
+  for (const cv::Point2f& c : corners) polygon.emplace_back(cv::Point(cvRound(c.x), cvRound(c.y)));
+  cv::fillConvexPoly(mask, polygon, 255);
+  const auto centroid = MaskCentroid(mask);
+  ASSERT_TRUE(centroid.has_value());
+  EXPECT_NEAR(centroid->x, 150.0, 0.5);
+  EXPECT_NEAR(centroid->y, 100.0, 0.5);
+  const cv::Point2d axis = MaskAxis(mask);
+  EXPECT_NEAR(std::abs(axis.dot({std::cos(kPi / 6), std::sin(kPi / 6)})), 1.0, 1e-3);
+  EXPECT_FALSE(MaskCentroid(cv::Mat(10, 10, CV_8U, cv::Scalar(0))).has_value());
+}
+
+/// The ceiling camera over a floor at 1.7 m and a log of radius `r` lying on it along image x
+/// (W y), its axis under image row `axis_row`, from column `col0` to `col1`; the log's mask.
+struct LogScene {
+  RgbdFrame frame;
+  cv::Mat mask;
+};
+
+LogScene MakeLogScene(double radius_m, double axis_row, int col0, int col1) {
+  LogScene s;
+  RgbdFrame& f = s.frame;
+  f.intrinsics = {530.0, 530.0, 319.5, 239.5, 640, 480};
+  f.X_WC = Eigen::Isometry3d::Identity();
+  f.X_WC.linear() << 0, -1, 0, -1, 0, 0, 0, 0, -1;
+  f.X_WC.translation() = Eigen::Vector3d(1.22, 0.0, kCameraHeightM);
+  f.bgr = cv::Mat(480, 640, CV_8UC3, cv::Scalar(90, 100, 110));
+  f.depth = cv::Mat(480, 640, CV_32F, cv::Scalar(kCameraHeightM));
+  s.mask = cv::Mat(480, 640, CV_8U, cv::Scalar(0));
+  // Axis at y_C = y_a, depth z_a; ray (a·t, t): nearest root of (a t − y_a)² + (t − z_a)² = r².
+  const double z_axis = kCameraHeightM - radius_m;
+  const double y_axis = (axis_row - f.intrinsics.cy) / f.intrinsics.fy * z_axis;
+  for (int row = 0; row < 480; ++row) {
+    const double a = (row - f.intrinsics.cy) / f.intrinsics.fy;
+    const double qa = a * a + 1.0;
+    const double qb = -2.0 * (a * y_axis + z_axis);
+    const double qc = y_axis * y_axis + z_axis * z_axis - radius_m * radius_m;
+    const double disc = qb * qb - 4.0 * qa * qc;
+    if (disc < 0.0) continue;
+    const auto z = static_cast<float>((-qb - std::sqrt(disc)) / (2.0 * qa));
+    for (int col = col0; col <= col1; ++col) {
+      f.depth.at<float>(row, col) = z;
+      s.mask.at<unsigned char>(row, col) = 255;
+    }
+  }
+  return s;
+}
+
+/// Closing across the log: up on screen (theta 90°), at column `col` on the axis row.
+GraspRect AcrossTheLog(double col, double axis_row) { return {col, axis_row, 30.0, 10.0, kPi / 2}; }
+
+TEST(SanityChecks, CylinderGivesDiameterOpeningAndPoseInW) {
+  const double r = 0.04;
+  const LogScene s = MakeLogScene(r, 239.5, 200, 440);
+  PipelineSettings settings;  // margin 2 cm each side
+  const GraspAnalysis a = AnalyseGrasp(s.frame, AcrossTheLog(260.0, 239.5), s.mask, settings, true);
+  EXPECT_TRUE(a.passed) << a.rejection;
+  EXPECT_TRUE(a.checks.single_piece);
+  EXPECT_TRUE(a.checks.landing_zones_free);
+  // One pixel is about 3 mm at the axis depth: the silhouette is known to half a pixel a side.
+  EXPECT_NEAR(a.diameter_m, 2 * r, 0.004);
+  EXPECT_NEAR(a.opening_m, 2 * r + 2 * settings.safety_margin_m, 0.004);
+  EXPECT_DOUBLE_EQ(a.checks.opening_m, a.opening_m);
+  EXPECT_GT(a.checks.opening_px, 2 * r / (kCameraHeightM / 530.0));
+  // Grasp centre: on the log's surface under pixel (260, 239.5): W y = +(319.5 − 260)·z/fx.
+  const double z = kCameraHeightM - a.p_WG.z();
+  EXPECT_NEAR(a.p_WG.x(), 1.22, 1e-9);
+  EXPECT_NEAR(a.p_WG.y(), (319.5 - 260.0) * z / 530.0, 1e-9);
+  EXPECT_GT(a.p_WG.z(), r);             // above the axis
+  EXPECT_LE(a.p_WG.z(), 2 * r + 1e-6);  // at most the top
+  // Closing up on screen is W +x: yaw 0.
+  EXPECT_NEAR(std::min(a.yaw_W, kPi - a.yaw_W), 0.0, 1e-9);
+  // Centroid: the middle of columns 200..440, 60 px from the grasp centre.
+  EXPECT_NEAR(a.checks.centroid_px.x, 320.0, 0.01);
+  EXPECT_NEAR(a.checks.centroid_px.y, 239.5, 0.5);
+  EXPECT_NEAR(a.checks.centroid_offset_px, 60.0, 0.5);
+  EXPECT_NEAR(a.p_W_centroid.y(), (319.5 - 320.0) * 1.66 / 530.0, 1e-3);
+  EXPECT_NEAR(a.p_W_centroid.x(), 1.22, 1e-3);
+
+  // Closing along the log instead (theta 0, W ∓y): yaw 90°, and the chord is the whole log.
+  const GraspAnalysis along =
+      AnalyseGrasp(s.frame, {260.0, 239.5, 30.0, 10.0, 0.0}, s.mask, settings, true);
+  EXPECT_NEAR(along.yaw_W, kPi / 2, 1e-9);
+  EXPECT_FALSE(along.passed);
+  EXPECT_NE(along.rejection.find("exceeds the grapple"), std::string::npos) << along.rejection;
+}
+
+TEST(SanityChecks, SplitMaskIsOccluded) {
+  LogScene s = MakeLogScene(0.04, 239.5, 200, 440);
+  s.mask(cv::Rect(300, 0, 12, 480)).setTo(0);  // another log lies across it
+  const GraspAnalysis a = AnalyseGrasp(s.frame, AcrossTheLog(260.0, 239.5), s.mask, {}, true);
+  EXPECT_FALSE(a.checks.single_piece);
+  EXPECT_FALSE(a.passed);
+  EXPECT_NE(a.rejection.find("2 pieces"), std::string::npos) << a.rejection;
+  // Not enforced: the figures are reported, the candidate passes.
+  const GraspAnalysis lax = AnalyseGrasp(s.frame, AcrossTheLog(260.0, 239.5), s.mask, {}, false);
+  EXPECT_FALSE(lax.checks.single_piece);
+  EXPECT_TRUE(lax.passed);
+}
+
+TEST(SanityChecks, LandingZoneBlockedOnlyByWhatRisesAboveTheLog) {
+  const double r = 0.04;
+  LogScene s = MakeLogScene(r, 239.5, 200, 440);
+  const GraspRect grasp = AcrossTheLog(260.0, 239.5);
+  const GraspAnalysis clear = AnalyseGrasp(s.frame, grasp, s.mask, {}, true);
+  ASSERT_TRUE(clear.passed) << clear.rejection;
+  // The jaw moving down on screen lands 20..33 px below the axis row (opening/2 then 4 cm).
+  const double px_per_m = 530.0 / (kCameraHeightM - r);
+  const int first = static_cast<int>(239.5 + clear.checks.opening_px / 2.0) + 2;
+  const cv::Rect in_zone(250, first, 20, static_cast<int>(0.03 * px_per_m));
+
+  // A lower log there (top 5 cm, below this log's 8 cm top) leaves the zone free.
+  s.frame.depth(in_zone).setTo(kCameraHeightM - 0.05);
+  const GraspAnalysis lower = AnalyseGrasp(s.frame, grasp, s.mask, {}, true);
+  EXPECT_TRUE(lower.checks.landing_zones_free);
+  EXPECT_TRUE(lower.passed) << lower.rejection;
+
+  // A higher one (top 15 cm) blocks it.
+  s.frame.depth(in_zone).setTo(kCameraHeightM - 0.15);
+  const GraspAnalysis higher = AnalyseGrasp(s.frame, grasp, s.mask, {}, true);
+  EXPECT_FALSE(higher.checks.landing_zones_free);
+  EXPECT_FALSE(higher.passed);
+  EXPECT_NE(higher.rejection.find("landing zone"), std::string::npos) << higher.rejection;
+  EXPECT_NE(higher.rejection.find("blocked"), std::string::npos) << higher.rejection;
+
+  // The same obstacle beyond the zone (farther than the zone depth) does not matter.
+  s.frame.depth(in_zone).setTo(kCameraHeightM);
+  s.frame.depth(cv::Rect(250, first + static_cast<int>(0.06 * px_per_m), 20, 10))
+      .setTo(kCameraHeightM - 0.15);
+  EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, {}, true).passed);
+}
+
+TEST(SanityChecks, LandingZoneOutsideTheImageIsNotFree) {
+  // The log's axis 12 px from the bottom edge: the lower jaw would land off the image.
+  const LogScene s = MakeLogScene(0.04, 467.0, 200, 440);
+  const GraspAnalysis a = AnalyseGrasp(s.frame, AcrossTheLog(260.0, 467.0), s.mask, {}, true);
+  EXPECT_FALSE(a.checks.landing_zones_free);
+  EXPECT_NE(a.rejection.find("leaves the image"), std::string::npos) << a.rejection;
+}
+
+TEST(SanityChecks, CentroidFarFromTheGraspFailsWhenLimited) {
+  const LogScene s = MakeLogScene(0.04, 239.5, 200, 440);
+  PipelineSettings settings;
+  settings.max_centroid_offset_m = 0.1;  // the centroid lies 60 px ≈ 0.19 m away
+  const GraspAnalysis a = AnalyseGrasp(s.frame, AcrossTheLog(260.0, 239.5), s.mask, settings, true);
+  EXPECT_FALSE(a.passed);
+  EXPECT_NE(a.rejection.find("centroid"), std::string::npos) << a.rejection;
+  settings.max_centroid_offset_m = 0.3;
+  EXPECT_TRUE(AnalyseGrasp(s.frame, AcrossTheLog(260.0, 239.5), s.mask, settings, true).passed);
+}
+
+TEST(SanityChecks, GraspOffItsMaskAndMasksWithoutDepthFail) {
+  LogScene s = MakeLogScene(0.04, 239.5, 200, 440);
+  const GraspAnalysis off = AnalyseGrasp(s.frame, AcrossTheLog(100.0, 239.5), s.mask, {}, true);
+  EXPECT_FALSE(off.passed);
+  EXPECT_EQ(off.rejection, "grasp centre off its mask");
+  s.frame.depth.setTo(std::nanf(""), s.mask);
+  const GraspAnalysis no_depth =
+      AnalyseGrasp(s.frame, AcrossTheLog(260.0, 239.5), s.mask, {}, false);
+  EXPECT_FALSE(no_depth.passed);  // no 3-D position: never passes, checks or not
+  EXPECT_EQ(no_depth.rejection, "no valid depth on the mask");
+  const GraspAnalysis empty = AnalyseGrasp(s.frame, AcrossTheLog(260.0, 239.5),
+                                           cv::Mat(480, 640, CV_8U, cv::Scalar(0)), {}, true);
+  EXPECT_EQ(empty.rejection, "empty mask");
+}
+
+}  // namespace
+}  // namespace cranepick::detection
