@@ -33,6 +33,18 @@ target_link_libraries(cranepick_sim
          nlohmann_json::nlohmann_json
   PRIVATE opencv_imgproc opencv_imgcodecs Threads::Threads)
 
+# `crane-sim world` without DDS: the emulated PLC driving the simulated crane, the world, the
+# camera.
+add_library(cranepick_sim_world world_server.cc)
+cranepick_target(cranepick_sim_world)
+target_link_libraries(cranepick_sim_world
+  PUBLIC cranepick_sim cranepick_plc_emulator Threads::Threads)
+
+# Its DDS side: camera frames, world events, the sequencer's pick events.
+add_library(cranepick_sim_dds world_dds.cc)
+cranepick_target(cranepick_sim_dds)
+target_link_libraries(cranepick_sim_dds PUBLIC cranepick_sim_world cranepick_service)
+
 add_executable(crane-sim crane_sim_main.cc)
 cranepick_target(crane-sim)
-target_link_libraries(crane-sim PRIVATE cranepick_sim CLI11::CLI11)
+target_link_libraries(crane-sim PRIVATE cranepick_sim cranepick_sim_dds CLI11::CLI11)

@@ -1,13 +1,17 @@
 // crane-sim: the synthetic world. Subcommands:
 //   dataset  random log piles rendered and labelled, written in the OCID_grasp layout
 //   render   one scene with pictures of its ground truth, for a person to look at
-// Later issues add the world's closed loop (world, run) as further subcommands.
+//   world    the simulated cell behind the crane PC's cables: the emulated PLC on Modbus/TCP
+//            driving the simulated crane, the pile, the container and the ceiling camera on DDS
 
 #include <chrono>
+#include <csignal>
 #include <cstdint>
 #include <cstdio>
+#include <ctime>
 #include <exception>
 #include <filesystem>
+#include <mutex>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -24,6 +28,8 @@
 #include "sim/scene_json.h"
 #include "sim/visualise.h"
 #include "sim/world.h"
+#include "sim/world_dds.h"
+#include "sim/world_server.h"
 
 namespace {
 
@@ -167,6 +173,55 @@ int RunRender(const WorldOptions& world, const std::string& out, std::uint64_t s
   return 0;
 }
 
+/// `crane-sim world`: serves until SIGINT or SIGTERM.
+int RunWorld(const WorldServerOptions& options, int domain) {
+  // The signals are taken by this thread alone (sigtimedwait below): block them before any
+  // thread (PLC, Modbus, DDS, camera) starts, so that every thread inherits the mask.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  WorldServer world(options);
+  WorldDds dds(domain, world.camera());
+  std::mutex out;
+  const auto print = [&out](const std::string& line) {
+    const std::lock_guard lock(out);
+    std::printf("crane-sim world: %s\n", line.c_str());
+    std::fflush(stdout);
+  };
+  dds.StartPickEvents([&world](const CommandedGrasp& grasp) { world.SetCommandedGrasp(grasp); });
+  world.Start(
+      [&](const WorldEvent& event) {
+        print(FormatWorldEvent(event));
+        try {
+          dds.PublishEvent(event);
+        } catch (const std::exception& e) {
+          print(std::string("event not published: ") + e.what());
+        }
+      },
+      [&](const WorldFrame& frame) {
+        try {
+          dds.PublishFrame(frame);
+        } catch (const std::exception& e) {
+          print(std::string("frame not published: ") + e.what());
+        }
+      });
+  print("ready port=" + std::to_string(world.port()) + " domain=" + std::to_string(domain) +
+        " logs=" + std::to_string(world.logs()));
+  const timespec poll{0, 200'000'000};
+  int signal = -1;
+  while (signal < 0) signal = sigtimedwait(&signals, nullptr, &poll);
+  dds.Stop();
+  world.Stop();
+  char summary[160];
+  std::snprintf(summary, sizeof summary, "stopped (%s) t=%.3f logs_left=%d",
+                signal == SIGTERM ? "SIGTERM" : "SIGINT", world.time(), world.logs_left());
+  print(summary);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -203,10 +258,56 @@ int main(int argc, char** argv) {
   render->add_flag("--ideal", ideal, "an ideal sensor: exact depth, no noise or vignetting");
   render_world.AddTo(*render);
 
+  WorldServerOptions world_options;
+  int domain = 0;
+  std::string crane_file = world_options.crane_file.string();
+  std::string world_camera = world_options.camera_file.string();
+  std::string world_sequencer = world_options.sequencer_file.string();
+  bool ideal_camera = false;
+  CLI::App* world = app.add_subcommand(
+      "world",
+      "the simulated cell: emulated PLC on Modbus/TCP driving the crane, pile, container, ceiling "
+      "camera on DDS camera/rgbd, world events on sim/world_events (docs/sim.md)");
+  world->add_option("--config", crane_file, "crane model YAML (with its hydraulics section)")
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
+  world->add_option("--camera", world_camera, "camera YAML (intrinsics, X_WC, sensor)")
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
+  world->add_option("--sequencer", world_sequencer, "sequencer YAML (cell: container; park)")
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
+  world->add_option("--seed", world_options.seed, "pile seed")->capture_default_str();
+  world->add_option("--logs", world_options.logs, "logs dropped on the pile")
+      ->check(CLI::Range(1, 255))
+      ->capture_default_str();
+  world->add_option("--speed", world_options.speed, "simulated time per real time")
+      ->check(CLI::Range(0.01, 100.0))
+      ->capture_default_str();
+  world->add_option("--port", world_options.port, "Modbus/TCP port on 127.0.0.1 (0: any free)")
+      ->capture_default_str();
+  world->add_option("--domain", domain, "DDS domain id")
+      ->check(CLI::Range(0, 232))
+      ->capture_default_str();
+  world
+      ->add_option("--frame-rate", world_options.frame_rate,
+                   "camera frames per simulated second (0: no camera)")
+      ->check(CLI::Range(0.0, 100.0))
+      ->capture_default_str();
+  world->add_flag("--ideal-camera", ideal_camera,
+                  "an ideal sensor: exact depth, no noise or vignetting");
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (dataset->parsed())
       return RunDataset(dataset_world, dataset_out, scenes, dataset_seed, threads);
+    if (world->parsed()) {
+      world_options.crane_file = crane_file;
+      world_options.camera_file = world_camera;
+      world_options.sequencer_file = world_sequencer;
+      world_options.sensor_effects = !ideal_camera;
+      return RunWorld(world_options, domain);
+    }
     return RunRender(render_world, render_out, render_seed, ideal);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "crane-sim: %s\n", e.what());

@@ -58,3 +58,9 @@ cranepick_sim_gtest(sim_outcome_test sim_outcome
 cranepick_sim_gtest(sim_world_test sim_world
   SOURCES world_test.cc
   LIBS cranepick_sim cranepick_plc_emulator)
+
+# crane-sim world as a process: Modbus/TCP and DDS over loopback (domains 150 and 151).
+cranepick_sim_gtest(sim_world_process_test sim_world_process
+  SOURCES world_process_test.cc
+  LIBS cranepick_sim cranepick_service cranepick_plc)
+add_dependencies(sim_world_process_test crane-sim)
