@@ -240,6 +240,9 @@ void WaitSet::Detach(const Entity& condition) const {
 }
 
 std::vector<dds_attach_t> WaitSet::Wait(std::chrono::nanoseconds timeout) const {
+  // Cyclone refuses a negative timeout (DDS_RETCODE_BAD_PARAMETER); a deadline already past
+  // means a poll.
+  timeout = std::max(timeout, std::chrono::nanoseconds::zero());
   std::vector<dds_attach_t> triggered(16);
   const dds_return_t n =
       Check(dds_waitset_wait(handle(), triggered.data(), triggered.size(), timeout.count()),

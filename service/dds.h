@@ -259,8 +259,8 @@ class WaitSet final : public Entity {
 
   void Attach(const Entity& condition, dds_attach_t argument) const;
   void Detach(const Entity& condition) const;
-  /// Blocks until at least one attached condition triggers or `timeout` passes; returns the
-  /// arguments of the triggered ones (empty on timeout).
+  /// Blocks until at least one attached condition triggers or `timeout` passes (≤ 0: only looks);
+  /// returns the arguments of the triggered ones (empty on timeout).
   std::vector<dds_attach_t> Wait(std::chrono::nanoseconds timeout) const;
 };
 

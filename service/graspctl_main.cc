@@ -94,6 +94,7 @@ int Detect(const DetectArgs& args, std::uint32_t domain, std::chrono::millisecon
   } else {
     std::cout << service::ReplyText(reply);
   }
+  std::cout.flush();  // before anything on stderr, which may share the file
   if (!args.overlay.empty()) {
     if (camera) {
       std::optional<detection::RgbdFrame> frame;

@@ -42,8 +42,10 @@ struct DetectRequest {
   std::int64_t seq = 0;
   /// The frame to detect on; nullopt asks graspd for its newest frame (its frame source).
   std::optional<detection::RgbdFrame> frame;
-  int max_candidates = 5;  ///< ≥ 1
-  cv::Rect roi;            ///< camera pixels; empty = the whole image
+  /// graspd examines candidates best first until this many passed the checks (≥ 1); the
+  /// rejected ones examined on the way are in the reply too.
+  int max_candidates = 5;
+  cv::Rect roi;  ///< camera pixels; empty = the whole image
   bool return_masks = false;
   MaskEncoding mask_encoding = MaskEncoding::kRle;
 };
@@ -63,8 +65,9 @@ struct DetectReply {
   std::int64_t seq = 0;
   DetectStatus status = DetectStatus::kError;
   std::string message;
-  /// By score, best first. Rejected candidates are listed too (passed false, rejection says
-  /// why): the first one with passed true is the grasp to make. Masks only when requested.
+  /// By score, best first: at most DetectRequest::max_candidates that passed, and the rejected
+  /// ones among them (passed false, rejection says why). The first one with passed true is the
+  /// grasp to make (BestPassed()). Masks only when requested.
   std::vector<detection::Candidate> candidates;
   double frame_stamp_s = 0.0;
   std::string frame_id;

@@ -28,10 +28,10 @@ using Response = cranepick_srv_dds__DetectGrasps_Response_;
 
 TEST(Dds, ErrorsNameTheCallAndTheReturnCode) {
   try {
-    const dds::Participant participant(231);
-    ADD_FAILURE() << "domain 231 accepted";
+    const dds::Participant participant(233);
+    ADD_FAILURE() << "domain 233 accepted";
   } catch (const dds::DdsError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("dds_create_participant(domain 231)"));
+    EXPECT_THAT(e.what(), HasSubstr("dds_create_participant(domain 233)"));
   }
   const dds::Participant participant(testing::kDomainWireLayout);
   try {

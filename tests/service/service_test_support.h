@@ -21,6 +21,15 @@ enum Domain : std::uint32_t {
   kDomainWireLayout = 201,
   kDomainReplyRoundTrip = 202,
   kDomainMatchTimeout = 203,
+  kDomainGraspctlFiles = 204,
+  kDomainGraspctlInline = 205,
+  kDomainConcurrent = 206,
+  kDomainRestart = 207,
+  kDomainBadRequests = 208,
+  kDomainDdsSource = 209,
+  kDomainSigterm = 210,
+  kDomainNotify = 211,
+  kDomainBadConfig = 212,
 };
 
 /// A small frame with a gradient image, a tilted depth plane with a few invalid pixels, and a
