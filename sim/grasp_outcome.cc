@@ -23,7 +23,12 @@ constexpr double kMaxWidthAngle = 80.0 * kDeg;
 /// The jaws count as having reached the log when they stopped within this of its width, m.
 constexpr double kContactSlack = 0.002;
 /// Spacing of the samples along another log's axis in the jaw-sweep test, m.
-constexpr double kSampleStep = 0.002;
+constexpr double kSampleStep = 0.003;
+/// How far the jaws may be lifted by logs beneath them before the rules call it blocked, m.
+constexpr double kMaxRest = 0.4;
+/// Other logs farther than this from G cannot reach the jaws, m.
+constexpr double kJawReach = 0.35;
+constexpr double kGravity = 9.81;
 /// Openings at which the jaw sweep's outline takes the tips.
 constexpr int kSweepSteps = 6;
 
@@ -81,24 +86,6 @@ double DistanceToPolygon(const Polygon& polygon, const Eigen::Vector2d& p) {
     best = std::min(best, (a + t * ab - p).norm());
   }
   return inside ? 0.0 : best;
-}
-
-/// L's rotation for a level log with axis `x` (horizontal) and the roll of `original` about its
-/// own axis, so that a moved log keeps its looks.
-Eigen::Matrix3d LevelRotation(const Eigen::Vector3d& x, const Eigen::Matrix3d& original) {
-  const auto level_frame = [](const Eigen::Vector3d& axis) {
-    Eigen::Vector3d y = Eigen::Vector3d::UnitZ().cross(axis);
-    y = y.norm() > 1e-9 ? y.normalized() : Eigen::Vector3d::UnitY();
-    Eigen::Matrix3d R;
-    R.col(0) = axis;
-    R.col(1) = y;
-    R.col(2) = axis.cross(y);
-    return R;
-  };
-  const Eigen::Matrix3d R_original_level = level_frame(original.col(0).normalized());
-  const double roll = std::atan2(original.col(1).dot(R_original_level.col(2)),
-                                 original.col(1).dot(R_original_level.col(1)));
-  return level_frame(x.normalized()) * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX());
 }
 
 /// The log's axis in G, and where it crosses G's closing plane (y_G = 0).
@@ -193,13 +180,52 @@ void GraspRules::Validate() const {
   };
   if (!(max_angle > 0.0 && max_angle < 0.5 * kPi)) fail("max_angle", "must lie in (0, π/2)");
   if (!(grip_depth >= 0.0 && grip_depth <= 1.0)) fail("grip_depth", "must lie in [0, 1]");
-  if (!(slip_fraction > 0.0 && slip_fraction <= 1.0)) {
-    fail("slip_fraction", "must lie in (0, 1]");
+  if (!(hold_moment > 0.0 && std::isfinite(hold_moment))) fail("hold_moment", "must be positive");
+  if (!(wood_density > 0.0 && wood_density < 2000.0)) {
+    fail("wood_density", "must lie in (0, 2000) kg/m³");
   }
   if (!(contact_gap >= 0.0 && contact_gap < 0.05)) fail("contact_gap", "must lie in [0, 0.05) m");
   if (!(pin_elevation >= 0.0 && pin_elevation < 0.5 * kPi)) {
     fail("pin_elevation", "must lie in [0, π/2)");
   }
+  if (!(resting_share >= 0.0 && resting_share <= 1.0)) {
+    fail("resting_share", "must lie in [0, 1]");
+  }
+}
+
+double LogMass(const Log& log, double density) {
+  return density * kPi * log.radius * log.radius * log.length;
+}
+
+Eigen::Matrix3d RotationKeepingRoll(const Eigen::Vector3d& axis_W,
+                                    const Eigen::Matrix3d& R_WL_original) {
+  const auto upright_frame = [](const Eigen::Vector3d& axis) {
+    Eigen::Vector3d y = Eigen::Vector3d::UnitZ().cross(axis);
+    y = y.norm() > 1e-9 ? y.normalized() : Eigen::Vector3d::UnitY();
+    Eigen::Matrix3d R;
+    R.col(0) = axis;
+    R.col(1) = y;
+    R.col(2) = axis.cross(y);
+    return R;
+  };
+  const Eigen::Matrix3d R_original = upright_frame(R_WL_original.col(0).normalized());
+  const double roll = std::atan2(R_WL_original.col(1).dot(R_original.col(2)),
+                                 R_WL_original.col(1).dot(R_original.col(1)));
+  return upright_frame(axis_W.normalized()) * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX());
+}
+
+std::optional<double> LiesOn(const Log& upper, const Log& lower, const GraspRules& rules) {
+  if (CapsuleGap(lower, upper) >= rules.contact_gap) return std::nullopt;
+  const SegmentClosest closest =
+      ClosestBetweenSegments(lower.End(-1.0), lower.End(1.0), upper.End(-1.0), upper.End(1.0));
+  const Eigen::Vector3d p = lower.End(-1.0) + closest.s * (lower.End(1.0) - lower.End(-1.0));
+  const Eigen::Vector3d q = upper.End(-1.0) + closest.u * (upper.End(1.0) - upper.End(-1.0));
+  const Eigen::Vector3d d = q - p;
+  const bool above = d.norm() > 1e-9
+                         ? std::asin(std::clamp(d.z() / d.norm(), -1.0, 1.0)) >= rules.pin_elevation
+                         : upper.p_W().z() > lower.p_W().z();
+  if (!above) return std::nullopt;
+  return (closest.s - 0.5) * lower.length;
 }
 
 Eigen::Isometry3d GrappleState::X_WG() const {
@@ -285,7 +311,8 @@ GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& gra
                 Format("the log's axis is %.0f mm across from G; a jaw %.0f mm out lands on it",
                        Mm(std::abs(out.lateral_offset)), Mm(0.5 * o)));
   }
-  // Where the grapple really stops: the jaws close along the floor, the body rests on the log.
+  // Where the grapple really stops: the jaws stand on the floor, the body on the log, the jaws on
+  // logs beneath them (they then close along those logs' tops).
   const double contact = std::max(w, shape.min_opening);
   double tip_lowest = std::min(tip_open, JawTipHeight(shape, contact));
   if (contact < shape.pivot_spacing && o > shape.pivot_spacing) {
@@ -293,8 +320,7 @@ GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& gra
   }
   const double floor_lift = std::max(0.0, -(grapple.p_WG.z() + tip_lowest));
   const double body_lift = std::max(0.0, c.point_G.z() + r - shape.pivot_height);
-  out.rest_lift = std::max(floor_lift, body_lift);
-  const double h = c.point_G.z() - out.rest_lift;  // the log's axis above the resting G
+  const double base_lift = std::max(floor_lift, body_lift);
 
   // The region the jaws sweep from open to the log, in G's x–z plane (y within the plates).
   std::vector<Eigen::Vector2d> outline = {{-0.5 * shape.pivot_spacing, shape.pivot_height},
@@ -307,8 +333,8 @@ GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& gra
   }
   const Polygon sweep = ConvexHull(outline);
   const double reach = 0.5 * shape.jaw_thickness;
-  for (int j = 0; j < static_cast<int>(pile.size()); ++j) {
-    if (j == out.log_index) continue;
+  // Does the sweep, with G `lift` higher, run into log j?
+  const auto meets = [&](int j, double lift) {
     const Log& other = pile[j];
     const Eigen::Vector3d a = X_GW * other.End(-1.0);
     const Eigen::Vector3d b = X_GW * other.End(1.0);
@@ -316,21 +342,68 @@ GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& gra
     for (int k = 0; k <= samples; ++k) {
       const Eigen::Vector3d p = a + (b - a) * (static_cast<double>(k) / samples);
       const double dy = std::max(0.0, std::abs(p.y()) - 0.5 * shape.plate_width);
-      const double dxz = DistanceToPolygon(sweep, {p.x(), p.z() - out.rest_lift});
-      if (std::hypot(dxz, dy) < other.radius + reach) {
-        return fail(GraspReason::kJawsOnOtherLog, "the jaws meet log " + std::to_string(other.id) +
-                                                      Format(" %.0f mm from G", Mm(p.norm())));
+      if (dy >= other.radius + reach) continue;
+      const double dxz = DistanceToPolygon(sweep, {p.x(), p.z() - lift});
+      if (std::hypot(dxz, dy) < other.radius + reach) return true;
+    }
+    return false;
+  };
+  std::vector<int> near;
+  for (int j = 0; j < static_cast<int>(pile.size()); ++j) {
+    if (j == out.log_index) continue;
+    const Eigen::Vector3d a = X_GW * pile[j].End(-1.0);
+    const Eigen::Vector3d b = X_GW * pile[j].End(1.0);
+    const Eigen::Vector3d ab = b - a;
+    const double t = std::clamp(-a.dot(ab) / std::max(ab.squaredNorm(), 1e-18), 0.0, 1.0);
+    if ((a + t * ab).norm() < kJawReach + pile[j].radius) near.push_back(j);
+  }
+  // The grapple comes down from above: on each log in its way it lands at the highest lift at
+  // which the sweep meets it (scanned from kMaxRest down, then bisected).
+  out.rest_lift = base_lift;
+  int resting_on = -1;
+  constexpr double kScanStep = 0.005;
+  for (const int j : near) {
+    if (meets(j, base_lift + kMaxRest)) {
+      return fail(GraspReason::kJawsOnOtherLog,
+                  "the grapple lands on log " + std::to_string(pile[j].id) +
+                      Format(" more than %.0f mm above where it was sent", Mm(kMaxRest)));
+    }
+    double clear = base_lift + kMaxRest;
+    double hit = -1.0;
+    for (double lift = clear - kScanStep; lift > base_lift - 0.5 * kScanStep; lift -= kScanStep) {
+      if (meets(j, std::max(lift, base_lift))) {
+        hit = std::max(lift, base_lift);
+        break;
       }
+      clear = lift;
+    }
+    if (hit < 0.0) continue;
+    while (clear - hit > 1e-4) {
+      const double mid = 0.5 * (hit + clear);
+      (meets(j, mid) ? hit : clear) = mid;
+    }
+    if (clear > out.rest_lift) {
+      out.rest_lift = clear;
+      resting_on = j;
     }
   }
+  const double h = c.point_G.z() - out.rest_lift;  // the log's axis above the resting G
 
   // Closing.
   const double tip_contact = JawTipHeight(shape, contact);
   out.tip_depth = h - tip_contact;
   if (out.tip_depth < rules.grip_depth * r) {
-    return fail(GraspReason::kTooHigh,
-                Format("the tips close %.0f mm below the log's axis, %.0f mm needed",
-                       Mm(out.tip_depth), Mm(rules.grip_depth * r)));
+    const std::string depth =
+        out.tip_depth >= 0.0
+            ? Format("the tips close %.0f mm below the log's axis, %.0f mm needed",
+                     Mm(out.tip_depth), Mm(rules.grip_depth * r))
+            : Format("the tips close %.0f mm above the log's axis, %.0f mm below needed",
+                     Mm(-out.tip_depth), Mm(rules.grip_depth * r));
+    if (resting_on >= 0 && out.rest_lift > base_lift) {
+      return fail(GraspReason::kJawsOnOtherLog,
+                  "the jaws land on log " + std::to_string(pile[resting_on].id) + ": " + depth);
+    }
+    return fail(GraspReason::kTooHigh, depth);
   }
   if (grapple.closed_opening > w + kContactSlack) {
     return fail(GraspReason::kNotClosed,
@@ -338,34 +411,41 @@ GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& gra
                        Mm(grapple.closed_opening), Mm(w)));
   }
 
-  // Lifting.
+  // Lifting: the load's moment about the jaws (the log's weight at its centre, and a share of the
+  // weight of every log lying on it at its contact) against what the clamp holds.
+  const double own = LogMass(log, rules.wood_density) * kGravity * (0.0 - c.t);
+  double moment = own;
+  int heaviest = -1;
+  double heaviest_moment = 0.0;
   for (int j = 0; j < static_cast<int>(pile.size()); ++j) {
     if (j == out.log_index) continue;
-    const Log& other = pile[j];
-    if (CapsuleGap(log, other) >= rules.contact_gap) continue;
-    const SegmentClosest closest =
-        ClosestBetweenSegments(log.End(-1.0), log.End(1.0), other.End(-1.0), other.End(1.0));
-    const Eigen::Vector3d p = log.End(-1.0) + closest.s * (log.End(1.0) - log.End(-1.0));
-    const Eigen::Vector3d q = other.End(-1.0) + closest.u * (other.End(1.0) - other.End(-1.0));
-    const Eigen::Vector3d d = q - p;
-    const bool above =
-        d.norm() > 1e-9 ? std::asin(std::clamp(d.z() / d.norm(), -1.0, 1.0)) > rules.pin_elevation
-                        : other.p_W().z() > log.p_W().z();
-    if (above) {
-      return fail(GraspReason::kPinned, "log " + std::to_string(other.id) + " lies on it");
+    const std::optional<double> s_contact = LiesOn(pile[j], log, rules);
+    if (!s_contact) continue;
+    const double load =
+        rules.resting_share * LogMass(pile[j], rules.wood_density) * kGravity * (*s_contact - c.t);
+    moment += load;
+    if (std::abs(load) > std::abs(heaviest_moment)) {
+      heaviest_moment = load;
+      heaviest = j;
     }
   }
-  const double slip_limit = rules.slip_fraction * 0.5 * log.length;
-  if (std::abs(c.t) > slip_limit) {
+  out.load_moment = std::abs(moment);
+  if (out.load_moment > rules.hold_moment) {
+    if (std::abs(own) <= rules.hold_moment && heaviest >= 0) {
+      return fail(GraspReason::kPinned,
+                  "log " + std::to_string(pile[heaviest].id) +
+                      Format(" lies on it: %.1f N·m about the jaws, %.1f N·m hold", out.load_moment,
+                             rules.hold_moment));
+    }
     return fail(GraspReason::kSlip,
-                Format("held %.0f mm from its centre, at most %.0f mm holds (length %.0f mm)",
-                       Mm(std::abs(c.t)), Mm(slip_limit), Mm(log.length)));
+                Format("held %.0f mm from its centre: %.1f N·m about the jaws, %.1f N·m hold",
+                       Mm(std::abs(c.t)), out.load_moment, rules.hold_moment));
   }
 
   // Held: the jaws square the log, centred between them, level, where it was taken.
   const double sign = c.axis_G.y() >= 0.0 ? 1.0 : -1.0;
   const Eigen::Vector3d axis_G = sign * Eigen::Vector3d::UnitY();
-  out.X_GL.linear() = LevelRotation(axis_G, X_GW.linear() * log.X_WL.linear());
+  out.X_GL.linear() = RotationKeepingRoll(axis_G, X_GW.linear() * log.X_WL.linear());
   out.X_GL.translation() = Eigen::Vector3d(0.0, 0.0, c.point_G.z()) - c.t * axis_G;
   out.reason = GraspReason::kHeld;
   out.detail = Format("held %.0f mm from its centre, %.0f mm across, %.1f° off", Mm(c.t),
@@ -428,7 +508,7 @@ ReleaseOutcome EvaluateRelease(const Log& log, const Container& container,
       z = DropVertically(on_floor, xy, level, log.radius, log.length).z;
     }
   }
-  out.log.X_WL.linear() = LevelRotation(level, log.X_WL.linear());
+  out.log.X_WL.linear() = RotationKeepingRoll(level, log.X_WL.linear());
   out.log.X_WL.translation() = Eigen::Vector3d(xy.x(), xy.y(), z);
   return out;
 }

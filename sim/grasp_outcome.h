@@ -13,10 +13,12 @@
 /// plate_width wide along y; each jaw needs jaw_thickness of room beyond the opening.
 ///
 /// The grasp is judged in the order things happen to a real grapple: it comes down open (does the
-/// log fit between the jaws, are the jaws across it, does a jaw land on it or on another log), it
-/// closes (do the tips reach under the log's widest point, did the jaws close on it at all), it
-/// lifts (is the log pinned under another, does it slip out because it is held far from its
-/// centre of mass). The first rule that fails is the outcome.
+/// log fit between the jaws, are the jaws across it, does a jaw land on it), it settles (the jaws
+/// stand on the floor or on logs beneath, the body on the log), it closes (do the tips reach under
+/// the log's widest point, or did other logs in their way keep them too high; did the jaws close
+/// at all), it lifts (does the load's moment about the jaws, from the log held off its centre of
+/// mass and from logs lying on it, exceed what the clamp holds). The first rule that fails is the
+/// outcome.
 
 #include <cstdint>
 #include <optional>
@@ -39,10 +41,10 @@ enum class GraspReason : std::uint8_t {
   kTooLittleOpening,    ///< the log is wider than the opening: a jaw lands on it
   kAngle,               ///< the jaws do not close across the log
   kOffAxis,             ///< the grapple's centre is too far across the log: a jaw lands on it
-  kJawsOnOtherLog,      ///< a jaw (or the closing jaws) meets another log
+  kJawsOnOtherLog,      ///< the jaws land on or run into another log and cannot close under it
   kTooHigh,             ///< the jaw tips do not reach under the log's widest point
   kNotClosed,           ///< the jaws stopped before they reached the log
-  kPinned,              ///< another log lies on the log
+  kPinned,              ///< the weight of a log lying on it tips it out of the jaws on the lift
   kSlip,                ///< held too far from its centre of mass: it slips out when lifted
 };
 inline constexpr int kNumGraspReasons = 10;
@@ -50,14 +52,17 @@ inline constexpr int kNumGraspReasons = 10;
 /// The reason's name on the wire and in reports ("held", "nothing_between_jaws", ...).
 std::string_view GraspReasonName(GraspReason reason);
 
-/// Thresholds of the rules (m and rad). docs/sim.md explains each.
+/// Thresholds and physical figures of the rules (SI units). docs/sim.md explains each.
 struct GraspRules {
   double max_angle = 0.349;     ///< rad (20°): closing direction off the log's normal
   double grip_depth = 0.25;     ///< the tips must close this many radii below the log's axis
-  double slip_fraction = 0.6;   ///< held within this fraction of the half length from the centre
-  double contact_gap = 0.002;   ///< logs closer than this touch (pinning)
-  double pin_elevation = 0.35;  ///< rad (20°): a touching log whose contact lies this far above
-                                ///< the log's axis level lies on it
+  double hold_moment = 6.0;     ///< N·m the clamped jaws hold about the plates' width
+  double wood_density = 800.0;  ///< kg/m³, fresh softwood
+  double contact_gap = 0.002;   ///< m; logs closer than this touch (a log lying on another)
+  double pin_elevation = 0.35;  ///< rad (20°): a touching log whose contact lies this far
+                                ///< above the log's axis level lies on it
+  /// Share of a log's weight that rests on the log it lies on (it has a second support).
+  double resting_share = 0.5;
 
   /// Throws std::invalid_argument naming the field that is out of range.
   void Validate() const;
@@ -89,6 +94,7 @@ struct GraspOutcome {
   double axial_offset = 0.0;    ///< along the log, from its centre to G, m
   double angle_error = 0.0;     ///< closing direction off the log's normal, rad in [0, π/2]
   double tip_depth = 0.0;       ///< the tips at contact below the log's axis, m (negative: above)
+  double load_moment = 0.0;     ///< about the jaws on the lift, N·m
   /// How much higher G really was than its pose says: the open jaws stand on the floor or the
   /// grapple's body on the log (the PLC has no contact model, the world has), m ≥ 0.
   double rest_lift = 0.0;
@@ -114,6 +120,19 @@ GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& gra
 /// The jaw tips' height in G at `opening` (m); throws std::invalid_argument when the jaws
 /// cannot reach that opening.
 double JawTipHeight(const kinematics::GrappleGeometry& shape, double opening);
+
+/// The mass of a log, kg.
+double LogMass(const Log& log, double density);
+
+/// R_WL for a log with unit axis `axis_W`, L's y horizontal and z as close to up as the axis
+/// allows, turned about the axis by the roll `R_WL_original` had (so a moved log keeps its looks).
+Eigen::Matrix3d RotationKeepingRoll(const Eigen::Vector3d& axis_W,
+                                    const Eigen::Matrix3d& R_WL_original);
+
+/// Where `upper` lies on `lower` (m along `lower` from its centre), or nullopt when it does not:
+/// they touch (capsule gap below rules.contact_gap) and the contact lies rules.pin_elevation or
+/// more above `lower`'s axis level.
+std::optional<double> LiesOn(const Log& upper, const Log& lower, const GraspRules& rules);
 
 /// Where a released log lands.
 enum class ReleasePlace : std::uint8_t {

@@ -4,10 +4,12 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <deque>
 #include <stdexcept>
 #include <utility>
 
 #include "kinematics/forward_kinematics.h"
+#include "sim/log_pile.h"
 
 namespace cranepick::sim {
 
@@ -189,6 +191,46 @@ std::vector<Log> World::LogsAt(LogPlace place) const {
   return out;
 }
 
+void World::Resettle(const Log& removed) {
+  std::deque<Log> gone = {removed};
+  const PileSpec spec;
+  while (!gone.empty()) {
+    const Log below = gone.front();
+    gone.pop_front();
+    // Lowest first, so that a log drops onto logs that have already settled.
+    std::vector<int> upper;
+    for (int j = 0; j < static_cast<int>(logs_.size()); ++j) {
+      if (OnTheGround(j) && logs_[j].id != below.id && LiesOn(logs_[j], below, rules_)) {
+        upper.push_back(j);
+      }
+    }
+    std::sort(upper.begin(), upper.end(),
+              [this](int a, int b) { return logs_[a].p_W().z() < logs_[b].p_W().z(); });
+    for (const int j : upper) {
+      const Log before = logs_[j];
+      std::vector<Log> rest;
+      for (int k = 0; k < static_cast<int>(logs_.size()); ++k) {
+        if (k != j && OnTheGround(k)) rest.push_back(logs_[k]);
+      }
+      const Eigen::Vector3d axis = before.axis_W();
+      const double yaw = std::atan2(axis.y(), axis.x());
+      const Eigen::Vector2d xy = before.p_W().head<2>();
+      Eigen::Isometry3d X_WL = Eigen::Isometry3d::Identity();
+      if (const auto dropped = DropLog(rest, xy, yaw, before.radius, before.length, spec)) {
+        X_WL = *dropped;
+      } else {
+        const Eigen::Vector3d level(std::cos(yaw), std::sin(yaw), 0.0);
+        const VerticalDrop drop = DropVertically(rest, xy, level, before.radius, before.length);
+        X_WL.linear().col(0) = level;
+        X_WL.translation() = Eigen::Vector3d(xy.x(), xy.y(), drop.z);
+      }
+      logs_[j].X_WL.linear() = RotationKeepingRoll(X_WL.linear().col(0), before.X_WL.linear());
+      logs_[j].X_WL.translation() = X_WL.translation();
+      gone.push_back(before);
+    }
+  }
+}
+
 GraspOutcome World::Judge(const GrappleState& grapple) const {
   return EvaluateGrasp(LogsAt(LogPlace::kPile), grapple, model_.grapple, rules_);
 }
@@ -300,7 +342,9 @@ WorldEvent World::Decide(double time, const GrappleState& grapple, const GraspOu
     X_GL_ = outcome.X_GL;
     grip_width_ = outcome.contact_opening;
     obstacle_ = grip_width_;
+    const Log taken = logs_[index];
     logs_[index].X_WL = grapple.X_WG() * X_GL_;
+    Resettle(taken);
     event.log_id = outcome.log_id;
   } else if (outcome.clamps()) {
     state_ = State::kLosing;

@@ -18,6 +18,9 @@
 ///    straight down into the container, onto its rim or onto the floor (EvaluateRelease).
 ///  - A pinned or slipping log is clamped at first and lost once G has risen `lift_to_lose`
 ///    (or the jaws open): it stays where it lay.
+///  - When a log leaves the pile (held), the logs that lay on it drop again onto what is left
+///    (log_pile.h's DropLog at their plan position and yaw; level when it finds no rest), and so
+///    on for the logs that lay on those.
 ///
 /// Not thread-safe: one owner calls Update() (world_server.h wraps it).
 
@@ -128,7 +131,14 @@ class World final {
  private:
   enum class State : std::uint8_t { kOpen, kClosing, kHolding, kLosing, kClosedEmpty };
 
+  /// Logs at `place`; kPile stands for every log on the ground (pile, floor, rim).
   std::vector<Log> LogsAt(LogPlace place) const;
+  /// Not held and not in the container.
+  bool OnTheGround(int index) const {
+    return places_[index] != LogPlace::kHeld && places_[index] != LogPlace::kContainer;
+  }
+  /// Drops again the logs that lay on `removed` (its pose before it left the pile).
+  void Resettle(const Log& removed);
   GraspOutcome Judge(const GrappleState& grapple) const;
   WorldEvent Decide(double time, const GrappleState& grapple, const GraspOutcome& outcome);
   WorldEvent Release(double time);

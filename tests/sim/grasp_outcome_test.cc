@@ -149,14 +149,38 @@ TEST(GraspOutcome, JawsLandOnANeighbour) {
   EXPECT_EQ(EvaluateGrasp(apart, Closing({1.2, 0.0, 0.02}), Grapple()).reason, GraspReason::kHeld);
 }
 
-TEST(GraspOutcome, JawsMeetTheLogBelowAtACrossing) {
-  // Taken right at the crossing, the tips closing under the upper log run into the lower one.
+TEST(GraspOutcome, HoldsAtACrossingWithTheJawsOnTheLogBelow) {
+  // Taken right at the crossing: the jaws stand on the lower log and close along its top, under
+  // the upper log's widest point.
   const Log lower = LogAt(1, {1.2, 0.0, 0.025}, 0.0, 0.0, 0.025, 0.7);
   const Log upper = LogAt(2, {1.2, 0.0, 0.07}, 0.5 * kPi, 0.0, 0.02, 0.6);
   const std::vector<Log> pile = {lower, upper};
   const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.07}), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kHeld) << out.detail;
+  EXPECT_EQ(out.log_id, 2);
+  EXPECT_GT(out.rest_lift, 0.02);
+  EXPECT_GT(out.tip_depth, 0.25 * 0.02);
+}
+
+TEST(GraspOutcome, JawsLandOnAThickerLogBeneath) {
+  // A thin log lying across a thick one beside its middle: the jaws stand on the thick log too
+  // high to close under the thin one.
+  const Log thick = LogAt(1, {1.2 + 0.05, 0.0, 0.04}, 0.5 * kPi, 0.0, 0.04, 0.8);
+  const Log thin = LogAt(2, {1.2, 0.0, 0.015}, 0.5 * kPi, 0.0, 0.015, 0.5);
+  const std::vector<Log> pile = {thick, thin};
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.015}, 0.06), Grapple());
   EXPECT_EQ(out.reason, GraspReason::kJawsOnOtherLog) << out.detail;
   EXPECT_EQ(out.log_id, 2);
+  EXPECT_THAT(out.detail, HasSubstr("land on log 1"));
+}
+
+TEST(GraspOutcome, JawsLandOnALogInTheirWayDown) {
+  // A log across the grapple's closing plane just above the jaws' pivots: coming down, the
+  // grapple lands on it.
+  const std::vector<Log> pile = {FloorLog(1), LogAt(2, {1.2, 0.0, 0.12}, 0.0, 0.0, 0.02, 0.5)};
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kJawsOnOtherLog) << out.detail;
+  EXPECT_THAT(out.detail, HasSubstr("land on log 2"));
 }
 
 TEST(GraspOutcome, TooHigh) {
@@ -178,30 +202,45 @@ TEST(GraspOutcome, NotClosed) {
   EXPECT_EQ(EvaluateGrasp(pile, grapple, Grapple()).reason, GraspReason::kHeld);
 }
 
+/// An 80 mm log, 0.9 m long (3.6 kg), on the floor along W y at x = 1.2 m.
+Log HeavyLog(int id = 1) { return LogAt(id, {1.2, 0.0, 0.04}, 0.5 * kPi, 0.0, 0.04, 0.9); }
+
 TEST(GraspOutcome, PinnedUnderAnotherLog) {
-  // A log lies across the target 0.2 m from the grasp point: the jaws are clear, the lift is not.
+  // The light log taken 0.15 m off its centre holds alone; the heavy log lying across its other
+  // end, 0.4 m from the jaws, tips it out.
   const Log target = FloorLog(1);
-  const Log across = LogAt(2, {1.2, 0.2, 0.06}, 0.0, 0.0, 0.02, 0.5);
-  const std::vector<Log> pile = {target, across};
-  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.0, 0.02}), Grapple());
+  const Log across = LogAt(2, {1.2, 0.25, 0.02 + 0.02 + 0.04}, 0.0, 0.0, 0.04, 0.9);
+  ASSERT_TRUE(LiesOn(across, target, GraspRules{}).has_value());
+  EXPECT_NEAR(*LiesOn(across, target, GraspRules{}), 0.25, 1e-6);
+  EXPECT_EQ(EvaluateGrasp({target}, Closing({1.2, -0.15, 0.02}), Grapple()).reason,
+            GraspReason::kHeld);
+  const GraspOutcome out = EvaluateGrasp({target, across}, Closing({1.2, -0.15, 0.02}), Grapple());
   EXPECT_EQ(out.reason, GraspReason::kPinned) << out.detail;
   EXPECT_THAT(out.detail, HasSubstr("log 2 lies on it"));
+  EXPECT_GT(out.load_moment, GraspRules{}.hold_moment);
   EXPECT_TRUE(out.clamps());
-  // A log touching its side on the floor, end on, does not pin it.
-  const Log far_along = LogAt(2, {1.2 + 0.29, 0.25, 0.02}, 0.0, 0.0, 0.02, 0.5);
-  EXPECT_LT(CapsuleGap(target, far_along), 0.002);
-  EXPECT_EQ(EvaluateGrasp({target, far_along}, Closing({1.2, 0.0, 0.02}), Grapple()).reason,
+  // Taken near the contact instead, the same log's weight is no lever: held.
+  EXPECT_EQ(EvaluateGrasp({target, across}, Closing({1.2, 0.15, 0.02}), Grapple()).reason,
             GraspReason::kHeld);
+  // A log touching its side on the floor, end on, does not lie on it.
+  const Log far_along = LogAt(3, {1.2 + 0.29, 0.25, 0.02}, 0.0, 0.0, 0.02, 0.5);
+  EXPECT_LT(CapsuleGap(target, far_along), 0.002);
+  EXPECT_FALSE(LiesOn(far_along, target, GraspRules{}).has_value());
 }
 
 TEST(GraspOutcome, SlipsWhenHeldFarFromItsCentre) {
-  const std::vector<Log> pile = {FloorLog()};
-  // Half length 0.3 m: within 0.18 m holds, 0.25 m slips.
-  EXPECT_EQ(EvaluateGrasp(pile, Closing({1.2, 0.17, 0.02}), Grapple()).reason, GraspReason::kHeld);
-  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.25, 0.02}), Grapple());
-  EXPECT_EQ(out.reason, GraspReason::kSlip);
-  EXPECT_NEAR(out.axial_offset, 0.25, 1e-9);
+  // 3.6 kg: 0.15 m off the centre is 5.3 N·m (held), 0.2 m is 7.1 N·m (slips, 6 N·m hold).
+  const std::vector<Log> pile = {HeavyLog()};
+  const GraspOutcome held = EvaluateGrasp(pile, Closing({1.2, 0.15, 0.04}, 0.11), Grapple());
+  EXPECT_EQ(held.reason, GraspReason::kHeld) << held.detail;
+  EXPECT_NEAR(held.load_moment, LogMass(pile[0], 800.0) * 9.81 * 0.15, 1e-9);
+  const GraspOutcome out = EvaluateGrasp(pile, Closing({1.2, 0.2, 0.04}, 0.11), Grapple());
+  EXPECT_EQ(out.reason, GraspReason::kSlip) << out.detail;
+  EXPECT_NEAR(out.axial_offset, 0.2, 1e-9);
   EXPECT_TRUE(out.clamps());
+  // The light log holds anywhere along it.
+  EXPECT_EQ(EvaluateGrasp({FloorLog()}, Closing({1.2, 0.29, 0.02}), Grapple()).reason,
+            GraspReason::kHeld);
 }
 
 TEST(GraspOutcome, RefusesBadInput) {

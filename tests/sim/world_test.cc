@@ -201,19 +201,42 @@ TEST(World, JudgesTheCommandedGraspWithPerfectPositioning) {
 }
 
 TEST(World, ASlippingLogIsClampedThenLostOnTheLift) {
-  World world(Model(), OneLog());
+  // 80 mm thick, 0.9 m long (3.6 kg), taken 0.25 m off its centre: 8.9 N·m, the jaws hold 6.
+  Scene scene = testing::SceneWith({LogAt(1, {1.2, 0.0, 0.04}, 0.5 * kPi, 0.0, 0.04, 0.9)});
+  scene.container = ShippedContainer();
+  World world(Model(), scene);
   WorldDriver crane(world);
-  crane.MoveTo({1.2, 0.25, 0.02}, 0.0);
+  crane.OpenTo(0.11);
+  crane.MoveTo({1.2, 0.25, 0.04}, 0.0);
   crane.OpenTo(0.0);
   ASSERT_EQ(crane.events().size(), 1U);
-  EXPECT_EQ(crane.events()[0].reason, GraspReason::kSlip);
+  EXPECT_EQ(crane.events()[0].reason, GraspReason::kSlip) << crane.events()[0].detail;
   EXPECT_EQ(crane.events()[0].log_id, -1);
   EXPECT_TRUE(world.jaw_obstacle().has_value());  // clamped for now
+  EXPECT_NEAR(crane.opening(), 0.08, 0.0015);
   const Eigen::Vector3d before = world.logs()[0].p_W();
-  crane.MoveTo({1.2, 0.25, 0.10}, 0.0);
+  crane.MoveTo({1.2, 0.25, 0.12}, 0.0);
   EXPECT_FALSE(world.jaw_obstacle().has_value());
   EXPECT_EQ(world.place(0), LogPlace::kPile);
   EXPECT_NEAR((world.logs()[0].p_W() - before).norm(), 0.0, 1e-12);
+}
+
+TEST(World, ALogLyingOnTheTakenLogDropsOntoTheFloor) {
+  const Log taken = LogAt(1, {1.2, 0.0, 0.02}, 0.5 * kPi, 0.0, 0.02, 0.6);
+  const Log across = LogAt(2, {1.2, 0.2, 0.06}, 0.0, 0.0, 0.02, 0.5);
+  Scene scene = testing::SceneWith({taken, across});
+  scene.container = ShippedContainer();
+  World world(Model(), scene);
+  WorldDriver crane(world);
+  crane.MoveTo({1.2, -0.1, 0.02}, 0.0);
+  crane.OpenTo(0.0);
+  ASSERT_EQ(crane.events().size(), 1U);
+  ASSERT_EQ(crane.events()[0].reason, GraspReason::kHeld) << crane.events()[0].detail;
+  const Log& dropped = world.logs()[1];
+  EXPECT_NEAR(dropped.p_W().z(), 0.02, 1e-6);
+  EXPECT_NEAR(dropped.axis_W().z(), 0.0, 1e-9);
+  EXPECT_NEAR((dropped.p_W() - across.p_W()).head<2>().norm(), 0.0, 1e-9);
+  EXPECT_EQ(world.place(1), LogPlace::kPile);
 }
 
 TEST(World, RefusesLogsNotNumberedInOrder) {
