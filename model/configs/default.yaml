@@ -36,6 +36,10 @@ instance:
   dilations: [1, 2, 4]
   post_dilation: 2
   adain_eps: 1.0e-3        # bounds AdaIN's gain on near-constant channels (OpenCV/PyTorch parity)
+  # stage 3: grasp-axis maps (coordconv.py) tell the head which way the log runs through the grasp;
+  # without them stages 1-2 reached inst_iou ~0.5, the masks spreading over every nearby log
+  axis_maps: true
+  axis_jitter_deg: 8.0     # the bin centre of a predicted grasp is within 5 deg of its angle
   proposals_per_image: 4   # paper: 9; 4 keeps a step near 2 s on 2 cores
 loss:
   lambda_grasp: 1.0
@@ -49,7 +53,7 @@ train:
   weight_decay: 0.0001
   warmup_iters: 50         # stages 2 and 3 (stage 1: 300)
   schedule: cosine
-  iterations: 3000         # stage 3 (stage 2: 1000; stage 1: 1330 of a 2000-iteration cosine)
+  iterations: 2000         # stage 3 (stage 2: 1000; stage 1: 1330 of a 2000-iteration cosine)
   trainable: [instance_head]
   checkpoint_every: 100
   log_every: 10

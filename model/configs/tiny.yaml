@@ -9,5 +9,5 @@ anchors:
 rpn: {conv_channels: 16, pre_nms_top_n_train: 300, post_nms_top_n_train: 100, batch_per_image: 128}
 roi: {hidden_channels: 64, batch_per_image: 64}
 segmentation: {channels_per_level: 8}
-instance: {reduce_channels: 16, channels: 16, descriptor_channels: 16, radius_px: 40.0}
+instance: {reduce_channels: 16, channels: 16, descriptor_channels: 16, radius_px: 40.0, axis_maps: true}
 train: {batch_size: 2, lr: 0.02, warmup_iters: 20, iterations: 200, checkpoint_every: 50, log_every: 10}

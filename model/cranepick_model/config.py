@@ -92,6 +92,9 @@ DEFAULTS: dict[str, Any] = {
         "dilations": [1, 1, 1],
         "post_dilation": 1,
         "adain_eps": 1.0e-5,
+        # grasp-axis maps after the CoordConv maps (coordconv.py); theta jitter in training, degrees
+        "axis_maps": False,
+        "axis_jitter_deg": 8.0,
         "proposals_per_image": 4,
         "max_masks_per_image": 40,
     },
@@ -240,6 +243,8 @@ def validate(cfg: dict, source: str = "<config>") -> dict:
         _require(ins[key] >= 1, source, f"instance.{key}", "must be at least 1", ins[key])
     _require(len(ins["dilations"]) == 3 and all(isinstance(v, int) and 1 <= v <= 8 for v in ins["dilations"]),
              source, "instance.dilations", "must be three integers in 1..8 (one per 3x3 conv)", ins["dilations"])
+    _require(0 <= ins["axis_jitter_deg"] <= 90, source, "instance.axis_jitter_deg", "must be in [0, 90]",
+             ins["axis_jitter_deg"])
     _require(0 < ins["adain_eps"] <= 1, source, "instance.adain_eps", "must be in (0, 1]", ins["adain_eps"])
     for key in ("lambda_grasp", "lambda_sem", "lambda_inst", "focal_gamma", "smooth_l1_beta"):
         _require(loss[key] >= 0, source, f"loss.{key}", "must not be negative", loss[key])

@@ -26,6 +26,18 @@ Variants and their channel order:
 ``rel+hha``        X_rel, Y_rel, H_dist^1, H_dist^2, H_dist^3
 =================  =====================================
 
+Grasp-axis maps (cranepick's addition, ``instance.axis_maps``; appended after the variant's maps): for a
+point proposal that is a grasp centre with closing direction ``theta`` (DESIGN.md grasp convention:
+counter-clockwise on screen from +x, so the direction in pixel coordinates (x right, y down) is
+``(cos theta, -sin theta)``), with ``dx = x - p_x``, ``dy = y - p_y``::
+
+    A_across = |dx cos theta - dy sin theta| / R     (distance along the closing direction: across the log)
+    A_along  = |dx sin theta + dy cos theta| / R     (distance along the log's axis)
+
+both clamped to [0, 1]. The absolute values make them the same for theta and theta + 180 deg. During
+training theta comes from the principal axis of the instance's mask (see data.py), at inference from
+the grasp.
+
 Numpy functions are the reference (shared test vectors in tests/data/coordconv_vectors.json, also
 checked by the C++ side); the torch functions compute the same maps batched for training.
 """
@@ -180,6 +192,41 @@ def coordconv_maps_torch(depth_feat: torch.Tensor, points_xy: torch.Tensor, batc
         at_p = hha[torch.arange(p), :, rows, cols]
         maps += [alpha * (hha[:, c] - at_p[:, c, None, None]) for c in range(3)]
     return torch.stack(maps, dim=1).clamp(-1.0, 1.0)
+
+
+AXIS_CHANNELS = 2
+
+
+def axis_maps(shape, point_xy, theta_rad: float, *, stride: int, radius_px: float) -> np.ndarray:
+    """The grasp-axis maps (2, h, w) float32 of a point proposal with closing direction ``theta_rad``."""
+    h, w = shape
+    xs = np.arange(w, dtype=np.float64) * stride + (stride - 1) / 2.0
+    ys = np.arange(h, dtype=np.float64) * stride + (stride - 1) / 2.0
+    dx = xs[None, :] - float(point_xy[0])
+    dy = ys[:, None] - float(point_xy[1])
+    c, s = math.cos(theta_rad), math.sin(theta_rad)
+    across = np.abs(dx * c - dy * s) / radius_px
+    along = np.abs(dx * s + dy * c) / radius_px
+    return np.clip(np.stack([across, along]), 0.0, 1.0).astype(np.float32)
+
+
+def axis_maps_torch(shape, points_xy: torch.Tensor, thetas_rad: torch.Tensor, *, stride: int,
+                    radius_px: float) -> torch.Tensor:
+    """:func:`axis_maps` for P proposals (P, 2) with angles (P,): (P, 2, h, w)."""
+    h, w = shape
+    xs = torch.arange(w, dtype=torch.float32) * stride + (stride - 1) / 2.0
+    ys = torch.arange(h, dtype=torch.float32) * stride + (stride - 1) / 2.0
+    dx = xs[None, None, :] - points_xy[:, 0, None, None].float()
+    dy = ys[None, :, None] - points_xy[:, 1, None, None].float()
+    c, s = torch.cos(thetas_rad.float())[:, None, None], torch.sin(thetas_rad.float())[:, None, None]
+    across = (dx * c - dy * s).abs() / radius_px
+    along = (dx * s + dy * c).abs() / radius_px
+    return torch.stack([across, along], dim=1).clamp(0.0, 1.0)
+
+
+def instance_channels(instance_cfg: dict) -> int:
+    """Channels of the instance head's coord_maps input: the variant's maps plus the axis maps."""
+    return num_channels(instance_cfg["coordconv"]) + (AXIS_CHANNELS if instance_cfg.get("axis_maps") else 0)
 
 
 def maps_from_config(depth_feat_np: np.ndarray, point_xy, instance_cfg: dict, stride: int) -> np.ndarray:

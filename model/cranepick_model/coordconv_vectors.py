@@ -31,25 +31,26 @@ def _cases():
     depth[5, 9] = 0.0  # zero is invalid as well
     cases.append({"name": "ridge_with_holes", "depth_m": depth, "stride": s, "point_xy": [10.0, 7.0],
                   "radius_px": 12.0, "alpha": 3.0, "beta": 2.0, "depth_min_m": 0.5, "depth_max_m": 3.5,
-                  "focal_px": 100.0})
+                  "focal_px": 100.0, "axis_theta_deg": 35.0})
     # 2: random depth, point near a corner (clamped maps), out-of-range depths (clip to [0, 1])
     depth = rng.uniform(0.2, 4.0, (12, 16))
     depth[rng.random(depth.shape) < 0.1] = np.nan
     cases.append({"name": "random_out_of_range", "depth_m": depth, "stride": 4, "point_xy": [1.5, 10.25],
                   "radius_px": 6.0, "alpha": 8.0, "beta": 1.0, "depth_min_m": 0.5, "depth_max_m": 3.5,
-                  "focal_px": 60.0})
+                  "focal_px": 60.0, "axis_theta_deg": 175.0})
     # 3: stride 2, point outside the image (cell index clamped)
     depth = 1.0 + 0.05 * rng.standard_normal((8, 10))
     cases.append({"name": "stride2_point_outside", "depth_m": depth, "stride": 2, "point_xy": [25.0, -3.0],
                   "radius_px": 20.0, "alpha": 10.0, "beta": 3.0, "depth_min_m": 0.8, "depth_max_m": 1.3,
-                  "focal_px": 50.0})
+                  "focal_px": 50.0, "axis_theta_deg": 90.0})
     return cases
 
 
 def build_vectors() -> dict:
     out = {"description": "Depth-aware CoordConv test vectors (cranepick_model.coordconv, DESIGN.md section 3). "
                           "depth_m: input-resolution depth in metres, null = invalid. feature_depth: normalised cell "
-                          "depth. maps[variant]: K x h x w, channel order as in coordconv.py. Tolerance 1e-5.",
+                          "depth. maps[variant]: K x h x w, channel order as in coordconv.py. axis_maps: the grasp-axis maps (A_across, "
+                          "A_along) for closing direction axis_theta_deg. Tolerance 1e-5.",
            "variants": {v: coordconv.num_channels(v) for v in coordconv.CHANNELS},
            "cases": []}
     for case in _cases():
@@ -66,6 +67,9 @@ def build_vectors() -> dict:
         entry["depth_m"] = [[None if not np.isfinite(v) else round(float(v), 7) for v in row] for row in depth]
         entry["feature_depth"] = np.round(feat.astype(np.float64), 7).tolist()
         entry["maps"] = maps
+        entry["axis_maps"] = np.round(coordconv.axis_maps(feat.shape, case["point_xy"], np.deg2rad(case["axis_theta_deg"]),
+                                                          stride=case["stride"], radius_px=case["radius_px"])
+                                      .astype(np.float64), 7).tolist()
         out["cases"].append(entry)
     return out
 

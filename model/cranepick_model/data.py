@@ -13,6 +13,8 @@ up to ``translate_px`` original pixels in x and y (paper §5: 0-360 deg, 50 px).
 from __future__ import annotations
 
 
+import math
+
 import cv2
 import numpy as np
 import torch
@@ -91,7 +93,25 @@ def prepare(item: dict, cfg: dict, rng: np.random.Generator | None = None) -> di
     }
     if rng is not None:
         sample["points"], sample["point_ids"] = sample_point_proposals(inst_in, cfg["instance"]["proposals_per_image"], rng)
+        jitter = np.deg2rad(cfg["instance"]["axis_jitter_deg"])
+        sample["point_thetas"] = np.array([(closing_direction(inst_in == obj) + rng.uniform(-jitter, jitter)) % np.pi
+                                           for obj in sample["point_ids"]], np.float32)
     return sample
+
+
+def closing_direction(mask: np.ndarray) -> float:
+    """The grasp-convention angle (rad, [0, pi), counter-clockwise on screen from +x) of the direction
+    across an elongated mask: its principal axis turned by 90 deg. What a grasp on a log closes along;
+    the training stand-in for the grasp angle the axis maps take at inference."""
+    rows, cols = np.nonzero(mask)
+    if len(rows) < 2:
+        return 0.0
+    pts = np.stack([cols, rows]).astype(np.float64)
+    cov = np.cov(pts)
+    evals, evecs = np.linalg.eigh(cov)
+    ex, ey = evecs[:, int(np.argmax(evals))]
+    axis = math.atan2(-ey, ex)  # y down in pixels: screen angle flips the sign of y
+    return (axis + math.pi / 2.0) % math.pi
 
 
 def sample_point_proposals(instances: np.ndarray, count: int, rng: np.random.Generator):
@@ -119,7 +139,7 @@ def collate(samples: list[dict]) -> dict:
         "depth": torch.from_numpy(np.stack([s["depth"] for s in samples])),
         "semantic": torch.from_numpy(np.stack([(s["instances"] > 0).astype(np.int64) for s in samples])),
     }
-    boxes, labels, points, point_batch, masks = [], [], [], [], []
+    boxes, labels, points, point_batch, thetas, masks = [], [], [], [], [], []
     for b, s in enumerate(samples):
         bx, lb = grasp_boxes_and_labels(torch.from_numpy(s["grasps"]))
         boxes.append(bx)
@@ -127,10 +147,12 @@ def collate(samples: list[dict]) -> dict:
         pts = s.get("points", np.zeros((0, 2), np.float32))
         points.append(torch.from_numpy(pts))
         point_batch.append(torch.full((len(pts),), b, dtype=torch.int64))
+        thetas.append(torch.from_numpy(s.get("point_thetas", np.zeros((len(pts),), np.float32))))
         for obj in s.get("point_ids", []):
             masks.append(torch.from_numpy(s["instances"] == obj))
     h, w = batch["image"].shape[2:]
     batch.update(gt_boxes=boxes, gt_labels=labels, points=torch.cat(points), point_batch=torch.cat(point_batch),
+                 point_thetas=torch.cat(thetas),
                  point_masks=torch.stack(masks).float() if masks else torch.zeros((0, h, w)))
     return batch
 

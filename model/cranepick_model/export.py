@@ -106,7 +106,7 @@ def example_inputs(cfg: dict, seed: int = 0, num_rois: int = 5):
     g = torch.Generator().manual_seed(seed)
     h, w = cfg["input"]["height"], cfg["input"]["width"]
     seg_ch = cfg["segmentation"]["channels_per_level"] * len(cfg["segmentation"]["levels"])
-    k = coordconv.num_channels(cfg["instance"]["coordconv"])
+    k = coordconv.instance_channels(cfg["instance"])
     roi = cfg["roi"]["output_size"]
     return {
         "image": torch.randn(1, 3, h, w, generator=g),
@@ -143,7 +143,7 @@ def parity_check(net, graphs: dict[str, bytes], seeds=(0, 1)) -> dict:
 
     trunk_cv, grasp_cv, inst_cv = load("trunk.onnx"), load("grasp_head.onnx"), load("instance_head.onnx")
     names = manifest_mod.trunk_output_names(cfg)
-    k = coordconv.num_channels(cfg["instance"]["coordconv"])
+    k = coordconv.instance_channels(cfg["instance"])
     for seed in seeds:
         ex = example_inputs(cfg, seed, num_rois=1 + 6 * seed)
         with torch.no_grad():

@@ -49,7 +49,7 @@ def build_manifest(cfg: dict, *, training: dict | None = None, metrics: dict | N
                                              "box_deltas": [-1, 4 * NUM_CLASSES, 1, 1]}},
             "instance_head": {"file": "instance_head.onnx", "batch": 1,
                               "inputs": {"seg_features": [1, seg_channels, h // SEG_STRIDE, w // SEG_STRIDE],
-                                         "coord_maps": [1, coordconv.num_channels(ins["coordconv"]),
+                                         "coord_maps": [1, coordconv.instance_channels(ins),
                                                         h // SEG_STRIDE, w // SEG_STRIDE],
                                          "descriptor": [1, seg_channels, 1, 1]},
                               "outputs": ["mask_logits"]},
@@ -92,6 +92,12 @@ def build_manifest(cfg: dict, *, training: dict | None = None, metrics: dict | N
                           "depth_min_m": ins["depth_min_m"], "depth_max_m": ins["depth_max_m"],
                           "focal_px": ins["focal_px"], "stride": SEG_STRIDE,
                           "definition": "DESIGN.md section 3 and cranepick_model/coordconv.py; vectors in tests/data/coordconv_vectors.json"},
+            "axis_maps": {"enabled": bool(ins["axis_maps"]), "channels": coordconv.AXIS_CHANNELS if ins["axis_maps"] else 0,
+                          "radius_px": ins["radius_px"], "stride": SEG_STRIDE,
+                          "order": "after the CoordConv maps in coord_maps: A_across, A_along",
+                          "definition": "|dx cos t - dy sin t| / R and |dx sin t + dy cos t| / R clamped to [0, 1], "
+                                        "t the grasp's closing direction (bin centre, rad), dx, dy from the grasp centre "
+                                        "to the cell centre in input pixels; cranepick_model/coordconv.py axis_maps"},
             "point": "centre of each detected grasp, in input pixels",
             "descriptor": "seg_features[:, :, floor(y / stride), floor(x / stride)] (clamped) as (1, C, 1, 1)",
             "mask_rule": "cv2.resize(mask_logits[0, 0], camera size, INTER_LINEAR) > mask_threshold_logit",

@@ -64,9 +64,15 @@ class CranePickNet(nn.Module):
         anchors = self.anchor_generator([tuple(out[f"rpn_logits_p{k}"].shape[2:]) for k in levels])
         return [f[0] for f in flat], [f[1] for f in flat], anchors
 
-    def instance_logits(self, seg_features, depth_feat, points_xy, batch_index):
-        """Mask logits (P, 1, h, w) for point proposals (P, 2) in input pixels on images ``batch_index``."""
-        maps = coordconv.maps_from_config_torch(depth_feat, points_xy, batch_index, self.cfg["instance"], SEG_STRIDE)
+    def instance_logits(self, seg_features, depth_feat, points_xy, batch_index, thetas_rad=None):
+        """Mask logits (P, 1, h, w) for point proposals (P, 2) in input pixels on images ``batch_index``;
+        ``thetas_rad`` (P,) the closing directions, needed when ``instance.axis_maps`` is on."""
+        ins = self.cfg["instance"]
+        maps = coordconv.maps_from_config_torch(depth_feat, points_xy, batch_index, ins, SEG_STRIDE)
+        if ins["axis_maps"]:
+            axis = coordconv.axis_maps_torch(depth_feat.shape[1:], points_xy, thetas_rad, stride=SEG_STRIDE,
+                                             radius_px=ins["radius_px"])
+            maps = torch.cat([maps, axis], dim=1)
         desc = point_descriptors(seg_features, points_xy, batch_index, SEG_STRIDE)
         return self.instance_head.forward_shared(seg_features, batch_index, maps, desc)
 
@@ -88,7 +94,8 @@ class CranePickNet(nn.Module):
         depth_feat = coordconv.feature_depth_torch(batch["depth"], SEG_STRIDE, self.cfg["instance"]["depth_min_m"],
                                                    self.cfg["instance"]["depth_max_m"])
         if batch["points"].shape[0]:
-            mask_logits = self.instance_logits(out["seg_features"], depth_feat, batch["points"], batch["point_batch"])
+            mask_logits = self.instance_logits(out["seg_features"], depth_feat, batch["points"], batch["point_batch"],
+                                               batch["point_thetas"])
             mask_logits = F.interpolate(mask_logits, size=(height, width), mode="bilinear", align_corners=False)
             inst = L.normalized_focal_loss(mask_logits[:, 0], batch["point_masks"], cfg_loss["focal_gamma"])
         else:
@@ -109,7 +116,7 @@ def build_network(cfg: dict) -> CranePickNet:
     seg_backbone = SegmentationBackbone(backbone.out_channels, seg["channels_per_level"], seg["levels"],
                                         seg["dilation"])
     semantic_head = SemanticHead(seg_backbone.out_channels)
-    instance_head = InstanceHead(seg_backbone.out_channels, coordconv.num_channels(ins["coordconv"]),
+    instance_head = InstanceHead(seg_backbone.out_channels, coordconv.instance_channels(ins),
                                  ins["reduce_channels"], ins["channels"], ins["descriptor_channels"],
                                  dilations=ins["dilations"], post_dilation=ins["post_dilation"],
                                  adain_eps=ins["adain_eps"])

@@ -116,6 +116,7 @@ class Pipeline:
                              "beta": cc["beta"], "depth_min_m": cc["depth_min_m"], "depth_max_m": cc["depth_max_m"],
                              "focal_px": cc["focal_px"]}
         self.stride = cc["stride"]
+        self.axis_maps = bool(manifest["instance"].get("axis_maps", {}).get("enabled", False))
         self.max_masks = manifest["instance"]["max_masks_per_image"]
         self.mask_threshold = manifest["instance"]["mask_threshold_logit"]
 
@@ -158,7 +159,13 @@ class Pipeline:
             masks = np.zeros((min(len(grasps), self.max_masks), h0, w0), bool)
             for i in range(len(masks)):
                 p = grasps[i, :2]
-                maps = coordconv.maps_from_config(depth_feat, p, self.instance_cfg, self.stride)[None]
+                maps = coordconv.maps_from_config(depth_feat, p, self.instance_cfg, self.stride)
+                if self.axis_maps:
+                    axis = coordconv.axis_maps(maps.shape[1:], p,
+                                               np.deg2rad(float(grasps[i, 4])), stride=self.stride,
+                                               radius_px=self.instance_cfg["radius_px"])
+                    maps = np.concatenate([maps, axis])
+                maps = maps[None]
                 row = min(max(int(np.floor(p[1] / self.stride)), 0), fh - 1)
                 col = min(max(int(np.floor(p[0] / self.stride)), 0), fw - 1)
                 desc = np.ascontiguousarray(seg[:, :, row, col][:, :, None, None])

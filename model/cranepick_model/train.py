@@ -92,6 +92,26 @@ def plot_losses(records: list[dict], path: str) -> None:
     os.replace(tmp, path)
 
 
+def load_expanding(net, state: dict) -> None:
+    """Loads ``state`` into ``net`` where a tensor may have more input channels (dim 1) in ``net``
+    than in ``state`` (e.g. the instance head's 1x1 reduction when axis maps are added): the saved
+    weights fill the leading channels and the new ones start at zero, so the network computes what it
+    computed before until training teaches it the new inputs. Any other mismatch raises RuntimeError."""
+    own = net.state_dict()
+    merged = {}
+    for key, value in state.items():
+        target = own.get(key)
+        if (target is not None and target.shape != value.shape and target.ndim == value.ndim >= 2
+                and target.shape[0] == value.shape[0] and target.shape[2:] == value.shape[2:]
+                and target.shape[1] > value.shape[1]):
+            grown = torch.zeros_like(target)
+            grown[:, : value.shape[1]] = value
+            merged[key] = grown
+        else:
+            merged[key] = value
+    net.load_state_dict(merged)
+
+
 def frozen_parts(net, trainable: list) -> list:
     """Stops the gradient of every network part not named in ``trainable`` (["all"]: none frozen);
     returns the frozen modules."""
@@ -285,7 +305,7 @@ def main(argv=None) -> int:
     elif args.init_from:
         try:
             state = torch.load(args.init_from, map_location="cpu")
-            trainer.net.load_state_dict(state["model"] if "model" in state else state)
+            load_expanding(trainer.net, state["model"] if "model" in state else state)
         except (OSError, RuntimeError, KeyError) as e:
             print(f"train: --init-from {args.init_from!r}: cannot load its weights into this config: {e}",
                   file=sys.stderr)

@@ -105,3 +105,36 @@ def test_torch_batched_equals_numpy_on_random_input():
 def test_unknown_variant_is_refused():
     with pytest.raises(ValueError, match="unknown CoordConv variant"):
         coordconv.num_channels("rel+xyz")
+
+
+def test_axis_maps_match_shared_vectors(vectors):
+    for case in vectors["cases"]:
+        shape = np.array(case["feature_depth"]).shape
+        got = coordconv.axis_maps(shape, case["point_xy"], np.deg2rad(case["axis_theta_deg"]), stride=case["stride"],
+                                  radius_px=case["radius_px"])
+        np.testing.assert_allclose(got, np.array(case["axis_maps"]), atol=1e-5, err_msg=case["name"])
+
+
+def test_axis_maps_by_hand():
+    # closing direction along +x (theta 0): across = |dx| / R, along = |dy| / R, cell centres at 1.5 + 4 k
+    maps = coordconv.axis_maps((2, 3), (1.5, 1.5), 0.0, stride=4, radius_px=8.0)
+    np.testing.assert_allclose(maps[0], [[0.0, 0.5, 1.0], [0.0, 0.5, 1.0]])
+    np.testing.assert_allclose(maps[1], [[0.0, 0.0, 0.0], [0.5, 0.5, 0.5]])
+    # theta 90 deg closes along the screen's up direction: across and along swap
+    turned = coordconv.axis_maps((2, 3), (1.5, 1.5), np.pi / 2, stride=4, radius_px=8.0)
+    np.testing.assert_allclose(turned[0], maps[1], atol=1e-7)
+    np.testing.assert_allclose(turned[1], maps[0], atol=1e-7)
+    # theta and theta + 180 deg are the same grasp
+    np.testing.assert_allclose(coordconv.axis_maps((5, 6), (7.0, 3.0), 0.3, stride=4, radius_px=10.0),
+                               coordconv.axis_maps((5, 6), (7.0, 3.0), 0.3 + np.pi, stride=4, radius_px=10.0), atol=1e-6)
+
+
+def test_axis_maps_torch_equal_numpy():
+    rng = np.random.default_rng(5)
+    points = rng.uniform(-10, 60, (4, 2)).astype(np.float32)
+    thetas = rng.uniform(0, np.pi, 4).astype(np.float32)
+    got = coordconv.axis_maps_torch((9, 13), torch.from_numpy(points), torch.from_numpy(thetas), stride=4,
+                                    radius_px=30.0).numpy()
+    for i in range(4):
+        np.testing.assert_allclose(got[i], coordconv.axis_maps((9, 13), points[i], float(thetas[i]), stride=4,
+                                                               radius_px=30.0), atol=1e-5)

@@ -67,6 +67,8 @@ def test_collate_layout(tiny_cfg):
     assert batch["depth"].shape == (2, 96, 128) and batch["semantic"].shape == (2, 96, 128)
     assert batch["points"].shape == (2 * p, 2) and batch["point_batch"].tolist() == [0] * p + [1] * p
     assert batch["point_masks"].shape == (2 * p, 96, 128)
+    assert batch["point_thetas"].shape == (2 * p,)
+    assert ((batch["point_thetas"] >= 0) & (batch["point_thetas"] < np.pi)).all()
     for boxes, labels in zip(batch["gt_boxes"], batch["gt_labels"]):
         assert boxes.shape[1] == 4 and ((labels >= 1) & (labels <= 18)).all()
     # each point lies on its own target mask
@@ -79,3 +81,15 @@ def test_normalise_image():
     out = data.normalise_image(img, [0.5, 0.5, 0.5], [0.25, 0.5, 1.0])
     assert out.shape == (3, 2, 2)
     assert out[:, 0, 0].tolist() == pytest.approx([2.0, 1.0, 0.5])
+
+
+def test_closing_direction_is_across_the_mask():
+    bar = np.zeros((40, 60), bool)
+    bar[18:22, 5:55] = True  # a log along the image x axis: the jaws close vertically
+    assert data.closing_direction(bar) == pytest.approx(np.pi / 2, abs=1e-6)
+    diagonal = np.zeros((60, 60), bool)
+    for k in range(50):
+        diagonal[55 - k, 5 + k] = diagonal[54 - k, 5 + k] = True  # rising to the right on screen: axis 45 deg
+    assert data.closing_direction(diagonal) == pytest.approx(np.deg2rad(135), abs=1e-3)
+    upright = bar.T  # along the image y axis: the jaws close along x
+    assert min(data.closing_direction(upright), np.pi - data.closing_direction(upright)) == pytest.approx(0, abs=1e-6)

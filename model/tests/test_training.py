@@ -46,6 +46,26 @@ def test_frozen_parts_keep_weights_and_statistics(tiny_cfg):
     assert any(k.startswith("instance_head.") and k.endswith("weight") for k in changed)
 
 
+def test_init_from_grows_input_channels_with_zeros(tiny_cfg):
+    """Weights saved without the axis maps load into a network with them: the old reduction weights
+    fill the leading input channels, the new ones start at zero, so the outputs do not change."""
+    without = config.from_dict({**tiny_cfg, "instance": {**tiny_cfg["instance"], "axis_maps": False}})
+    old = train.Trainer(without, tiny_scenes(1), None, progress=False).net.eval()
+    new = train.Trainer(tiny_cfg, tiny_scenes(1), None, progress=False).net.eval()
+    train.load_expanding(new, old.state_dict())
+    w_old, w_new = old.instance_head.reduce.weight, new.instance_head.reduce.weight
+    assert w_new.shape[1] == w_old.shape[1] + 2
+    assert torch.equal(w_new[:, : w_old.shape[1]], w_old) and not w_new[:, w_old.shape[1]:].any()
+    seg = torch.randn(1, w_old.shape[1] - 4, 24, 32)
+    maps, desc = torch.rand(1, 4, 24, 32), torch.randn(1, seg.shape[1], 1, 1)
+    with torch.no_grad():
+        before = old.instance_head(seg, maps, desc)
+        after = new.instance_head(seg, torch.cat([maps, torch.rand(1, 2, 24, 32)], 1), desc)
+    torch.testing.assert_close(before, after)
+    with pytest.raises(RuntimeError):
+        train.load_expanding(old, new.state_dict())  # fewer channels than saved: refused
+
+
 def test_trainable_names_are_checked():
     with pytest.raises(config.ConfigError, match="train.trainable"):
         config.validate(config.from_dict({"train": {"trainable": ["trunk"]}}), "x.yaml")
