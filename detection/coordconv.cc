@@ -120,7 +120,7 @@ cv::Mat CoordConvMaps(const cv::Mat& feature_depth, cv::Point2d p_input,
   auto* out = maps.ptr<float>();
   const std::size_t plane = static_cast<std::size_t>(h) * static_cast<std::size_t>(w);
   auto put = [&](int channel, int i, int j, double value) {
-    out[static_cast<std::size_t>(channel) * plane + static_cast<std::size_t>(i * w + j)] =
+    out[static_cast<std::size_t>(channel) * plane + static_cast<std::size_t>(i) * w + j] =
         static_cast<float>(std::clamp(value, -1.0, 1.0));
   };
   for (int i = 0; i < h; ++i) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <sstream>
@@ -60,7 +61,7 @@ void CheckFrame(const RgbdFrame& frame) {
   }
   if (!frame.X_WC.matrix().allFinite()) throw FrameError("camera pose X_WC is not finite");
   const cv::Mat valid =
-      (frame.depth > 0.0f) & (frame.depth < std::numeric_limits<float>::infinity());
+      (frame.depth > 0.0) & (frame.depth < std::numeric_limits<double>::infinity());
   if (cv::countNonZero(valid) == 0) {
     throw FrameError("depth image holds no valid value (all NaN, infinite or <= 0)");
   }
@@ -79,6 +80,11 @@ void CheckSettings(const PipelineSettings& s) {
   non_negative("height_tolerance_m", s.height_tolerance_m);
   non_negative("max_centroid_offset_m", s.max_centroid_offset_m);
   non_negative("grapple_max_opening_m", s.grapple_max_opening_m);
+  if (!(s.landing_limit_below_top_diameters >= 0.0 && s.landing_limit_below_top_diameters <= 1.0)) {
+    throw std::invalid_argument(
+        "PipelineSettings.landing_limit_below_top_diameters must lie in [0, 1], got " +
+        std::to_string(s.landing_limit_below_top_diameters));
+  }
   if (!(s.max_blocked_fraction >= 0.0 && s.max_blocked_fraction <= 1.0)) {
     throw std::invalid_argument("PipelineSettings.max_blocked_fraction must lie in [0, 1], got " +
                                 std::to_string(s.max_blocked_fraction));
@@ -218,7 +224,7 @@ class Pipeline::Impl {
       const auto [cls, deltas] =
           RunGraspHead(Blob({1, m_.roi_channels, m_.roi_output_size, m_.roi_output_size}));
       if (cls.total() != static_cast<std::size_t>(m_.num_classes) ||
-          deltas.total() != static_cast<std::size_t>(4 * m_.num_classes)) {
+          deltas.total() != static_cast<std::size_t>(4) * m_.num_classes) {
         fail("grasp_head", "outputs " + ShapeText(cls) + " and " + ShapeText(deltas) +
                                " do not fit roi.num_classes " + std::to_string(m_.num_classes));
       }
@@ -250,7 +256,7 @@ class Pipeline::Impl {
     for (int row = 0; row < size.height; ++row) {
       const auto* px = image.ptr<unsigned char>(row);
       for (int col = 0; col < size.width; ++col) {
-        const std::size_t at = static_cast<std::size_t>(row * size.width + col);
+        const std::size_t at = static_cast<std::size_t>(row) * size.width + col;
         for (std::size_t c = 0; c < 3; ++c) {
           const std::size_t source = m_.input_bgr ? c : 2 - c;
           const float x = static_cast<float>(px[3 * col + static_cast<int>(source)]) / 255.0f;
@@ -282,7 +288,7 @@ class Pipeline::Impl {
       for (int i = 0; i < h; ++i) {
         for (int j = 0; j < w; ++j) {
           for (int k = 0; k < a; ++k) {
-            flat[static_cast<std::size_t>((i * w + j) * a + k)] = lg[(k * h + i) * w + j];
+            flat[(static_cast<std::size_t>(i) * w + j) * a + k] = lg[(k * h + i) * w + j];
           }
         }
       }
@@ -414,7 +420,7 @@ class Pipeline::Impl {
     auto* d = descriptor.ptr<float>();
     const std::size_t plane = static_cast<std::size_t>(fh) * static_cast<std::size_t>(fw);
     for (int k = 0; k < c; ++k) {
-      d[k] = s[static_cast<std::size_t>(k) * plane + static_cast<std::size_t>(row * fw + col)];
+      d[k] = s[static_cast<std::size_t>(k) * plane + static_cast<std::size_t>(row) * fw + col];
     }
     const cv::Mat maps = CoordConvMaps(feature_depth, p_input, coordconv_);
     const cv::Mat logits = RunInstanceHead(seg, maps, descriptor);

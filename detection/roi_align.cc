@@ -80,7 +80,7 @@ void RoiAlign(const cv::Mat& features, const Box& box, float spatial_scale,
   const auto count = static_cast<float>(std::max(grid_h * grid_w, 1));
 
   std::vector<Sample> samples;
-  samples.reserve(static_cast<std::size_t>(pooled * pooled * grid_h * grid_w));
+  samples.reserve(static_cast<std::size_t>(pooled) * pooled * grid_h * grid_w);
   for (int ph = 0; ph < pooled; ++ph) {
     for (int pw = 0; pw < pooled; ++pw) {
       for (int iy = 0; iy < grid_h; ++iy) {
@@ -94,13 +94,13 @@ void RoiAlign(const cv::Mat& features, const Box& box, float spatial_scale,
       }
     }
   }
-  const std::size_t per_bin = static_cast<std::size_t>(grid_h * grid_w);
+  const std::size_t per_bin = static_cast<std::size_t>(grid_h) * grid_w;
   const std::size_t plane = static_cast<std::size_t>(height) * static_cast<std::size_t>(width);
   const auto* data = features.ptr<float>();
   for (int c = 0; c < channels; ++c) {
     const float* in = data + static_cast<std::size_t>(c) * plane;
-    float* o = out + static_cast<std::size_t>(c) * static_cast<std::size_t>(pooled * pooled);
-    for (std::size_t bin = 0; bin < static_cast<std::size_t>(pooled * pooled); ++bin) {
+    float* o = out + static_cast<std::size_t>(c) * static_cast<std::size_t>(pooled) * pooled;
+    for (std::size_t bin = 0; bin < static_cast<std::size_t>(pooled) * pooled; ++bin) {
       float value = 0.0f;
       for (std::size_t k = 0; k < per_bin; ++k) {
         const Sample& s = samples[bin * per_bin + k];
@@ -143,7 +143,7 @@ cv::Mat MultiLevelRoiAlign(const std::map<int, cv::Mat>& features,
   const int s = params.output_size;
   const int sizes[4] = {static_cast<int>(boxes.size()), channels, s, s};
   cv::Mat out(4, sizes, CV_32F);
-  const std::size_t per_roi = static_cast<std::size_t>(channels) * static_cast<std::size_t>(s * s);
+  const std::size_t per_roi = static_cast<std::size_t>(channels) * static_cast<std::size_t>(s) * s;
   for (std::size_t i = 0; i < boxes.size(); ++i) {
     const int level = RoiLevel(boxes[i], levels, canonical_scale, canonical_level);
     const float scale = 1.0f / static_cast<float>(strides.at(level));

@@ -98,7 +98,7 @@ cv::Point2d MaskAxis(const cv::Mat& mask) {
 }
 
 LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Point2d dir,
-                             double length_px, double width_px, double top_height_W_m,
+                             double length_px, double width_px, double limit_height_W_m,
                              double tolerance_m) {
   const cv::Point2d u = dir * (1.0 / std::hypot(dir.x, dir.y));
   const cv::Point2d v(-u.y, u.x);
@@ -118,7 +118,7 @@ LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Poi
       ++result.valid_px;
       const Eigen::Vector3d p_W =
           frame.X_WC * BackProject(frame.intrinsics, {double(col), double(row)}, z);
-      if (p_W.z() > top_height_W_m + tolerance_m) ++result.blocked_px;
+      if (p_W.z() > limit_height_W_m + tolerance_m) ++result.blocked_px;
     }
   }
   return result;
@@ -200,16 +200,17 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
     for (const double side : {-1.0, 1.0}) {
       const cv::Point2d zone_centre =
           centre + u * (side * (a.checks.opening_px + zone_len_px) / 2.0);
-      const LandingZone zone = CheckLandingZone(frame, zone_centre, u, zone_len_px, zone_width_px,
-                                                top_height, settings.height_tolerance_m);
+      const LandingZone zone =
+          CheckLandingZone(frame, zone_centre, u, zone_len_px, zone_width_px,
+                           top_height - settings.landing_limit_below_top_diameters * a.diameter_m,
+                           settings.height_tolerance_m);
       if (!zone.Free(settings.max_blocked_fraction) && free) {
         free = false;
         std::ostringstream os;
         os << "landing zone " << (side < 0 ? "behind" : "ahead of") << " the grasp centre "
-           << (zone.inside_image
-                   ? "blocked (" + std::to_string(zone.blocked_px) + " of " +
-                         std::to_string(zone.valid_px) + " points above the log's top)"
-                   : std::string("leaves the image"));
+           << (zone.inside_image ? "blocked (" + std::to_string(zone.blocked_px) + " of " +
+                                       std::to_string(zone.valid_px) + " points too high)"
+                                 : std::string("leaves the image"));
         blocked = os.str();
       }
     }

@@ -12,7 +12,8 @@
 /// 3. The mask centroid and its distance from the grasp centre.
 /// 4. Both jaws' landing zones beyond the opening, `landing_zone_depth_m` deep along the closing
 ///    direction and `landing_zone_width_m` wide along the log, hold no valid depth point more than
-///    `height_tolerance_m` above the log's top (heights in W), apart from
+///    `height_tolerance_m` above the log's top (heights in W; or above a limit
+///    `landing_limit_below_top_diameters` diameters lower), apart from
 ///    `max_blocked_fraction` of noise, and lie inside the image.
 ///
 /// 3-D: the grasp-centre depth is the median of the valid depth under the mask, back-projected
@@ -64,9 +65,9 @@ struct LandingZone {
 };
 
 /// The zone centred on `centre` (px), `length_px` along the unit `dir`, `width_px` across it:
-/// which of its pixels hold a point higher in W than `top_height_W_m + tolerance_m`.
+/// which of its pixels hold a point higher in W than `limit_height_W_m + tolerance_m`.
 LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Point2d dir,
-                             double length_px, double width_px, double top_height_W_m,
+                             double length_px, double width_px, double limit_height_W_m,
                              double tolerance_m);
 
 /// Everything the checks and the 3-D step find for one candidate.

@@ -55,10 +55,13 @@ struct DetectOptions {
 /// The sanity-check parameters (graspd reads them from its YAML). Lengths in metres in the scene,
 /// converted to pixels at the log's depth.
 struct PipelineSettings {
-  double safety_margin_m = 0.02;        ///< added on each side of the mask's extent (check 2)
-  double landing_zone_depth_m = 0.04;   ///< each jaw's landing zone beyond the opening, along it
-  double landing_zone_width_m = 0.08;   ///< the zone's extent along the log axis (plate width)
-  double height_tolerance_m = 0.01;     ///< a zone point this much above the log's top blocks it
+  double safety_margin_m = 0.02;       ///< added on each side of the mask's extent (check 2)
+  double landing_zone_depth_m = 0.04;  ///< each jaw's landing zone beyond the opening, along it
+  double landing_zone_width_m = 0.08;  ///< the zone's extent along the log axis (plate width)
+  double height_tolerance_m = 0.01;    ///< a zone point this much above the log's top blocks it
+  /// The zones' limit lies this many log diameters below the log's top: 0 is the top itself (the
+  /// issue's rule), 0.5 the log's axis (the jaws then also avoid lower neighbours they would meet).
+  double landing_limit_below_top_diameters = 0.0;
   double max_blocked_fraction = 0.02;   ///< of a zone's valid pixels that may lie above the top
   double grapple_max_opening_m = 0.30;  ///< an opening beyond this fails the candidate
   double max_centroid_offset_m = 0.0;  ///< > 0: a larger grasp-to-centroid distance fails (check 3)

@@ -99,7 +99,7 @@ TEST(RoiAlign, MatchesTorchvisionOnRandomFeatures) {
     const std::vector<float> want = Floats(c.at("pooled"));
     const RoiAlignParams params{s, c.at("sampling_ratio").get<int>(), true};
     const float scale = 1.0f / c.at("stride").get<float>();
-    std::vector<float> got(static_cast<std::size_t>(ch * s * s));
+    std::vector<float> got(static_cast<std::size_t>(ch) * s * s);
     for (std::size_t b = 0; b < boxes.size(); ++b) {
       RoiAlign(features, boxes[b], scale, params, got.data());
       for (std::size_t k = 0; k < got.size(); ++k) {

@@ -171,11 +171,17 @@ TEST(SanityChecks, LandingZoneBlockedOnlyByWhatRisesAboveTheLog) {
   const int first = static_cast<int>(239.5 + clear.checks.opening_px / 2.0) + 2;
   const cv::Rect in_zone(250, first, 20, static_cast<int>(0.03 * px_per_m));
 
-  // A lower log there (top 5 cm, below this log's 8 cm top) leaves the zone free.
-  s.frame.depth(in_zone).setTo(kCameraHeightM - 0.05);
+  // A lower log there (top 6 cm, below this log's 8 cm top) leaves the zone free...
+  s.frame.depth(in_zone).setTo(kCameraHeightM - 0.06);
   const GraspAnalysis lower = AnalyseGrasp(s.frame, grasp, s.mask, {}, true);
   EXPECT_TRUE(lower.checks.landing_zones_free);
   EXPECT_TRUE(lower.passed) << lower.rejection;
+  // ...unless the limit is the log's axis (4 cm, + 1 cm tolerance).
+  PipelineSettings axis_limit;
+  axis_limit.landing_limit_below_top_diameters = 0.5;
+  const GraspAnalysis above_axis = AnalyseGrasp(s.frame, grasp, s.mask, axis_limit, true);
+  EXPECT_FALSE(above_axis.checks.landing_zones_free);
+  EXPECT_NE(above_axis.rejection.find("too high"), std::string::npos) << above_axis.rejection;
 
   // A higher one (top 15 cm) blocks it.
   s.frame.depth(in_zone).setTo(kCameraHeightM - 0.15);
