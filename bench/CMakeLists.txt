@@ -5,3 +5,13 @@ target_link_libraries(ik-bench PRIVATE cranepick_kinematics cranepick_kdl CLI11:
 add_executable(plc-bench plc_bench.cc)
 cranepick_target(plc-bench)
 target_link_libraries(plc-bench PRIVATE cranepick_plc_emulator PkgConfig::MODBUS CLI11::CLI11)
+
+# graspd end to end over loopback DDS against the PyTorch forward (bench/torch_forward.py).
+if(TARGET cranepick_graspd)
+  add_executable(detect-bench detect_bench.cc)
+  cranepick_target(detect-bench)
+  target_link_libraries(detect-bench PRIVATE cranepick_graspd CLI11::CLI11)
+  target_compile_definitions(detect-bench PRIVATE
+    CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CRANEPICK_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+  add_dependencies(detect-bench graspd crane-sim)
+endif()

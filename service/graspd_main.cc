@@ -1,7 +1,7 @@
 // graspd: the detection daemon (DESIGN.md §3, docs/service.md).
 //
 //   graspd --config deploy/config/graspd.yaml [--domain N] [--model DIR]
-//          [--source dds|files|inline] [--frames-dir DIR]
+//          [--source dds|files|inline] [--frames-dir DIR] [--threads T]
 //
 // Loads the model once, serves detection requests over DDS until SIGTERM or SIGINT, then stops
 // cleanly (exit 0). systemd: READY=1 once the model is loaded and DDS is up, WATCHDOG=1 from the
@@ -72,12 +72,16 @@ int main(int argc, char** argv) {
   std::string model_dir;
   std::string source;
   std::string frames_dir;
+  std::optional<int> threads;
   app.add_option("--config", config_file, "graspd.yaml")->required();
   app.add_option("--domain", domain, "DDS domain id (overrides dds.domain)")
       ->check(CLI::Range(0, 232));
   app.add_option("--model", model_dir, "model directory (overrides model.dir)");
   app.add_option("--source", source, "frame source dds|files|inline (overrides frames.source)");
   app.add_option("--frames-dir", frames_dir, "files source directory (overrides frames.directory)");
+  app.add_option("--threads", threads,
+                 "OpenCV threads, 0 = OpenCV's default (overrides model.threads)")
+      ->check(CLI::Range(0, 256));
   CLI11_PARSE(app, argc, argv);
 
   cranepick::service::GraspdConfig config;
@@ -87,6 +91,7 @@ int main(int argc, char** argv) {
     if (!model_dir.empty()) config.model_dir = model_dir;
     if (!source.empty()) config.source = cranepick::service::ParseFrameSourceKind(source);
     if (!frames_dir.empty()) config.frames_dir = frames_dir;
+    if (threads) config.pipeline.threads = *threads;
     if (config.source == cranepick::service::FrameSourceKind::kFiles && config.frames_dir.empty()) {
       throw std::invalid_argument("the files source needs frames.directory or --frames-dir");
     }

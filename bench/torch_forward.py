@@ -1,0 +1,130 @@
+"""The PyTorch forward of an exported cranepick model on given frames (detect-bench's reference).
+
+    /usr/bin/python3 bench/torch_forward.py --model model/weights/default --frames LIST [--threads T]
+
+LIST has one frame per line: ``<rgb.png> <depth.png> <instances>`` (depth 16-bit mm, 0 = none;
+instances: how many instance masks the C++ pipeline computed on that frame). For every frame the
+timed forward is what the network's modules compute, in eval mode without gradients: the trunk
+on the pre-processed image, multi-scale RoIAlign and the grasp head on the frame's proposals, and
+the instance head once per mask for the first ``instances`` grasps. Pre-processing, anchor and
+proposal decoding, NMS, CoordConv maps and mask thresholds are not timed (they are not the
+network). The first frame is run once untimed to warm up. Prints one line per frame and ends with
+``torch_forward: p50_ms=T p95_ms=T frames=N threads=T``. Prints figures; never passes or fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "model"))
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from cranepick_model import coordconv, runtime  # noqa: E402
+from cranepick_model.export import load_network  # noqa: E402
+from cranepick_model.roi_head import multiscale_roi_align, postprocess  # noqa: E402
+from cranepick_model.rpn import flatten_level  # noqa: E402
+
+
+def read_frame(rgb_path: str, depth_path: str):
+    bgr = cv2.imread(rgb_path, cv2.IMREAD_COLOR)
+    mm = cv2.imread(depth_path, cv2.IMREAD_UNCHANGED)
+    if bgr is None or mm is None:
+        raise FileNotFoundError(f"{rgb_path} or {depth_path}: missing or not an image")
+    depth = mm.astype(np.float32) / 1000.0
+    depth[mm == 0] = np.nan
+    return bgr, depth
+
+
+@torch.no_grad()
+def timed_forward(net, pipe: runtime.Pipeline, bgr, depth_m, instances: int) -> float:
+    """Seconds spent in the network's modules on one frame."""
+    blob, depth = pipe.preprocess(bgr, depth_m)
+    h, w = pipe.size
+    image = torch.from_numpy(blob)
+    t0 = time.perf_counter()
+    out = net.trunk(image)
+    spent = time.perf_counter() - t0
+
+    levels = pipe.m["anchors"]["levels"]
+    flat = [flatten_level(out[f"rpn_logits_p{k}"], out[f"rpn_deltas_p{k}"]) for k in levels]
+    anchors = pipe.anchor_generator([tuple(out[f"rpn_logits_p{k}"].shape[2:]) for k in levels])
+    boxes, _ = pipe.rpn.proposals([f[0] for f in flat], [f[1] for f in flat], anchors, (h, w), False)[0]
+    if boxes.shape[0] == 0:
+        return spent
+    feats = {f"p{k}": out[f"p{k}"] for k in pipe.roi["levels"]}
+    t0 = time.perf_counter()
+    rois = multiscale_roi_align(feats, [boxes], pipe.roi)
+    cls, deltas = net.grasp_head(rois)
+    spent += time.perf_counter() - t0
+
+    grasps, _ = postprocess(cls, deltas, boxes, (h, w), pipe.roi)
+    grasps = grasps.numpy()
+    seg = out["seg_features"]
+    seg_np = seg.numpy()
+    depth_feat = coordconv.feature_depth(depth, pipe.stride, pipe.instance_cfg["depth_min_m"],
+                                         pipe.instance_cfg["depth_max_m"])
+    _, _, fh, fw = seg.shape
+    for i in range(min(instances, len(grasps), pipe.max_masks)):
+        p = grasps[i, :2]
+        maps = coordconv.maps_from_config(depth_feat, p, pipe.instance_cfg, pipe.stride)
+        if pipe.axis_maps:
+            axis = coordconv.axis_maps(maps.shape[1:], p, np.deg2rad(float(grasps[i, 4])), stride=pipe.stride,
+                                       radius_px=pipe.instance_cfg["radius_px"])
+            maps = np.concatenate([maps, axis])
+        row = min(max(int(np.floor(p[1] / pipe.stride)), 0), fh - 1)
+        col = min(max(int(np.floor(p[0] / pipe.stride)), 0), fw - 1)
+        desc = torch.from_numpy(np.ascontiguousarray(seg_np[:, :, row, col][:, :, None, None]))
+        maps_t = torch.from_numpy(np.ascontiguousarray(maps[None], dtype=np.float32))
+        t0 = time.perf_counter()
+        net.instance_head(seg, maps_t, desc)
+        spent += time.perf_counter() - t0
+    return spent
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--model", required=True, help="model directory with model.pt and manifest.json")
+    parser.add_argument("--frames", required=True, help="list file: <rgb> <depth> <instances> per line")
+    parser.add_argument("--threads", type=int, default=os.cpu_count() or 1)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    try:
+        manifest = runtime.load_manifest(args.model)
+        net, _ = load_network(os.path.join(args.model, "model.pt"))
+        frames = []
+        with open(args.frames, encoding="utf-8") as f:
+            for number, line in enumerate(f, 1):
+                words = line.split()
+                if not words:
+                    continue
+                if len(words) != 3:
+                    raise ValueError(f"{args.frames}:{number}: expected '<rgb> <depth> <instances>'")
+                frames.append((words[0], words[1], int(words[2])))
+    except (FileNotFoundError, ValueError) as e:
+        print(f"torch_forward: {e}", file=sys.stderr)
+        return 2
+    if not frames:
+        print(f"torch_forward: {args.frames}: no frames", file=sys.stderr)
+        return 2
+    pipe = runtime.Pipeline(manifest, runtime.TorchEngine(net))
+    bgr, depth = read_frame(frames[0][0], frames[0][1])
+    timed_forward(net, pipe, bgr, depth, frames[0][2])
+    times_ms = []
+    for i, (rgb_path, depth_path, instances) in enumerate(frames):
+        bgr, depth = read_frame(rgb_path, depth_path)
+        ms = 1000.0 * timed_forward(net, pipe, bgr, depth, instances)
+        times_ms.append(ms)
+        print(f"frame {i}: forward_ms={ms:.1f} instances={instances}")
+    p50, p95 = np.percentile(times_ms, [50, 95])
+    print(f"torch_forward: p50_ms={p50:.1f} p95_ms={p95:.1f} frames={len(times_ms)} threads={args.threads}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
