@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <numbers>
 #include <stdexcept>
 #include <vector>
@@ -147,6 +148,50 @@ cv::Mat CoordConvMaps(const cv::Mat& feature_depth, cv::Point2d p_input,
     }
   }
   return maps;
+}
+
+cv::Mat AxisMaps(cv::Size grid, cv::Point2d p_input, double theta, int stride, double radius_px) {
+  if (grid.width < 1 || grid.height < 1 || stride < 1 || !(radius_px > 0.0)) {
+    throw std::invalid_argument("AxisMaps: needs a non-empty grid, stride >= 1 and radius > 0");
+  }
+  const int sizes[4] = {1, kAxisChannels, grid.height, grid.width};
+  cv::Mat maps(4, sizes, CV_32F);
+  const std::size_t plane =
+      static_cast<std::size_t>(grid.height) * static_cast<std::size_t>(grid.width);
+  float* across = maps.ptr<float>();
+  float* along = across + plane;
+  const double c = std::cos(theta);
+  const double s = std::sin(theta);
+  const double centre = (stride - 1) / 2.0;
+  for (int i = 0; i < grid.height; ++i) {
+    const double dy = i * stride + centre - p_input.y;
+    for (int j = 0; j < grid.width; ++j) {
+      const double dx = j * stride + centre - p_input.x;
+      const std::size_t at = static_cast<std::size_t>(i) * static_cast<std::size_t>(grid.width) +
+                             static_cast<std::size_t>(j);
+      across[at] = static_cast<float>(std::min(std::abs(dx * c - dy * s) / radius_px, 1.0));
+      along[at] = static_cast<float>(std::min(std::abs(dx * s + dy * c) / radius_px, 1.0));
+    }
+  }
+  return maps;
+}
+
+cv::Mat ConcatChannels(const cv::Mat& first, const cv::Mat& second) {
+  const auto is_blob = [](const cv::Mat& m) {
+    return m.dims == 4 && m.size[0] == 1 && m.type() == CV_32F;
+  };
+  if (!is_blob(first) || !is_blob(second) || first.size[2] != second.size[2] ||
+      first.size[3] != second.size[3]) {
+    throw std::invalid_argument(
+        "ConcatChannels: needs two CV_32F blobs 1 x K x h x w of one spatial size");
+  }
+  const int sizes[4] = {1, first.size[1] + second.size[1], first.size[2], first.size[3]};
+  cv::Mat joined(4, sizes, CV_32F);
+  const std::size_t head = first.total() * sizeof(float);
+  if (head > 0) std::memcpy(joined.ptr<float>(), first.ptr<float>(), head);
+  if (second.total() > 0)
+    std::memcpy(joined.ptr<uchar>() + head, second.ptr<float>(), second.total() * sizeof(float));
+  return joined;
 }
 
 }  // namespace cranepick::detection

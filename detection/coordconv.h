@@ -44,4 +44,20 @@ cv::Mat FeatureDepth(const cv::Mat& depth_m, int stride, double depth_min_m, dou
 cv::Mat CoordConvMaps(const cv::Mat& feature_depth, cv::Point2d p_input,
                       const CoordConvParams& params);
 
+/// Channels of the grasp-axis maps (cranepick's addition to the paper, manifest
+/// `instance.axis_maps`), which follow the CoordConv maps in the instance head's input.
+inline constexpr int kAxisChannels = 2;
+
+/// The grasp-axis maps of a grasp centre `p_input` (input pixels) whose jaws close along `theta`
+/// (rad, the grasp convention: counter-clockwise on screen from +x, so the direction in pixels is
+/// (cos θ, −sin θ)), as a CV_32F blob 1 × 2 × rows × cols over `grid` feature cells:
+/// A_across = |dx·cos θ − dy·sin θ|/R and A_along = |dx·sin θ + dy·cos θ|/R, clamped to [0, 1],
+/// with (dx, dy) from p to the cell centre. The twin of coordconv.py `axis_maps`.
+/// Throws std::invalid_argument for an empty grid, a stride < 1 or a radius ≤ 0.
+cv::Mat AxisMaps(cv::Size grid, cv::Point2d p_input, double theta, int stride, double radius_px);
+
+/// Two blobs 1 × K1 × h × w and 1 × K2 × h × w joined along the channels (either may have K = 0).
+/// Throws std::invalid_argument when they are not such blobs of one spatial size.
+cv::Mat ConcatChannels(const cv::Mat& first, const cv::Mat& second);
+
 }  // namespace cranepick::detection

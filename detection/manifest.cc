@@ -43,6 +43,20 @@ class Reader {
     return v.get<std::string>();
   }
 
+  /// Whether `key` (dotted path) is present.
+  bool Has(const std::string& key) const {
+    const json* node = &root_;
+    std::size_t start = 0;
+    while (true) {
+      const std::size_t dot = key.find('.', start);
+      const std::string part = key.substr(start, dot == std::string::npos ? dot : dot - start);
+      if (!node->is_object() || !node->contains(part)) return false;
+      node = &(*node)[part];
+      if (dot == std::string::npos) return true;
+      start = dot + 1;
+    }
+  }
+
   bool Bool(const std::string& key) const {
     const json& v = At(key);
     if (!v.is_boolean()) Fail(key, "must be true or false, got " + Describe(v));
@@ -322,6 +336,16 @@ ModelManifest ParseManifest(const std::string& text, const std::string& source) 
   if (m.input_width % m.seg_stride != 0 || m.input_height % m.seg_stride != 0) {
     r.Fail("segmentation.stride", "input size is not a multiple of it");
   }
+  if (r.Has("instance.axis_maps")) {
+    m.axis_maps = r.Bool("instance.axis_maps.enabled");
+    if (m.axis_maps) {
+      m.axis_channels = r.Integer("instance.axis_maps.channels", kAxisChannels, kAxisChannels);
+      m.axis_radius_px = r.Number("instance.axis_maps.radius_px", 1e-6);
+      if (r.Integer("instance.axis_maps.stride", 1, 64) != m.seg_stride) {
+        r.Fail("instance.axis_maps.stride", "must equal segmentation.stride");
+      }
+    }
+  }
   m.mask_threshold_logit = static_cast<float>(r.Number("instance.mask_threshold_logit"));
   m.max_masks_per_image = r.Integer("instance.max_masks_per_image", 1, 1 << 20);
 
@@ -336,11 +360,11 @@ ModelManifest ParseManifest(const std::string& text, const std::string& source) 
   if (desc_shape[1] != m.seg_channels) {
     r.Fail("graphs.instance_head.inputs.descriptor", "channels differ from segmentation.channels");
   }
-  if (m.coord_channels > 0) {
+  if (m.coord_channels + m.axis_channels > 0) {
     const std::vector<int> coord_shape = Shape(r, "graphs.instance_head.inputs.coord_maps");
-    if (coord_shape[1] != m.coord_channels) {
+    if (coord_shape[1] != m.coord_channels + m.axis_channels) {
       r.Fail("graphs.instance_head.inputs.coord_maps",
-             "channels differ from instance.coordconv.channels");
+             "channels differ from instance.coordconv.channels plus instance.axis_maps.channels");
     }
   }
   return m;

@@ -51,6 +51,7 @@ struct ModelManifest {
   int instance_batch = 1;                  ///< masks per instance-head call; -1 = any
   int seg_channels = 0;
   int coord_channels = 0;
+  int axis_channels = 0;  ///< grasp-axis maps after the CoordConv maps (0 or kAxisChannels)
 
   // FPN: stride of each level k, as levels[i] -> strides[i]
   std::map<int, int> fpn_stride;
@@ -96,6 +97,8 @@ struct ModelManifest {
   double coord_depth_max_m = 0.0;
   double coord_focal_px = 0.0;
   int coord_stride = 0;
+  bool axis_maps = false;       ///< instance.axis_maps.enabled (absent in older manifests: off)
+  double axis_radius_px = 0.0;  ///< R of the axis maps, input pixels
   float mask_threshold_logit = 0.0f;
   int max_masks_per_image = 0;
 

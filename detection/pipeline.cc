@@ -173,7 +173,7 @@ class Pipeline::Impl {
 
   cv::Mat RunInstanceHead(const cv::Mat& seg, const cv::Mat& maps, const cv::Mat& descriptor) {
     instance_head_.setInput(seg, "seg_features");
-    if (m_.coord_channels > 0) instance_head_.setInput(maps, "coord_maps");
+    if (m_.coord_channels + m_.axis_channels > 0) instance_head_.setInput(maps, "coord_maps");
     instance_head_.setInput(descriptor, "descriptor");
     return instance_head_.forward("mask_logits").clone();
   }
@@ -232,8 +232,9 @@ class Pipeline::Impl {
       fail("grasp_head", std::string("OpenCV DNN cannot run it: ") + e.what());
     }
     try {
-      const cv::Mat logits = RunInstanceHead(seg, Blob({1, m_.coord_channels, fh, fw}),
-                                             Blob({1, m_.seg_channels, 1, 1}));
+      const cv::Mat logits =
+          RunInstanceHead(seg, Blob({1, m_.coord_channels + m_.axis_channels, fh, fw}),
+                          Blob({1, m_.seg_channels, 1, 1}));
       if (logits.total() != static_cast<std::size_t>(fh) * static_cast<std::size_t>(fw)) {
         fail("instance_head", "mask_logits is " + ShapeText(logits) + ", expected " +
                                   std::to_string(fh) + "x" + std::to_string(fw));
@@ -408,7 +409,9 @@ class Pipeline::Impl {
   }
 
   /// The instance mask (CV_8U 0/255, camera size) of the grasp at `p_input`.
-  cv::Mat Mask(const cv::Mat& seg, const cv::Mat& feature_depth, cv::Point2d p_input,
+  /// The instance mask at camera size of the grasp centred at `p_input` (input pixels) whose jaws
+  /// close along `theta` (rad; used by the axis maps).
+  cv::Mat Mask(const cv::Mat& seg, const cv::Mat& feature_depth, cv::Point2d p_input, double theta,
                const cv::Size& camera) {
     const int c = seg.size[1];
     const int fh = seg.size[2];
@@ -422,7 +425,11 @@ class Pipeline::Impl {
     for (int k = 0; k < c; ++k) {
       d[k] = s[static_cast<std::size_t>(k) * plane + static_cast<std::size_t>(row) * fw + col];
     }
-    const cv::Mat maps = CoordConvMaps(feature_depth, p_input, coordconv_);
+    cv::Mat maps = CoordConvMaps(feature_depth, p_input, coordconv_);
+    if (m_.axis_maps) {
+      maps = ConcatChannels(
+          maps, AxisMaps(feature_depth.size(), p_input, theta, m_.seg_stride, m_.axis_radius_px));
+    }
     const cv::Mat logits = RunInstanceHead(seg, maps, descriptor);
     const cv::Mat logits_2d(fh, fw, CV_32F, const_cast<float*>(logits.ptr<float>()));
     cv::Mat up;
@@ -528,7 +535,7 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
     }
     const cv::Point2d p_input((static_cast<double>(g.box.x1) + g.box.x2) / 2.0,
                               (static_cast<double>(g.box.y1) + g.box.y2) / 2.0);
-    cv::Mat mask = Mask(seg, feature_depth, p_input, camera);
+    cv::Mat mask = Mask(seg, feature_depth, p_input, theta_deg * CV_PI / 180.0, camera);
     result.timing.instance_ms += MsSince(t);
 
     t = Clock::now();

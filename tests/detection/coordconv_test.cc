@@ -84,6 +84,44 @@ TEST(CoordConv, FeatureDepthAndMapsMatchTheSharedVectors) {
   }
 }
 
+TEST(CoordConv, AxisMapsMatchTheSharedVectors) {
+  for (const auto& c : Vectors().at("cases")) {
+    const std::string name = c.at("name").get<std::string>();
+    const nlohmann::json& want = c.at("axis_maps");
+    const cv::Size grid(static_cast<int>(want.at(0).at(0).size()),
+                        static_cast<int>(want.at(0).size()));
+    const cv::Point2d point(c.at("point_xy").at(0).get<double>(),
+                            c.at("point_xy").at(1).get<double>());
+    const cv::Mat maps = AxisMaps(grid, point, c.at("axis_theta_deg").get<double>() * CV_PI / 180.0,
+                                  c.at("stride").get<int>(), c.at("radius_px").get<double>());
+    ASSERT_EQ(maps.size[1], kAxisChannels);
+    const auto* m = maps.ptr<float>();
+    std::size_t at = 0;
+    for (const auto& channel : want) {
+      for (const auto& row : channel) {
+        for (const auto& v : row) {
+          ASSERT_NEAR(m[at], v.get<double>(), 1e-5) << name << " element " << at;
+          ++at;
+        }
+      }
+    }
+    EXPECT_EQ(at, maps.total()) << name;
+  }
+}
+
+TEST(CoordConv, ConcatChannelsKeepsTheOrder) {
+  const cv::Mat first = AxisMaps({3, 2}, {1.5, 1.5}, 0.0, 4, 8.0);
+  const cv::Mat second = AxisMaps({3, 2}, {1.5, 1.5}, CV_PI / 2, 4, 8.0);
+  const cv::Mat joined = ConcatChannels(first, second);
+  ASSERT_EQ(joined.size[1], 4);
+  const auto* j = joined.ptr<float>();
+  for (std::size_t k = 0; k < first.total(); ++k) EXPECT_EQ(j[k], first.ptr<float>()[k]);
+  for (std::size_t k = 0; k < second.total(); ++k)
+    EXPECT_EQ(j[first.total() + k], second.ptr<float>()[k]);
+  EXPECT_THROW(ConcatChannels(first, AxisMaps({4, 2}, {0, 0}, 0.0, 4, 8.0)), std::invalid_argument);
+  EXPECT_THROW(AxisMaps({0, 2}, {0, 0}, 0.0, 4, 8.0), std::invalid_argument);
+}
+
 TEST(CoordConv, RefusesBadInput) {
   EXPECT_THROW(FeatureDepth(cv::Mat(10, 12, CV_32F, cv::Scalar(1)), 4, 0.5, 2.0),
                std::invalid_argument);
