@@ -362,6 +362,7 @@ GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& gra
   out.rest_lift = base_lift;
   int resting_on = -1;
   constexpr double kScanStep = 0.005;
+  constexpr int kScanSteps = 80;  // kMaxRest / kScanStep
   for (const int j : near) {
     if (meets(j, base_lift + kMaxRest)) {
       return fail(GraspReason::kJawsOnOtherLog,
@@ -370,9 +371,10 @@ GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& gra
     }
     double clear = base_lift + kMaxRest;
     double hit = -1.0;
-    for (double lift = clear - kScanStep; lift > base_lift - 0.5 * kScanStep; lift -= kScanStep) {
-      if (meets(j, std::max(lift, base_lift))) {
-        hit = std::max(lift, base_lift);
+    for (int step = kScanSteps - 1; step >= 0; --step) {
+      const double lift = base_lift + step * kScanStep;
+      if (meets(j, lift)) {
+        hit = lift;
         break;
       }
       clear = lift;
