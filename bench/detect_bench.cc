@@ -315,11 +315,11 @@ int main(int argc, char** argv) {
       overhead_ms.push_back(overhead);
       instances.push_back(static_cast<double>(reply.candidates.size()));
       std::printf(
-          "frame %zu: %s e2e_ms=%.1f pipeline_ms=%.1f dds_overhead_ms=%.2f queue_ms=%.2f "
-          "frame_ms=%.2f encode_ms=%.2f instances=%zu\n",
+          "frame %zu: %s e2e_ms=%.1f pipeline_ms=%.1f dds_overhead_ms=%.2f (in graspd: "
+          "queue_ms=%.2f frame_ms=%.2f encode_ms=%.2f service_ms=%.1f) instances=%zu\n",
           i, service::ToString(reply.status), ms, reply.timing.pipeline.total_ms, overhead,
           reply.timing.queue_ms, reply.timing.frame_ms, reply.timing.encode_ms,
-          reply.candidates.size());
+          reply.timing.service_ms, reply.candidates.size());
       list_lines.push_back((dataset / "rgb" / names[i]).string() + " " +
                            (dataset / "depth" / names[i]).string() + " " +
                            std::to_string(reply.candidates.size()));

@@ -136,6 +136,7 @@ bool WaitForMatch(dds_entity_t entity, dds_status_id_t matched_status, std::uint
           "dds_get_subscription_matched_status");
     return status.current_count;
   };
+  if (current() >= count) return true;  // the common case costs no waitset
   const dds_entity_t participant = Check(dds_get_participant(entity), "dds_get_participant");
   Check(dds_set_status_mask(entity, static_cast<std::uint32_t>(1u << matched_status)),
         "dds_set_status_mask(matched)");
