@@ -1,11 +1,12 @@
 # CTest names are prefixed "service." (ctest -R '^service').
 
 # Messages and their conversions, the DDS wrappers and the wire layout, in one process over
-# loopback DDS.
+# loopback DDS; graspd's configuration, frame sources, overlay and printing.
 cranepick_gtest(service_test
-  SOURCES messages_test.cc dds_test.cc
-  LIBS cranepick_service opencv_imgcodecs
+  SOURCES messages_test.cc dds_test.cc graspd_parts_test.cc
+  LIBS cranepick_graspd opencv_imgcodecs opencv_imgproc
   PREFIX "service.")
+add_dependencies(service_test crane-sim)
 
 # graspd and graspctl as real processes over loopback DDS with the shipped model.
 cranepick_gtest(graspd_test

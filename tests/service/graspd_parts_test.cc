@@ -1,0 +1,213 @@
+// graspd's parts without DDS: configuration, frame sources, the overlay picture, the JSON reply.
+
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <thread>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "service/frame_source.h"
+#include "service/graspd_config.h"
+#include "service/overlay.h"
+#include "service/reply_print.h"
+#include "tests/service/graspd_test_support.h"
+#include "tests/service/service_test_support.h"
+
+namespace cranepick::service {
+namespace {
+
+using ::testing::HasSubstr;
+using testing::MakeFrame;
+using testing::TempDir;
+using namespace std::chrono_literals;
+
+TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
+  const GraspdConfig config =
+      LoadGraspdConfig(cranepick::testing::RepoFile("deploy/config/graspd.yaml"));
+  EXPECT_EQ(config.domain, 0u);
+  EXPECT_EQ(config.source, FrameSourceKind::kDds);
+  EXPECT_EQ(config.model_dir, cranepick::testing::RepoFile("model/weights/default"));
+  EXPECT_EQ(config.camera_file, cranepick::testing::RepoFile("deploy/config/camera.yaml"));
+  EXPECT_EQ(config.max_frame_age, 1000ms);
+  EXPECT_DOUBLE_EQ(config.pipeline.safety_margin_m, 0.02);
+  EXPECT_TRUE(std::filesystem::exists(config.model_dir / "manifest.json"));
+}
+
+TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
+  const std::string text =
+      cranepick::testing::ReadFile(cranepick::testing::RepoFile("deploy/config/graspd.yaml"));
+  const auto error = [&](const std::string& from, const std::string& to) {
+    std::string changed = text;
+    const std::size_t at = changed.find(from);
+    if (at == std::string::npos) return std::string("'") + from + "' not in the config";
+    changed.replace(at, from.size(), to);
+    try {
+      ParseGraspdConfig(ConfigNode::Parse(changed, "graspd.yaml"), "/etc/cranepick");
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_THAT(error("source: dds", "source: camera"),
+              HasSubstr("graspd.yaml: frames.source: 'camera' is not one of dds, files, inline"));
+  EXPECT_THAT(error("source: dds", "source: files"), HasSubstr("frames.directory: is missing"));
+  EXPECT_THAT(error("domain: 0", "domain: 300"), HasSubstr("graspd.yaml: dds.domain:"));
+  EXPECT_THAT(error("max_age_s: 1.0", "max_age_s: -1"), HasSubstr("frames.max_age_s:"));
+  EXPECT_THAT(error("threads: 0", "threads: 0\n  typo: 1"), HasSubstr("model.typo"));
+  EXPECT_EQ(ParseFrameSourceKind("inline"), FrameSourceKind::kInline);
+  EXPECT_THROW(ParseFrameSourceKind("dds "), std::invalid_argument);
+}
+
+TEST(FrameSources, LatestFrameIsUsedWhileFreshAndRefusedWhenStale) {
+  LatestFrameSource source(50ms, 0ms);
+  try {
+    source.Next();
+    ADD_FAILURE() << "a frame before any arrived";
+  } catch (const NoFrameError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("none has arrived since graspd started"));
+  }
+  source.Offer(MakeFrame(8, 6, 1));
+  EXPECT_DOUBLE_EQ(source.Next().stamp_s, 1001.0);
+  EXPECT_EQ(source.NewestStamp(), 1001.0);
+  std::this_thread::sleep_for(100ms);  // older than max_age now, whatever the machine's load
+  EXPECT_THROW(source.Next(), NoFrameError);
+
+  source.OfferError("camera frame: colour_encoding 'rgb8' is not bgr8");
+  try {
+    source.Next();
+    ADD_FAILURE() << "a bad newest frame accepted";
+  } catch (const detection::FrameError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("rgb8"));
+  }
+  source.Offer(MakeFrame(8, 6, 2));
+  EXPECT_DOUBLE_EQ(source.Next().stamp_s, 1002.0) << "a good frame replaces the bad one";
+}
+
+TEST(FrameSources, LatestFrameWaitsForAFrameThatArrives) {
+  LatestFrameSource source(10s, 30s);
+  std::thread camera([&] {
+    std::this_thread::sleep_for(50ms);
+    source.Offer(MakeFrame(8, 6, 3));
+  });
+  EXPECT_DOUBLE_EQ(source.Next().stamp_s, 1003.0);
+  camera.join();
+  source.Stop();
+  LatestFrameSource stopped(10s, 30s);
+  stopped.Stop();
+  EXPECT_THROW(stopped.Next(), NoFrameError);
+}
+
+TEST(FrameSources, FilesSourceCyclesThroughADatasetWithItsCameras) {
+  TempDir dir;
+  const testing::ProcessResult dataset = testing::RunProcess(
+      cranepick::testing::BinDir() / "crane-sim",
+      {"dataset", "--out", (dir / "data").string(), "--scenes", "2", "--seed", "3", "--camera",
+       cranepick::testing::RepoFile("deploy/config/camera.yaml").string(), "--sequencer",
+       cranepick::testing::RepoFile("deploy/config/sequencer.yaml").string(), "--width", "320",
+       "--height", "240"},
+      dir / "dataset.log");
+  ASSERT_EQ(dataset.exit_code, 0) << dataset.output;
+  FileFrameSource source(dir / "data", {});
+  ASSERT_EQ(source.size(), 2u);
+  const detection::RgbdFrame first = source.Next();
+  EXPECT_EQ(first.bgr.cols, 320);
+  EXPECT_EQ(first.intrinsics.width, 320);
+  EXPECT_NEAR(first.intrinsics.fx, 265.0, 1e-9) << "the scene's own (resized) camera";
+  EXPECT_NEAR(first.X_WC.translation().z(), 1.70, 1e-9);
+  EXPECT_EQ(first.frame_id, "zed-ceiling");
+  const int valid = cv::countNonZero(first.depth == first.depth);  // NaN != NaN
+  EXPECT_GT(valid, 320 * 240 / 2);
+  const cv::Mat mm =
+      cv::imread((dir / "data" / "depth" / "scene_000000.png").string(), cv::IMREAD_UNCHANGED);
+  cv::Mat expected;
+  mm.convertTo(expected, CV_32F, 1e-3);
+  const cv::Mat with_depth = mm > 0;
+  EXPECT_EQ(cv::countNonZero(with_depth), valid) << "0 mm is no depth (NaN)";
+  EXPECT_LT(cv::norm(first.depth, expected, cv::NORM_INF, with_depth), 1e-6);
+  const detection::RgbdFrame second = source.Next();
+  EXPECT_GT(cv::norm(first.bgr, second.bgr, cv::NORM_L1), 0.0) << "the other scene";
+  EXPECT_EQ(cv::norm(source.Next().bgr, first.bgr, cv::NORM_INF), 0.0) << "and round again";
+
+  // A colour image where the depth should be: refused, naming the file.
+  std::filesystem::copy_file(dir / "data" / "rgb" / "scene_000001.png",
+                             dir / "data" / "depth" / "scene_000001.png",
+                             std::filesystem::copy_options::overwrite_existing);
+  try {
+    source.Next();
+    ADD_FAILURE() << "an 8-bit colour depth image accepted";
+  } catch (const detection::FrameError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("depth/scene_000001.png: depth must be a 16-bit"));
+  }
+  EXPECT_THROW(FileFrameSource(dir / "empty", {}), std::runtime_error);
+  InlineOnlySource inline_only;
+  EXPECT_THROW(inline_only.Next(), NoFrameError);
+}
+
+DetectReply TwoLogReply(cv::Size size) {
+  DetectReply reply;
+  reply.status = DetectStatus::kOk;
+  reply.model_id = "default";
+  for (int i = 0; i < 3; ++i) {
+    detection::Candidate c;
+    c.score = 0.9 - 0.1 * i;
+    c.passed = i != 1;  // the second is rejected; the first is selected
+    c.rect = {40.0 + 80.0 * (i == 2), 30.0, 20.0, 8.0, 0.0};
+    c.mask = cv::Mat(size, CV_8UC1, cv::Scalar(0));
+    cv::rectangle(c.mask, cv::Rect(30 + 80 * (i == 2), 10, 21, 41), cv::Scalar(255), -1);
+    reply.candidates.push_back(c);
+  }
+  return reply;
+}
+
+TEST(Overlay, SelectedInstanceBlueOthersRedGraspsInThePapersColours) {
+  const cv::Mat grey(60, 160, CV_8UC3, cv::Scalar(100, 100, 100));
+  const cv::Mat picture = DrawDetections(grey, TwoLogReply(grey.size()));
+  ASSERT_EQ(picture.size(), grey.size());
+  const auto at = [&](int x, int y) { return picture.at<cv::Vec3b>(y, x); };
+  // The selected log (candidates 0 and 1 share it): blue tint away from the drawn grasp.
+  EXPECT_GT(at(35, 48)[0], at(35, 48)[2] + 50);
+  // The other log: red tint.
+  EXPECT_GT(at(115, 48)[2], at(115, 48)[0] + 50);
+  // Grasp centres green; an opening line (p0 → p1 at y = 30 − h/2) red; a jaw plate blue.
+  EXPECT_GT(at(40, 30)[1], at(40, 30)[0] + 50);
+  EXPECT_GT(at(120, 30)[1], at(120, 30)[2] + 50);
+  EXPECT_GT(at(44, 26)[2], at(44, 26)[1] + 50);
+  EXPECT_GT(at(50, 30)[0], at(50, 30)[1] + 50);
+  // Background untouched.
+  EXPECT_EQ(at(150, 5), cv::Vec3b(100, 100, 100));
+  EXPECT_THROW(DrawDetections(cv::Mat(60, 160, CV_8UC1), TwoLogReply(grey.size())),
+               std::invalid_argument);
+  EXPECT_THROW(DrawDetections(cv::Mat(30, 30, CV_8UC3), TwoLogReply(grey.size())),
+               std::invalid_argument);
+}
+
+TEST(ReplyPrint, JsonCarriesEveryFieldInUnitsForPeople) {
+  DetectReply reply = TwoLogReply({160, 60});
+  reply.guid = 12;
+  reply.seq = 3;
+  reply.candidates[0].rect.theta = M_PI / 2;
+  reply.candidates[0].yaw_W = -M_PI / 4;
+  reply.timing.pipeline.total_ms = 123.0;
+  const nlohmann::json json = ReplyJson(reply);
+  EXPECT_EQ(json.at("status"), "OK");
+  EXPECT_EQ(json.at("guid"), 12u);
+  EXPECT_EQ(json.at("seq"), 3);
+  EXPECT_DOUBLE_EQ(json.at("timing_ms").at("pipeline").get<double>(), 123.0);
+  ASSERT_EQ(json.at("candidates").size(), 3u);
+  const nlohmann::json& c = json.at("candidates")[0];
+  EXPECT_DOUBLE_EQ(c.at("rect").at("theta_deg").get<double>(), 90.0);
+  EXPECT_DOUBLE_EQ(c.at("yaw_W_deg").get<double>(), -45.0);
+  EXPECT_EQ(c.at("mask").at("pixels"), 21 * 41);
+  EXPECT_EQ(c.at("mask").at("bbox_px"), nlohmann::json({30, 10, 21, 41}));
+  EXPECT_FALSE(json.at("candidates")[1].at("passed").get<bool>());
+  const std::string text = ReplyText(reply);
+  EXPECT_THAT(text, HasSubstr("OK: "));
+  EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 5) << "summary, header, 3 candidates";
+}
+
+}  // namespace
+}  // namespace cranepick::service
