@@ -17,6 +17,8 @@ add_library(cranepick_sim
   camera.cc
   dataset_writer.cc
   experiment.cc
+  experiment_runner.cc
+  process.cc
   geometry.cc
   grasp_labels.cc
   grasp_outcome.cc

@@ -3,11 +3,14 @@
 //   render   one scene with pictures of its ground truth, for a person to look at
 //   world    the simulated cell behind the crane PC's cables: the emulated PLC on Modbus/TCP
 //            driving the simulated crane, the pile, the container and the ceiling camera on DDS
+//   run      the closed-loop experiment: world, graspd and crane-sequencer as separate processes,
+//            N piles picked to the end, the paper's Table 3 and a report folder
 
 #include <chrono>
 #include <csignal>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <exception>
 #include <filesystem>
@@ -25,6 +28,8 @@
 #include "sim/dataset_writer.h"
 #include "sim/datasets/files.h"
 #include "sim/datasets/ocid_grasp.h"
+#include "sim/experiment.h"
+#include "sim/experiment_runner.h"
 #include "sim/scene_json.h"
 #include "sim/visualise.h"
 #include "sim/world.h"
@@ -222,6 +227,45 @@ int RunWorld(const WorldServerOptions& options, int domain) {
   return 0;
 }
 
+/// `crane-sim run`: the experiment, its report folder and the summary line.
+int RunExperimentCommand(ExperimentOptions options, const std::string& command) {
+  const std::filesystem::path bin = std::filesystem::read_symlink("/proc/self/exe").parent_path();
+  options.crane_sim = bin / "crane-sim";
+  options.graspd = bin / "graspd";
+  options.sequencer = bin / "crane-sequencer";
+  if (const char* uri = std::getenv("CYCLONEDDS_URI"); uri != nullptr && *uri != '\0') {
+    options.cyclonedds_uri = uri;
+  } else if (std::filesystem::is_regular_file("deploy/cyclonedds/loopback.xml")) {
+    // DDS stays on loopback unless the caller chose a profile (DESIGN.md section 4).
+    options.cyclonedds_uri =
+        "file://" + std::filesystem::absolute("deploy/cyclonedds/loopback.xml").string();
+  }
+  if (options.out.empty()) {
+    const std::time_t now = std::time(nullptr);
+    char stamp[32];
+    std::strftime(stamp, sizeof stamp, "%Y%m%d-%H%M%S", std::localtime(&now));
+    options.out = std::filesystem::path("build/reports") / (std::string("run-") + stamp);
+  }
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<RunRecord> runs = RunExperiment(options, [start](const std::string& line) {
+    const double s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::fprintf(stderr, "[%6.0f s] %s\n", s, line.c_str());
+  });
+  WriteReport(options.out, command, runs);
+  for (const RunRecord& run : runs) {
+    const TableRow row = Tally(run);
+    std::printf(
+        "run %d: attempts=%d inaccurate_detection=%d physical_failure=%d success_rate=%.4f "
+        "logs_left=%d end=%s\n",
+        run.run + 1, row.attempts, row.inaccurate_detection, row.physical_failure,
+        row.success_rate(), row.logs_left, run.end.reason.c_str());
+  }
+  std::printf("report: %s\n", (options.out / "report.md").c_str());
+  std::printf("%s\n", SummaryLine(runs).c_str());
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -297,8 +341,56 @@ int main(int argc, char** argv) {
   world->add_flag("--ideal-camera", ideal_camera,
                   "an ideal sensor: exact depth, no noise or vignetting");
 
+  ExperimentOptions experiment;
+  std::string experiment_out;
+  bool no_sanity_checks = false;
+  CLI::App* run = app.add_subcommand("run",
+                                     "the closed-loop experiment (paper section 5.3): world, "
+                                     "graspd and crane-sequencer as separate "
+                                     "processes over loopback DDS and Modbus/TCP, N piles to the "
+                                     "end, Table 3 and a report folder");
+  run->add_option("--runs", experiment.runs, "piles to pick")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
+  run->add_option("--max-logs", experiment.max_logs, "logs per pile, at most")
+      ->check(CLI::Range(1, 60))
+      ->capture_default_str();
+  run->add_option("--min-logs", experiment.min_logs, "logs per pile, at least (0: max-logs - 3)")
+      ->check(CLI::Range(0, 60))
+      ->capture_default_str();
+  run->add_option("--seed", experiment.seed, "experiment seed (piles and their sizes)")
+      ->capture_default_str();
+  run->add_option("--speed", experiment.speed, "simulated time per real time")
+      ->check(CLI::Range(0.1, 100.0))
+      ->capture_default_str();
+  run->add_option("--frame-rate", experiment.frame_rate_hz, "camera frames per simulated second")
+      ->check(CLI::Range(0.05, 30.0))
+      ->capture_default_str();
+  run->add_option("--run-timeout", experiment.run_timeout_s, "wall-clock limit of one run, s")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  run->add_option("--domain", experiment.domain, "DDS domain (default: from the process id)")
+      ->check(CLI::Range(0, 232));
+  run->add_option("--out", experiment_out, "report folder (default build/reports/run-<time>)");
+  run->add_option("--model", experiment.model_dir, "model folder for graspd")
+      ->capture_default_str();
+  run->add_option("--crane", experiment.crane_config, "crane model YAML")->capture_default_str();
+  run->add_option("--camera", experiment.camera_config, "camera YAML")->capture_default_str();
+  run->add_option("--sequencer", experiment.sequencer_config, "sequencer YAML")
+      ->capture_default_str();
+  run->add_option("--graspd", experiment.graspd_config, "graspd YAML")->capture_default_str();
+  run->add_flag("--no-sanity-checks", no_sanity_checks,
+                "the sequencer takes candidates without the segmentation sanity checks");
+
   CLI11_PARSE(app, argc, argv);
   try {
+    if (run->parsed()) {
+      experiment.out = experiment_out;
+      experiment.sanity_checks = !no_sanity_checks;
+      std::string command = "crane-sim";
+      for (int i = 1; i < argc; ++i) command += std::string(" ") + argv[i];
+      return RunExperimentCommand(experiment, command);
+    }
     if (dataset->parsed())
       return RunDataset(dataset_world, dataset_out, scenes, dataset_seed, threads);
     if (world->parsed()) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 
@@ -51,10 +52,78 @@ void AppendRow(std::ostringstream& md, const std::string& label, const TableRow&
 
 }  // namespace
 
+std::optional<WorldEventLine> ParseWorldEventLine(const std::string& line) {
+  const std::size_t start = line.find("world-event kind=");
+  if (start == std::string::npos) return std::nullopt;
+  // key=value fields up to detail="…", which may hold spaces and comes last
+  std::string fields = line.substr(start + std::string("world-event ").size());
+  const std::size_t detail = fields.find(" detail=");
+  if (detail != std::string::npos) fields.resize(detail);
+  std::istringstream in(fields);
+  std::map<std::string, std::string> values;
+  for (std::string item; in >> item;) {
+    const std::size_t eq = item.find('=');
+    if (eq != std::string::npos) values[item.substr(0, eq)] = item.substr(eq + 1);
+  }
+  const auto field = [&](const std::string& key) -> const std::string& {
+    const auto it = values.find(key);
+    if (it == values.end())
+      throw std::invalid_argument("world-event line without " + key + ": " + line);
+    return it->second;
+  };
+  const auto number = [&](const std::string& key) {
+    const std::string& text = field(key);
+    std::size_t used = 0;
+    double value = 0.0;
+    try {
+      value = std::stod(text, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != text.size())
+      throw std::invalid_argument("world-event " + key + " is not a number: " + line);
+    return value;
+  };
+  WorldEventLine event;
+  const std::string& kind = field("kind");
+  if (kind != "grasp" && kind != "release") {
+    throw std::invalid_argument("world-event kind must be grasp or release: " + line);
+  }
+  event.grasp = kind == "grasp";
+  event.t = number("t");
+  event.attempt = static_cast<int>(number("attempt"));
+  event.log = static_cast<int>(number("log"));
+  event.outcome = field("outcome");
+  event.ideal = field("ideal");
+  event.in_container = number("in_container") != 0.0;
+  event.logs_left = static_cast<int>(number("logs_left"));
+  return event;
+}
+
+std::vector<AttemptRecord> AttemptsFromEvents(const std::vector<WorldEventLine>& events) {
+  std::vector<AttemptRecord> attempts;
+  double previous_grasp_t = 0.0;
+  for (const WorldEventLine& event : events) {
+    if (event.grasp) {
+      AttemptRecord a;
+      a.attempt = static_cast<int>(attempts.size()) + 1;
+      a.actual_outcome = event.outcome;
+      a.commanded_outcome = event.ideal;
+      a.cycle_time_s = event.t - previous_grasp_t;
+      previous_grasp_t = event.t;
+      attempts.push_back(a);
+    } else if (!attempts.empty() && !attempts.back().delivered &&
+               attempts.back().actual_outcome == kHeldVerdict) {
+      attempts.back().delivered = event.in_container;
+    }
+  }
+  return attempts;
+}
+
 AttemptClass Classify(const AttemptRecord& attempt) {
-  const bool delivered = attempt.actual_outcome == kHeld && attempt.delivered.value_or(false);
+  const bool delivered = attempt.actual_outcome == kHeldVerdict && attempt.delivered.value_or(false);
   if (delivered) return AttemptClass::kSuccess;
-  return attempt.commanded_outcome == kHeld ? AttemptClass::kPhysicalFailure
+  return attempt.commanded_outcome == kHeldVerdict ? AttemptClass::kPhysicalFailure
                                             : AttemptClass::kInaccurateDetection;
 }
 

@@ -36,7 +36,7 @@ enum class AttemptClass {
 };
 
 /// The verdict string of a successful grasp in AttemptRecord.
-inline constexpr const char* kHeld = "held";
+inline constexpr const char* kHeldVerdict = "held";
 
 /// Classifies one attempt. A held log that is dropped outside the container is a physical
 /// failure when the commanded grasp was good, else an inaccurate detection.
@@ -67,6 +67,28 @@ struct RunRecord {
   std::vector<AttemptRecord> attempts;
   RunEnd end;
 };
+
+/// One `world-event` line of `crane-sim world` (sim/world.h FormatWorldEvent), as read back.
+struct WorldEventLine {
+  bool grasp = true;  ///< kind=grasp, else kind=release
+  double t = 0.0;     ///< simulated s
+  int attempt = 0;
+  int log = -1;
+  std::string outcome;  ///< grasp: the reason name ("held", …)
+  std::string ideal;    ///< grasp: the commanded grasp's reason name, "-" when none was told
+  bool in_container = false;
+  int logs_left = 0;
+};
+
+/// Parses a line that contains `world-event kind=…`; nullopt for any other line. Throws
+/// std::invalid_argument naming the field when a world-event line lacks one or has a bad value.
+std::optional<WorldEventLine> ParseWorldEventLine(const std::string& line);
+
+/// The attempts of one run from its world events, in order: each grasp event starts an attempt
+/// (verdicts from its outcome and ideal), the next release event decides `delivered`; the cycle
+/// time of an attempt is the simulated time since the previous attempt's grasp (the first's since
+/// the start). Run index and overlays are left to the caller.
+std::vector<AttemptRecord> AttemptsFromEvents(const std::vector<WorldEventLine>& events);
 
 /// Table 3's row for one run.
 TableRow Tally(const RunRecord& run);

@@ -23,23 +23,23 @@ AttemptRecord Attempt(int number, const std::string& actual, const std::string& 
 }
 
 TEST(ExperimentTest, HeldAndDeliveredIsSuccess) {
-  EXPECT_EQ(Classify(Attempt(1, kHeld, kHeld, true)), AttemptClass::kSuccess);
+  EXPECT_EQ(Classify(Attempt(1, kHeldVerdict, kHeldVerdict, true)), AttemptClass::kSuccess);
   // A lucky grasp: the executed one held although the commanded one would not have.
-  EXPECT_EQ(Classify(Attempt(1, kHeld, "off_axis", true)), AttemptClass::kSuccess);
+  EXPECT_EQ(Classify(Attempt(1, kHeldVerdict, "off_axis", true)), AttemptClass::kSuccess);
 }
 
 TEST(ExperimentTest, FailureWithAGoodCommandIsPhysical) {
-  EXPECT_EQ(Classify(Attempt(1, "angle", kHeld, std::nullopt)), AttemptClass::kPhysicalFailure);
+  EXPECT_EQ(Classify(Attempt(1, "angle", kHeldVerdict, std::nullopt)), AttemptClass::kPhysicalFailure);
   // Held, but it landed outside the container.
-  EXPECT_EQ(Classify(Attempt(1, kHeld, kHeld, false)), AttemptClass::kPhysicalFailure);
+  EXPECT_EQ(Classify(Attempt(1, kHeldVerdict, kHeldVerdict, false)), AttemptClass::kPhysicalFailure);
 }
 
 TEST(ExperimentTest, FailureWithABadCommandIsInaccurateDetection) {
   EXPECT_EQ(Classify(Attempt(1, "jaws_on_other_log", "jaws_on_other_log", std::nullopt)),
             AttemptClass::kInaccurateDetection);
-  EXPECT_EQ(Classify(Attempt(1, kHeld, "slip", false)), AttemptClass::kInaccurateDetection);
+  EXPECT_EQ(Classify(Attempt(1, kHeldVerdict, "slip", false)), AttemptClass::kInaccurateDetection);
   // Held but the run ended before the release: not a success.
-  EXPECT_EQ(Classify(Attempt(1, kHeld, kHeld, std::nullopt)), AttemptClass::kPhysicalFailure);
+  EXPECT_EQ(Classify(Attempt(1, kHeldVerdict, kHeldVerdict, std::nullopt)), AttemptClass::kPhysicalFailure);
 }
 
 std::vector<RunRecord> TwoRuns() {
@@ -47,14 +47,14 @@ std::vector<RunRecord> TwoRuns() {
   first.run = 0;
   first.seed = 11;
   first.logs = 3;
-  first.attempts = {Attempt(1, kHeld, kHeld, true), Attempt(2, "angle", "angle", std::nullopt),
-                    Attempt(3, kHeld, kHeld, true), Attempt(4, kHeld, kHeld, true)};
+  first.attempts = {Attempt(1, kHeldVerdict, kHeldVerdict, true), Attempt(2, "angle", "angle", std::nullopt),
+                    Attempt(3, kHeldVerdict, kHeldVerdict, true), Attempt(4, kHeldVerdict, kHeldVerdict, true)};
   first.end = {"no_grasp", 0};
   RunRecord second;
   second.run = 1;
   second.seed = 12;
   second.logs = 2;
-  second.attempts = {Attempt(1, "off_axis", kHeld, std::nullopt), Attempt(2, kHeld, kHeld, true)};
+  second.attempts = {Attempt(1, "off_axis", kHeldVerdict, std::nullopt), Attempt(2, kHeldVerdict, kHeldVerdict, true)};
   second.end = {"no_grasp", 1};
   return {first, second};
 }
@@ -102,6 +102,51 @@ TEST(ExperimentTest, ReportHoldsTheTableTheCommandAndTheChart) {
     ++dots;
   EXPECT_EQ(dots, 6u);
   EXPECT_FALSE(std::filesystem::exists(folder / "report.md.tmp"));
+}
+
+TEST(ExperimentTest, ReadsWorldEventLines) {
+  const auto grasp = ParseWorldEventLine(
+      "crane-sim world: world-event kind=grasp t=12.345 attempt=2 log=3 outcome=held ideal=slip "
+      "place=- "
+      "in_container=0 logs_left=4 detail=\"held 0.12 m off centre\"");
+  ASSERT_TRUE(grasp);
+  EXPECT_TRUE(grasp->grasp);
+  EXPECT_DOUBLE_EQ(grasp->t, 12.345);
+  EXPECT_EQ(grasp->attempt, 2);
+  EXPECT_EQ(grasp->log, 3);
+  EXPECT_EQ(grasp->outcome, "held");
+  EXPECT_EQ(grasp->ideal, "slip");
+  EXPECT_EQ(grasp->logs_left, 4);
+  const auto release = ParseWorldEventLine(
+      "world-event kind=release t=20.5 attempt=2 log=3 outcome=held ideal=- place=container "
+      "in_container=1 "
+      "logs_left=3 detail=\"\"");
+  ASSERT_TRUE(release);
+  EXPECT_FALSE(release->grasp);
+  EXPECT_TRUE(release->in_container);
+  EXPECT_FALSE(ParseWorldEventLine("crane-sim world: ready port=1502 domain=7 logs=5"));
+  EXPECT_THROW(ParseWorldEventLine("world-event kind=grasp t=1 attempt=1 log=2 outcome=held"),
+               std::invalid_argument);
+  EXPECT_THROW(
+      ParseWorldEventLine("world-event kind=grasp t=soon attempt=1 log=2 outcome=held ideal=held "
+                          "in_container=0 logs_left=1"),
+      std::invalid_argument);
+}
+
+TEST(ExperimentTest, AttemptsPairGraspsWithTheirReleases) {
+  std::vector<WorldEventLine> events(4);
+  events[0] = {true, 30.0, 1, 2, "held", "held", false, 3};
+  events[1] = {false, 45.0, 1, 2, "held", "-", true, 2};
+  events[2] = {true, 80.0, 2, 1, "off_axis", "held", false, 2};
+  events[3] = {true, 110.0, 3, 1, "held", "held", false, 2};
+  const std::vector<AttemptRecord> attempts = AttemptsFromEvents(events);
+  ASSERT_EQ(attempts.size(), 3u);
+  EXPECT_EQ(Classify(attempts[0]), AttemptClass::kSuccess);
+  EXPECT_DOUBLE_EQ(attempts[0].cycle_time_s, 30.0);
+  EXPECT_EQ(Classify(attempts[1]), AttemptClass::kPhysicalFailure);
+  EXPECT_DOUBLE_EQ(attempts[1].cycle_time_s, 50.0);
+  EXPECT_FALSE(attempts[2].delivered);  // the run ended while the log was held
+  EXPECT_EQ(attempts[2].attempt, 3);
 }
 
 TEST(ExperimentTest, ReportIntoAMissingFolderNamesTheFile) {
