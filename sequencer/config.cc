@@ -55,7 +55,7 @@ MotionSettings ParseMotion(const ConfigNode& node) {
 
 DetectSettings ParseDetect(const ConfigNode& node) {
   node.ExpectOnlyKeys({"timeout_ms", "retries", "retry_delay_ms", "settle_ms", "max_candidates",
-                       "sanity_checks", "max_unusable_detections"});
+                       "sanity_checks", "max_unusable_detections", "frame_after_park"});
   DetectSettings d;
   d.timeout = Milliseconds(node, "timeout_ms", 1.0, 600000.0);
   d.retries = node.Integer("retries", 0, 100);
@@ -64,7 +64,16 @@ DetectSettings ParseDetect(const ConfigNode& node) {
   d.max_candidates = node.Integer("max_candidates", 1, 100);
   d.sanity_checks = Boolean(node, "sanity_checks");
   d.max_unusable_detections = node.Integer("max_unusable_detections", 1, 100);
+  d.frame_after_park = Boolean(node, "frame_after_park");
   return d;
+}
+
+GripSettings ParseGrip(const ConfigNode& node) {
+  node.ExpectOnlyKeys({"surface_to_axis_diameters", "floor_clearance_m"});
+  GripSettings g;
+  g.surface_to_axis = node.NumberIn("surface_to_axis_diameters", 0.0, 1.0);
+  g.floor_clearance = node.NumberIn("floor_clearance_m", 0.0, 0.2);
+  return g;
 }
 
 RecoverySettings ParseRecovery(const ConfigNode& node) {
@@ -107,7 +116,8 @@ kinematics::JointVector ParseParkConfiguration(const ConfigNode& node) {
 }
 
 SequencerConfig ParseSequencerConfig(const ConfigNode& root, const kinematics::CraneModel& model) {
-  root.ExpectOnlyKeys({"cell", "park", "motion", "detect", "recovery", "plc", "dds", "run"});
+  root.ExpectOnlyKeys(
+      {"cell", "park", "motion", "detect", "grip", "recovery", "plc", "dds", "run"});
   SequencerConfig config;
   config.cell = kinematics::ParseCellLayout(root.Child("cell"));
   const ConfigNode park = root.Child("park");
@@ -130,6 +140,7 @@ SequencerConfig ParseSequencerConfig(const ConfigNode& root, const kinematics::C
   }
   config.motion = ParseMotion(root.Child("motion"));
   config.detect = ParseDetect(root.Child("detect"));
+  config.grip = ParseGrip(root.Child("grip"));
   config.recovery = ParseRecovery(root.Child("recovery"));
   config.plc = ParsePlc(root.Child("plc"));
   config.dds = ParseDds(root.Child("dds"));

@@ -47,6 +47,19 @@ struct DetectSettings {
   bool sanity_checks = true;
   /// Detections in a row with candidates but none usable before the run ends.
   int max_unusable_detections = 2;
+  /// A reply on a frame taken before the crane reached park (it may show the boom, or a log
+  /// already picked) is refused and retried like an ERROR.
+  bool frame_after_park = true;
+};
+
+/// Where G goes down to at the pick (section `grip`). Detection's p_WG lies on the log's visible
+/// surface; G is where the log's axis sits when held (docs/crane.md).
+struct GripSettings {
+  /// G is commanded this many log diameters below detection's p_WG: the median visible surface
+  /// of a cylinder seen from above lies 0.43 diameters above its axis.
+  double surface_to_axis = 0.43;
+  /// ...but never so low that the open jaw tips come closer to the floor (z = 0) than this, m.
+  double floor_clearance = 0.005;
 };
 
 /// After a safe stop (section `recovery`).
@@ -60,7 +73,7 @@ struct PlcLinkSettings {
   std::string host = "127.0.0.1";
   std::uint16_t port = 5020;
   double rate_hz = 100.0;  ///< client cycle at speed 1; it scales with the speed, up to 1000 Hz
-  std::chrono::milliseconds transaction_timeout{50};  ///< real time (a network round trip)
+  std::chrono::milliseconds transaction_timeout{100};  ///< real time (a network round trip)
   std::chrono::milliseconds connect_timeout{2000};
   std::chrono::milliseconds activate_timeout{2000};
 };
@@ -76,6 +89,7 @@ struct SequencerConfig {
   kinematics::JointVector park = kinematics::JointVector::Zero();  ///< rad, m
   MotionSettings motion;
   DetectSettings detect;
+  GripSettings grip;
   RecoverySettings recovery;
   PlcLinkSettings plc;
   DdsSettings dds;

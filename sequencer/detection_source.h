@@ -35,6 +35,7 @@ struct Detection {
   std::vector<DetectedGrasp> candidates;  ///< sorted by score, best first
   std::string message;
   std::string model_id;
+  double frame_stamp_s = 0.0;  ///< when the frame detected on was taken, Unix s; 0 unknown
 };
 
 struct DetectionQuery {

@@ -80,9 +80,16 @@ std::string PlanSegment(const kinematics::IkSolver& solver, const MotionSettings
 
   const double reach = std::max(
       {std::abs(r1 - r0), std::max(r0, r1) * std::abs(*b1 - b0), std::abs(p1.z() - p0.z())});
-  const int steps =
-      static_cast<int>(std::max(std::ceil(reach / settings.path_step),
-                                std::ceil(std::abs(y1 - y0) / settings.path_yaw_step)));
+  // A segment that moves G by less than a micrometre and turns by less than a microradian (the
+  // grapple opening or closing on the spot) has no path points.
+  constexpr double kStill = 1e-6;
+  int steps =
+      reach < kStill && std::abs(y1 - y0) < kStill
+          ? 0
+          : static_cast<int>(std::max(std::ceil(reach / settings.path_step),
+                                      std::ceil(std::abs(y1 - y0) / settings.path_yaw_step)));
+  // The end configuration is reached even when G is already there (the jump check guards it).
+  if (segment.end_configuration && steps == 0 && *segment.end_configuration != q_from) steps = 1;
   out.points.push_back(PathPoint{q_from, 0.0});
   JointVector q_prev = q_from;
   double t = 0.0;

@@ -28,6 +28,10 @@ std::string_view PhaseOfSegment(const MotionSegment& segment) {
   return {};
 }
 
+double UnixNow() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
 std::string Format(const char* format, double value) {
   char buffer[64];
   std::snprintf(buffer, sizeof buffer, format, value);
@@ -35,6 +39,24 @@ std::string Format(const char* format, double value) {
 }
 
 }  // namespace
+
+kinematics::GraspInW CommandedGrasp(const kinematics::CraneModel& model, const GripSettings& grip,
+                                    const DetectedGrasp& detected) {
+  kinematics::GraspInW grasp = detected.grasp;
+  double floor_z = 0.0;
+  const kinematics::GrappleGeometry& g = model.grapple;
+  if (std::isfinite(grasp.opening) && grasp.opening >= g.min_opening &&
+      grasp.opening <= g.max_opening) {
+    // The jaw tips' depth below G at this opening (any configuration: the grapple hangs plumb).
+    const JointVector q = JointVector::Zero();
+    const double tips_below_G = kinematics::ComputeGrapplePose(model, q).p_WG.z() -
+                                kinematics::ComputeJawTips(model, q, grasp.opening).p_W_first.z();
+    floor_z = tips_below_G + grip.floor_clearance;
+  }
+  const double axis_z = grasp.p_WG.z() - grip.surface_to_axis * detected.diameter;
+  grasp.p_WG.z() = std::max(axis_z, floor_z);
+  return grasp;
+}
 
 std::string_view EndReasonName(EndReason reason) {
   switch (reason) {
@@ -116,7 +138,7 @@ JointVector Sequencer::MeasuredJoints(double* opening) const {
   return q;
 }
 
-std::optional<Detection> Sequencer::DetectWithRetries(DetectionRecord& record,
+std::optional<Detection> Sequencer::DetectWithRetries(double parked_s, DetectionRecord& record,
                                                       std::string& failure) {
   const DetectionQuery query{config_.detect.max_candidates, config_.detect.sanity_checks};
   for (int request = 0; request <= config_.detect.retries; ++request) {
@@ -125,8 +147,15 @@ std::optional<Detection> Sequencer::DetectWithRetries(DetectionRecord& record,
     record.requests = request + 1;
     try {
       Detection detection = detector_.Detect(query, config_.detect.timeout);
-      if (detection.status != DetectionStatus::kError) return detection;
-      failure = "detector answered ERROR: " + detection.message;
+      if (detection.status == DetectionStatus::kError) {
+        failure = "detector answered ERROR: " + detection.message;
+      } else if (config_.detect.frame_after_park && detection.frame_stamp_s > 0.0 &&
+                 detection.frame_stamp_s < parked_s) {
+        failure = "the detector's frame was taken " +
+                  Format("%.3f s", parked_s - detection.frame_stamp_s) + " before the crane parked";
+      } else {
+        return detection;
+      }
     } catch (const DetectionTimeout& e) {
       failure = e.what();
     } catch (const std::exception& e) {
@@ -299,6 +328,7 @@ RunResult Sequencer::Run() {
                "on the way to park: " + result.safe_stop->reason);
   }
 
+  double parked_s = UnixNow();
   int unusable = 0;
   while (true) {
     if (executor_.stop_requested()) return end(EndReason::kStopped, "stop requested");
@@ -312,7 +342,7 @@ RunResult Sequencer::Run() {
         static_cast<std::int64_t>(std::ceil(config_.detect.settle * 1000.0 / config_.speed))));
     DetectionRecord record;
     std::string failure;
-    const std::optional<Detection> detection = DetectWithRetries(record, failure);
+    const std::optional<Detection> detection = DetectWithRetries(parked_s, record, failure);
     if (!detection) {
       result.detections.push_back(record);
       if (executor_.stop_requested()) return end(EndReason::kStopped, "stop requested");
@@ -349,11 +379,14 @@ RunResult Sequencer::Run() {
     attempt.detection = static_cast<int>(result.detections.size()) - 1;
     attempt.candidate_index = choice.index;
     attempt.candidate = detection->candidates[choice.index];
+    attempt.commanded = CommandedGrasp(solver_.model(), config_.grip, attempt.candidate);
+    DetectedGrasp commanded = attempt.candidate;
+    commanded.grasp = attempt.commanded;
     const auto started = plc::SteadyClock::now();
-    Emit(attempt.number, "approach", attempt.candidate,
+    Emit(attempt.number, "approach", commanded,
          "candidate " + std::to_string(choice.index) +
              Format(", score %.3f", attempt.candidate.score));
-    const bool done = Execute(choice.motion, attempt.number, attempt.candidate, result, &attempt);
+    const bool done = Execute(choice.motion, attempt.number, commanded, result, &attempt);
     attempt.seconds = std::chrono::duration<double>(plc::SteadyClock::now() - started).count();
     attempt.completed = done;
     result.attempts.push_back(attempt);
@@ -362,7 +395,8 @@ RunResult Sequencer::Run() {
                  "attempt " + std::to_string(attempt.number) + ", segment '" +
                      result.safe_stop->segment + "': " + result.safe_stop->reason);
     }
-    Emit(attempt.number, "done", attempt.candidate, "parked");
+    parked_s = UnixNow();
+    Emit(attempt.number, "done", commanded, "parked");
   }
 }
 

@@ -20,6 +20,13 @@
 
 namespace cranepick::sequencer {
 
+/// The grasp to command for a detected one: G lowered from the detected surface point to the
+/// log's axis (grip.surface_to_axis diameters), but no lower than keeps the jaw tips, open to the
+/// grasp's opening, grip.floor_clearance above the floor (z = 0). Position in xy, yaw, opening
+/// and centroid are detection's.
+kinematics::GraspInW CommandedGrasp(const kinematics::CraneModel& model, const GripSettings& grip,
+                                    const DetectedGrasp& detected);
+
 /// Why a run ended.
 enum class EndReason {
   kNoGrasp,            ///< detection found no grasp candidate: the pile is done
@@ -63,11 +70,12 @@ struct AttemptRecord {
   int number = 0;     ///< 1-based
   int detection = 0;  ///< index into RunResult::detections
   int candidate_index = 0;
-  DetectedGrasp candidate;
-  bool completed = false;     ///< every segment executed and the crane parked
-  std::string last_segment;   ///< the segment reached (or failed in)
-  double held_opening = 0.0;  ///< grapple opening measured after closing, m
-  double seconds = 0.0;       ///< real time from approach to parked
+  DetectedGrasp candidate;         ///< as detected
+  kinematics::GraspInW commanded;  ///< as commanded (CommandedGrasp)
+  bool completed = false;          ///< every segment executed and the crane parked
+  std::string last_segment;        ///< the segment reached (or failed in)
+  double held_opening = 0.0;       ///< grapple opening measured after closing, m
+  double seconds = 0.0;            ///< real time from approach to parked
 };
 
 struct RunResult {
@@ -81,9 +89,10 @@ struct RunResult {
 /// One phase of a pick, for monitors and the world (`crane/pick_events`).
 struct PickEvent {
   std::string run_id;
-  int attempt = 0;                     ///< 0 for events outside an attempt (detection)
-  std::string phase;                   ///< detect, approach, close, lift, release, done, failed
-  std::optional<DetectedGrasp> grasp;  ///< the commanded grasp, from approach on
+  int attempt = 0;    ///< 0 for events outside an attempt (detection)
+  std::string phase;  ///< detect, approach, close, lift, release, done, failed
+  /// The candidate from approach on, its `grasp` as commanded (CommandedGrasp).
+  std::optional<DetectedGrasp> grasp;
   std::string outcome;
 };
 
@@ -138,7 +147,9 @@ class Sequencer final {
   void SetState(std::string_view state);
   void Emit(int attempt, std::string_view phase, const std::optional<DetectedGrasp>& grasp,
             std::string outcome);
-  std::optional<Detection> DetectWithRetries(DetectionRecord& record, std::string& failure);
+  /// `parked_s`: when the crane reached park, Unix s (frames must be newer).
+  std::optional<Detection> DetectWithRetries(double parked_s, DetectionRecord& record,
+                                             std::string& failure);
   Choice Choose(const Detection& detection, DetectionRecord& record);
   /// Executes `motion`; on failure makes the crane safe, fills result.safe_stop and returns false.
   bool Execute(const PlannedMotion& motion, int attempt, const std::optional<DetectedGrasp>& grasp,

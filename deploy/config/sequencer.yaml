@@ -51,6 +51,13 @@ detect:
   max_candidates: 5
   sanity_checks: true
   max_unusable_detections: 2  # detections in a row with candidates but none usable: run ends
+  frame_after_park: true    # refuse (and retry) replies on frames taken before the crane parked
+
+# Where G goes down to at the pick. Detection's grasp point lies on the log's visible surface; G
+# is where the log's axis sits when held.
+grip:
+  surface_to_axis_diameters: 0.43  # G this many log diameters below the detected point
+  floor_clearance_m: 0.005  # but the open jaw tips stay this far above the floor
 
 recovery:
   raise_after_stop: true    # after a safe stop, raise to the safe height when link and PLC allow
@@ -60,7 +67,7 @@ plc:
   host: 127.0.0.1
   port: 5020
   rate_hz: 100              # client cycle at speed 1; scaled by the speed, at most 1000 Hz
-  transaction_timeout_ms: 50   # real
+  transaction_timeout_ms: 100  # real; below the PLC watchdog (200 ms)
   connect_timeout_ms: 2000     # real
   activate_timeout_ms: 2000    # real
 

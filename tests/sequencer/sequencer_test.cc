@@ -72,7 +72,12 @@ class SequencerRunTest : public ::testing::Test {
   /// The waypoints the sequencer plans for `grasp` from park (the pick and place points).
   std::vector<kinematics::Waypoint> PlanFromPark(const DetectedGrasp& grasp) const {
     const Eigen::Vector3d p_park = kinematics::ComputeGrapplePose(model_, config_.park).p_WG;
-    return kinematics::PlanPickAndPlace(model_, config_.cell, grasp.grasp, p_park);
+    return kinematics::PlanPickAndPlace(model_, config_.cell, Commanded(grasp), p_park);
+  }
+
+  /// Where the sequencer sends G for a detected grasp.
+  kinematics::GraspInW Commanded(const DetectedGrasp& grasp) const {
+    return CommandedGrasp(model_, config_.grip, grasp);
   }
 
   static const kinematics::Waypoint& Find(const std::vector<kinematics::Waypoint>& plan,
@@ -118,12 +123,13 @@ TEST_F(SequencerRunTest, PicksAndPlacesOneLogThenEndsOnNoGrasp) {
   const std::vector<TrajectorySample> samples = recorder_->samples();
   ASSERT_FALSE(samples.empty());
   const auto plan = PlanFromPark(grasp);
-  EXPECT_LT(ClosestApproach(samples, grasp.grasp.p_WG), 0.015);
+  const Eigen::Vector3d p_pick = Commanded(grasp).p_WG;
+  EXPECT_LT(ClosestApproach(samples, p_pick), 0.015);
   EXPECT_LT(ClosestApproach(samples, Find(plan, "release").target.p_WG), 0.015);
   bool closed_at_pick = false;
   bool opened_at_release = false;
   for (const TrajectorySample& s : samples) {
-    if ((s.p_WG - grasp.grasp.p_WG).norm() < 0.015 && s.opening < 0.01) closed_at_pick = true;
+    if ((s.p_WG - p_pick).norm() < 0.015 && s.opening < 0.01) closed_at_pick = true;
     if ((s.p_WG - Find(plan, "release").target.p_WG).norm() < 0.015 &&
         std::abs(s.opening - grasp.grasp.opening) < 0.01) {
       opened_at_release = true;
@@ -140,17 +146,18 @@ TEST_F(SequencerRunTest, PicksAndPlacesOneLogThenEndsOnNoGrasp) {
   for (const PickEvent& e : events_.events()) {
     if (e.phase != "close") continue;
     ASSERT_TRUE(e.grasp.has_value());
-    EXPECT_EQ(e.grasp->grasp.p_WG, grasp.grasp.p_WG);
+    EXPECT_EQ(e.grasp->grasp.p_WG, p_pick);
     EXPECT_EQ(e.attempt, 1);
     EXPECT_EQ(e.run_id, "test-run");
   }
 }
 
-/// Whether G at `p` is over the container's floor (0.80 × 0.30 m, sim's Container), with margin.
-bool OverContainer(const kinematics::CellLayout& cell, const Eigen::Vector3d& p, double margin) {
+/// Whether G at `p` is over the container (its outside footprint in the cell layout).
+bool OverContainer(const kinematics::CellLayout& cell, const Eigen::Vector3d& p) {
   const Eigen::Vector2d d = p.head<2>() - cell.p_W_container.head<2>();
   const Eigen::Vector2d local = Eigen::Rotation2Dd(-cell.container_yaw) * d;
-  return std::abs(local.x()) <= 0.40 + margin && std::abs(local.y()) <= 0.15 + margin;
+  return std::abs(local.x()) <= cell.container_size.x() / 2.0 &&
+         std::abs(local.y()) <= cell.container_size.y() / 2.0;
 }
 
 TEST_F(SequencerRunTest, MovesSidewaysOnlyAtTheSafeHeightOnTheRecordedTrajectory) {
@@ -180,7 +187,7 @@ TEST_F(SequencerRunTest, MovesSidewaysOnlyAtTheSafeHeightOnTheRecordedTrajectory
     ++below;
     const bool over_start = (s.p_WG - p_start).head<2>().norm() < kOverPointTolerance;
     const bool over_pick = (s.p_WG - grasp.grasp.p_WG).head<2>().norm() < kOverPointTolerance;
-    const bool over_container = OverContainer(config_.cell, s.p_WG, 0.0);
+    const bool over_container = OverContainer(config_.cell, s.p_WG);
     EXPECT_TRUE(over_start || over_pick || over_container)
         << "G at (" << s.p_WG.transpose() << ") below the safe height in state " << s.state
         << " at PLC time " << s.t;
@@ -243,8 +250,8 @@ TEST_F(SequencerRunTest, SkipsCandidatesThatFailTheChecksOrHaveNoIkSolution) {
   EXPECT_EQ(detection.skipped[1].index, 1);
   EXPECT_THAT(detection.skipped[1].reason, HasSubstr("no IK solution"));
   const std::vector<TrajectorySample> samples = recorder_->samples();
-  EXPECT_LT(ClosestApproach(samples, reachable.grasp.p_WG), 0.015);
-  EXPECT_GT(ClosestApproach(samples, rejected.grasp.p_WG), 0.10);
+  EXPECT_LT(ClosestApproach(samples, Commanded(reachable).p_WG), 0.015);
+  EXPECT_GT(ClosestApproach(samples, Commanded(rejected).p_WG), 0.10);
 }
 
 TEST_F(SequencerRunTest, EndsAtTheAttemptLimit) {
@@ -270,11 +277,29 @@ TEST_F(SequencerRunTest, EndsWhenNoCandidateIsUsable) {
   EXPECT_EQ(detector.requests(), config_.detect.max_unusable_detections);
 }
 
+TEST_F(SequencerRunTest, RetriesTimeoutsErrorsAndStaleFramesThenEndsOnDetectionFailure) {
+  config_.detect.retries = 2;
+  Detection error{DetectionStatus::kError, {}, "no fresh camera frame", "scripted", 0.0};
+  Detection stale = Found({Grasp({1.25, 0.10, 0.04}, 30 * kDeg)});
+  stale.frame_stamp_s = 1.0;  // 1970: long before the crane parked
+  ScriptedDetector detector({std::nullopt, error, stale, Found({})});
+  Make(detector);
+  const RunResult result = RunToEnd();
+  EXPECT_EQ(result.reason, EndReason::kDetectionFailed) << result.detail;
+  EXPECT_THAT(result.detail, HasSubstr("before the crane parked"));
+  EXPECT_THAT(result.detail, HasSubstr("after 3 requests"));
+  EXPECT_EQ(detector.requests(), 3);
+  EXPECT_TRUE(result.attempts.empty());
+  ASSERT_EQ(result.detections.size(), 1u);
+  EXPECT_EQ(result.detections[0].requests, 3);
+}
+
 /// Starts a one-grasp run on its own thread, to be interfered with once G is on its way down.
 class SequencerFailureTest : public SequencerRunTest {
  protected:
   void StartRun() {
-    detector_ = std::make_unique<ScriptedDetector>(std::deque<Detection>{Found({grasp_})});
+    detector_ =
+        std::make_unique<ScriptedDetector>(std::deque<std::optional<Detection>>{Found({grasp_})});
     Make(*detector_);
     run_ = std::thread([this] { result_ = sequencer_->Run(); });
   }
@@ -346,7 +371,7 @@ TEST_F(SequencerFailureTest, LinkCutMidMotionStopsSafelyAndIsReported) {
   EXPECT_LT(MotionOver(500ms), 1e-3);
   const Eigen::Vector3d p_now = recorder_->samples().back().p_WG;
   EXPECT_LT((p_now - stopped_at_).head<2>().norm(), kOverPointTolerance);
-  EXPECT_GT(p_now.z(), grasp_.grasp.p_WG.z() + 0.03) << "it went on down to the pick";
+  EXPECT_GT(p_now.z(), Commanded(grasp_).p_WG.z() + 0.03) << "it went on down to the pick";
 }
 
 TEST_F(SequencerFailureTest, AfterALinkCutItRaisesToTheSafeHeightOnceTheLinkIsBack) {

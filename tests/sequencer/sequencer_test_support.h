@@ -100,22 +100,27 @@ class Emulator {
   std::uint16_t port_ = 0;
 };
 
-/// Detection answers given in advance; NO_GRASP once they are used up (or forever, if `repeat`
-/// is set, the last one again). Counts the requests.
+/// Detection answers given in advance (nullopt: the request times out); NO_GRASP once they are
+/// used up (or, if `repeat` is set, the last one again for ever). Counts the requests. The test
+/// double of the detector only: the sequencer's crane side is always the real PLC link.
 class ScriptedDetector final : public DetectionSource {
  public:
-  explicit ScriptedDetector(std::deque<Detection> script, bool repeat = false)
+  explicit ScriptedDetector(std::deque<std::optional<Detection>> script, bool repeat = false)
       : script_(std::move(script)), repeat_(repeat) {}
 
-  Detection Detect(const DetectionQuery& /*query*/,
-                   std::chrono::milliseconds /*timeout*/) override {
+  Detection Detect(const DetectionQuery& /*query*/, std::chrono::milliseconds timeout) override {
     const std::lock_guard lock(mutex_);
     ++requests_;
-    if (script_.empty())
-      return Detection{DetectionStatus::kNoGrasp, {}, "no candidate", "scripted"};
-    Detection next = script_.front();
+    if (script_.empty()) {
+      return Detection{DetectionStatus::kNoGrasp, {}, "no candidate", "scripted", 0.0};
+    }
+    const std::optional<Detection> next = script_.front();
     if (!repeat_ || script_.size() > 1) script_.pop_front();
-    return next;
+    if (!next) {
+      throw DetectionTimeout("scripted detector: no reply within " +
+                             std::to_string(timeout.count()) + " ms");
+    }
+    return *next;
   }
   int requests() const {
     const std::lock_guard lock(mutex_);
@@ -124,7 +129,7 @@ class ScriptedDetector final : public DetectionSource {
 
  private:
   mutable std::mutex mutex_;
-  std::deque<Detection> script_;
+  std::deque<std::optional<Detection>> script_;
   bool repeat_;
   int requests_ = 0;
 };
@@ -146,7 +151,7 @@ inline DetectedGrasp Grasp(const Eigen::Vector3d& p_WG, double yaw, double openi
 }
 
 inline Detection Found(std::vector<DetectedGrasp> candidates) {
-  return Detection{DetectionStatus::kOk, std::move(candidates), "", "scripted"};
+  return Detection{DetectionStatus::kOk, std::move(candidates), "", "scripted", 0.0};
 }
 
 /// One sample of the crane's true (noise-free) motion.
