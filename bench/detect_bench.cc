@@ -47,8 +47,6 @@
 #include "service/detect_client.h"
 #include "service/frame_source.h"
 
-extern char** environ;
-
 namespace {
 
 namespace fs = std::filesystem;
@@ -64,6 +62,7 @@ class Child {
   Child(const std::vector<std::string>& argv, const fs::path& log) {
     std::vector<std::string> storage = argv;
     std::vector<char*> args;
+    args.reserve(storage.size() + 1);
     for (std::string& s : storage) args.push_back(s.data());
     args.push_back(nullptr);
     posix_spawn_file_actions_t actions;

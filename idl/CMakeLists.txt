@@ -19,5 +19,7 @@ idlc_generate(TARGET cranepick_idl_generated
 # every consumer; one static library compiles them once.
 add_library(cranepick_idl STATIC)
 target_link_libraries(cranepick_idl PRIVATE cranepick_idl_generated PUBLIC CycloneDDS::ddsc)
-target_include_directories(cranepick_idl PUBLIC ${CMAKE_CURRENT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+# The generated headers are included as system headers: warnings and clang-tidy are for our code.
+target_include_directories(cranepick_idl SYSTEM PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+target_include_directories(cranepick_idl PUBLIC ${PROJECT_SOURCE_DIR})
 set_target_properties(cranepick_idl PROPERTIES LINKER_LANGUAGE C)

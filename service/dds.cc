@@ -7,10 +7,10 @@
 
 namespace cranepick::dds {
 
-DdsError::DdsError(std::string call, dds_return_t code)
+DdsError::DdsError(const std::string& call, dds_return_t code)
     : std::runtime_error(call + ": " + dds_strretcode(code)), code_(code) {}
 
-DdsError::DdsError(std::string call, std::string problem)
+DdsError::DdsError(const std::string& call, const std::string& problem)
     : std::runtime_error(call + ": " + problem), code_(DDS_RETCODE_ERROR) {}
 
 dds_return_t Check(dds_return_t rc, std::string_view call) {

@@ -27,8 +27,8 @@ namespace cranepick::dds {
 /// A failed Cyclone DDS call. what() reads "<call>(<argument>): <dds_strretcode>".
 class DdsError : public std::runtime_error {
  public:
-  DdsError(std::string call, dds_return_t code);
-  DdsError(std::string call, std::string problem);
+  DdsError(const std::string& call, dds_return_t code);
+  DdsError(const std::string& call, const std::string& problem);
 
   /// The Cyclone return code (DDS_RETCODE_*), DDS_RETCODE_ERROR for problems without one.
   dds_return_t code() const { return code_; }

@@ -1,11 +1,15 @@
 #include "service/graspd.h"
 
 #include <cstdio>
+#include <fstream>
 #include <string>
 
+#include <opencv2/imgcodecs.hpp>
 #include <unistd.h>
 
 #include "idl/topics.h"
+#include "service/overlay.h"
+#include "service/reply_print.h"
 #include "service/systemd.h"
 
 namespace cranepick::service {
@@ -280,7 +284,8 @@ DetectReply GraspServer::Process(const Job& job) {
     detection::DetectOptions options;
     options.max_candidates = request.max_candidates;
     options.roi = request.roi;
-    options.return_masks = request.return_masks;
+    // A recorded overlay shows the masks even when the client did not ask for them.
+    options.return_masks = request.return_masks || !config_.record_dir.empty();
     busy_since_ns_ = Nanoseconds(detect_start);
     detection::DetectionResult result;
     try {
@@ -295,6 +300,12 @@ DetectReply GraspServer::Process(const Job& job) {
     reply.foreground_fraction = result.foreground_fraction;
     reply.candidates = std::move(result.candidates);
     std::size_t passed = 0;
+    const auto record = [&] {
+      if (!config_.record_dir.empty()) Record(frame.bgr, reply);
+      if (!request.return_masks) {
+        for (detection::Candidate& c : reply.candidates) c.mask.release();
+      }
+    };
     for (const detection::Candidate& c : reply.candidates) passed += c.passed ? 1 : 0;
     if (passed > 0) {
       reply.status = DetectStatus::kOk;
@@ -307,6 +318,7 @@ DetectReply GraspServer::Process(const Job& job) {
                           : "no candidate passed the checks (" +
                                 std::to_string(reply.candidates.size()) + " rejected)";
     }
+    record();
   } catch (const detection::FrameError& e) {
     reply.status = DetectStatus::kError;
     reply.message = std::string("bad frame: ") + e.what();
@@ -323,6 +335,23 @@ DetectReply GraspServer::Process(const Job& job) {
     Log(LogPriority::kError, Describe(job.guid, job.seq) + ": " + reply.message);
   }
   return reply;
+}
+
+void GraspServer::Record(const cv::Mat& bgr, const DetectReply& reply) {
+  char name[32];
+  std::snprintf(name, sizeof name, "request-%06llu", static_cast<unsigned long long>(++recorded_));
+  const std::filesystem::path base = config_.record_dir / name;
+  try {
+    if (!cv::imwrite(base.string() + ".png", DrawDetections(bgr, reply))) {
+      throw std::runtime_error("cannot write " + base.string() + ".png");
+    }
+    std::ofstream json(base.string() + ".json");
+    json << ReplyJson(reply).dump(1) << "\n";
+    if (!json) throw std::runtime_error("cannot write " + base.string() + ".json");
+  } catch (const std::exception& e) {
+    // A full disk must not stop detection: the reply goes out, the loss is logged.
+    Log(LogPriority::kWarning, std::string("record: ") + e.what());
+  }
 }
 
 void GraspServer::Reject(const Job& job, const std::string& message) {

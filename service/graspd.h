@@ -86,6 +86,8 @@ class GraspServer final {
   void TakeFrames();
   void PublishStatus(const char* state);
   DetectReply Process(const Job& job);
+  /// Writes the overlay and the reply of one detection into config_.record_dir.
+  void Record(const cv::Mat& bgr, const DetectReply& reply);
   void SendReply(const Job& job, DetectReply reply, MaskEncoding masks, bool wait_for_match);
   void Reject(const Job& job, const std::string& message);
   bool WorkerHealthy() const;
@@ -114,6 +116,7 @@ class GraspServer final {
   bool stopping_ = false;  // guarded by queue_mutex_
 
   std::atomic<std::uint64_t> requests_{0};
+  std::uint64_t recorded_ = 0;  // worker thread only
   std::atomic<std::uint64_t> errors_{0};
   std::atomic<double> last_pipeline_ms_{0.0};
   std::atomic<std::int64_t> busy_since_ns_{0};  // steady clock; 0 while idle

@@ -1,5 +1,6 @@
 #include "service/graspd_config.h"
 
+#include <cmath>
 #include <stdexcept>
 
 namespace cranepick::service {
@@ -8,8 +9,7 @@ namespace {
 
 std::chrono::milliseconds Milliseconds(const ConfigNode& node, std::string_view key, double lo_s,
                                        double hi_s) {
-  return std::chrono::milliseconds(
-      static_cast<std::int64_t>(node.NumberIn(key, lo_s, hi_s) * 1000.0 + 0.5));
+  return std::chrono::milliseconds(std::llround(node.NumberIn(key, lo_s, hi_s) * 1000.0));
 }
 
 std::filesystem::path PathAt(const ConfigNode& node, std::string_view key,

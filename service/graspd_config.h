@@ -39,6 +39,11 @@ struct GraspdConfig {
   std::filesystem::path frames_dir;            ///< files: the directory
   std::filesystem::path camera_file;  ///< files: camera.yaml for pairs without a scene.json
 
+  /// When set, every answered detection is recorded here as `request-NNNNNN.png` (the overlay,
+  /// masks included) and `request-NNNNNN.json` (the reply, rejections included), NNNNNN counting
+  /// from 1: what an integrator or `crane-sim run` looks at afterwards. Empty: nothing recorded.
+  std::filesystem::path record_dir;
+
   /// The serving loop stops its watchdog pings when one request has run longer than this.
   std::chrono::milliseconds stuck_after{60000};
 };

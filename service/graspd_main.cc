@@ -25,7 +25,7 @@ namespace {
 using cranepick::service::Log;
 using cranepick::service::LogPriority;
 
-int Serve(cranepick::service::GraspdConfig config, const sigset_t& signals) {
+int Serve(const cranepick::service::GraspdConfig& config, const sigset_t& signals) {
   Log(LogPriority::kInfo, "loading model " + config.model_dir.string());
   cranepick::detection::Pipeline pipeline(config.model_dir, config.pipeline);
   cranepick::service::GraspServer server(config, pipeline);
@@ -73,7 +73,10 @@ int main(int argc, char** argv) {
   std::string source;
   std::string frames_dir;
   std::optional<int> threads;
+  std::string record_dir;
   app.add_option("--config", config_file, "graspd.yaml")->required();
+  app.add_option("--record", record_dir,
+                 "record every detection's overlay and reply in this directory (created)");
   app.add_option("--domain", domain, "DDS domain id (overrides dds.domain)")
       ->check(CLI::Range(0, 232));
   app.add_option("--model", model_dir, "model directory (overrides model.dir)");
@@ -92,6 +95,10 @@ int main(int argc, char** argv) {
     if (!source.empty()) config.source = cranepick::service::ParseFrameSourceKind(source);
     if (!frames_dir.empty()) config.frames_dir = frames_dir;
     if (threads) config.pipeline.threads = *threads;
+    if (!record_dir.empty()) {
+      std::filesystem::create_directories(record_dir);
+      config.record_dir = record_dir;
+    }
     if (config.source == cranepick::service::FrameSourceKind::kFiles && config.frames_dir.empty()) {
       throw std::invalid_argument("the files source needs frames.directory or --frames-dir");
     }

@@ -190,6 +190,7 @@ TEST(Graspd, EightConcurrentClientsEachGetTheirOwnReplies) {
   std::vector<Outcome> outcomes(kClients);
   std::atomic<int> ready{0};
   std::vector<std::thread> clients;
+  clients.reserve(kClients);
   for (int i = 0; i < kClients; ++i) {
     clients.emplace_back([&, i] {
       Outcome& out = outcomes[static_cast<std::size_t>(i)];
