@@ -75,8 +75,7 @@ cranepick_msg_CraneState MakeCraneState(const std::optional<plc::FeedbackSample>
   }
   sample.plc_status = feedback ? feedback->feedback.status : 0;
   // The C sample does not write through its strings.
-  sample.sequencer_state =
-      const_cast<char*>(state.c_str());  // NOLINT(cppcoreguidelines-pro-type-const-cast)
+  sample.sequencer_state = const_cast<char*>(state.c_str());
   return sample;
 }
 
@@ -144,12 +143,9 @@ void DdsMonitor::OnPickEvent(const PickEvent& event) {
   sample.stamp_s = UnixNow();
   sample.attempt = static_cast<std::uint32_t>(std::max(event.attempt, 0));
   // The C sample does not write through its strings.
-  sample.run_id =
-      const_cast<char*>(event.run_id.c_str());  // NOLINT(cppcoreguidelines-pro-type-const-cast)
-  sample.phase =
-      const_cast<char*>(event.phase.c_str());  // NOLINT(cppcoreguidelines-pro-type-const-cast)
-  sample.outcome =
-      const_cast<char*>(event.outcome.c_str());  // NOLINT(cppcoreguidelines-pro-type-const-cast)
+  sample.run_id = const_cast<char*>(event.run_id.c_str());
+  sample.phase = const_cast<char*>(event.phase.c_str());
+  sample.outcome = const_cast<char*>(event.outcome.c_str());
   if (event.grasp) {
     const kinematics::GraspInW& g = event.grasp->grasp;
     sample.p_WG = cranepick_msg_Vector3{g.p_WG.x(), g.p_WG.y(), g.p_WG.z()};

@@ -87,7 +87,7 @@ MotionExecutor::MotionExecutor(plc::Client& client, kinematics::CraneModel model
                                MotionSettings settings, double scan_period, double speed)
     : client_(client),
       model_(std::move(model)),
-      settings_(std::move(settings)),
+      settings_(settings),
       scan_period_(scan_period),
       speed_(speed) {
   if (!(scan_period > 0.0) || !std::isfinite(scan_period)) {
