@@ -107,6 +107,7 @@ std::vector<AttemptRecord> AttemptsFromEvents(const std::vector<WorldEventLine>&
     if (event.grasp) {
       AttemptRecord a;
       a.attempt = static_cast<int>(attempts.size()) + 1;
+      a.commanded_attempt = event.attempt;
       a.actual_outcome = event.outcome;
       a.commanded_outcome = event.ideal;
       a.cycle_time_s = event.t - previous_grasp_t;
@@ -121,10 +122,11 @@ std::vector<AttemptRecord> AttemptsFromEvents(const std::vector<WorldEventLine>&
 }
 
 AttemptClass Classify(const AttemptRecord& attempt) {
-  const bool delivered = attempt.actual_outcome == kHeldVerdict && attempt.delivered.value_or(false);
+  const bool delivered =
+      attempt.actual_outcome == kHeldVerdict && attempt.delivered.value_or(false);
   if (delivered) return AttemptClass::kSuccess;
   return attempt.commanded_outcome == kHeldVerdict ? AttemptClass::kPhysicalFailure
-                                            : AttemptClass::kInaccurateDetection;
+                                                   : AttemptClass::kInaccurateDetection;
 }
 
 double TableRow::success_rate() const {

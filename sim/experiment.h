@@ -14,8 +14,9 @@ namespace cranepick::sim {
 
 /// What the world said about one grasp attempt: the grapple closing at a commanded pick.
 struct AttemptRecord {
-  int run = 0;      ///< run index, from 0
-  int attempt = 0;  ///< attempt number within its run, from 1
+  int run = 0;                ///< run index, from 0
+  int attempt = 0;            ///< attempt number within its run, from 1
+  int commanded_attempt = 0;  ///< the sequencer's attempt number the world was told (0: none)
   /// The world's verdict on the executed grasp: "held" when a log was held, else the reason
   /// (e.g. "off_axis", "angle", "jaws_on_other_log"; docs/sim.md lists them).
   std::string actual_outcome;

@@ -68,6 +68,56 @@ RunEnd ReadEnd(const std::filesystem::path& report, std::optional<int> exit_code
   return end;
 }
 
+/// How many detections graspd has recorded in `records` so far.
+int RecordedRequests(const std::filesystem::path& records) {
+  int count = 0;
+  if (!std::filesystem::is_directory(records)) return 0;
+  for (const auto& entry : std::filesystem::directory_iterator(records)) {
+    count += entry.path().extension() == ".json" ? 1 : 0;
+  }
+  return count;
+}
+
+/// Gives each attempt the overlay of the detection it came from: the sequencer's report says
+/// which detection each attempt used and how many requests each detection took; graspd numbered
+/// its records in the order it answered, from `first_record` on in this run.
+void AttachOverlays(std::vector<AttemptRecord>& attempts,
+                    const std::filesystem::path& sequencer_report,
+                    const std::filesystem::path& records, int first_record,
+                    const std::filesystem::path& out, const std::filesystem::path& run_dir) {
+  std::ifstream in(sequencer_report);
+  if (!in) return;
+  nlohmann::json report;
+  try {
+    report = nlohmann::json::parse(in);
+  } catch (const std::exception&) {
+    return;
+  }
+  std::vector<int> last_request;  // per detection: the record number of the request it used
+  int request = first_record;
+  for (const auto& detection : report.value("detections", nlohmann::json::array())) {
+    request += detection.value("requests", 1);
+    last_request.push_back(request);
+  }
+  for (AttemptRecord& a : attempts) {
+    for (const auto& s : report.value("attempts", nlohmann::json::array())) {
+      if (s.value("number", -1) != a.commanded_attempt) continue;
+      const int d = s.value("detection", -1);
+      if (d < 0 || d >= static_cast<int>(last_request.size())) break;
+      char name[32];
+      std::snprintf(name, sizeof name, "request-%06d.png",
+                    last_request[static_cast<std::size_t>(d)]);
+      const std::filesystem::path target =
+          run_dir / ("attempt-" + std::to_string(a.attempt) + ".png");
+      std::error_code error;
+      std::filesystem::copy_file(records / name, target,
+                                 std::filesystem::copy_options::overwrite_existing, error);
+      if (!error) a.overlay = std::filesystem::relative(target, out).string();
+      break;
+    }
+  }
+}
+
 }  // namespace
 
 std::vector<int> PileSizes(const ExperimentOptions& options) {
@@ -113,11 +163,13 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
   const std::vector<std::string> env = {"CYCLONEDDS_URI=" + options.cyclonedds_uri};
   const std::string domain_text = std::to_string(domain);
   const std::string speed_text = Fixed(options.speed, 3);
+  const std::filesystem::path records = options.out / "graspd-records";
 
-  ChildProcess graspd(options.graspd,
-                      {"--config", options.graspd_config.string(), "--domain", domain_text,
-                       "--source", "dds", "--model", options.model_dir.string()},
-                      options.out / "graspd.log", env);
+  ChildProcess graspd(
+      options.graspd,
+      {"--config", options.graspd_config.string(), "--domain", domain_text, "--source", "dds",
+       "--model", options.model_dir.string(), "--record", records.string()},
+      options.out / "graspd.log", env);
   progress("graspd started (pid " + std::to_string(graspd.pid()) + ", DDS domain " + domain_text +
            ")");
   WaitForLine(graspd, "ready:", seconds(120));
@@ -134,6 +186,7 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
     std::filesystem::create_directories(dir);
     const auto wall_start = std::chrono::steady_clock::now();
 
+    const int first_record = RecordedRequests(records);
     const int port = FreeLoopbackPort();
     ChildProcess world(
         options.crane_sim,
@@ -194,6 +247,7 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
 
     run.attempts = AttemptsFromEvents(events);
     for (AttemptRecord& a : run.attempts) a.run = r;
+    AttachOverlays(run.attempts, dir / "sequencer.json", records, first_record, options.out, dir);
     run.end = ReadEnd(dir / "sequencer.json", exit_code);
     run.end.logs_left = events.empty() ? run.logs : events.back().logs_left;
     const TableRow row = Tally(run);
