@@ -197,6 +197,9 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
          Fixed(options.frame_rate_hz, 3)},
         dir / "world.log", env);
     WaitForLine(world, "crane-sim world: ready", seconds(60));
+    // DDS discovery between the new world and graspd, and the first camera frames reaching graspd,
+    // take a moment; the sequencer's first request would otherwise find no frame.
+    std::this_thread::sleep_for(seconds(3));
     std::vector<std::string> sequencer_args = {"--config", options.sequencer_config.string(),
                                                "--crane",  options.crane_config.string(),
                                                "--plc",    "127.0.0.1:" + std::to_string(port),

@@ -64,3 +64,14 @@ cranepick_sim_gtest(sim_world_process_test sim_world_process
   SOURCES world_process_test.cc
   LIBS cranepick_sim cranepick_service cranepick_plc)
 add_dependencies(sim_world_process_test crane-sim)
+
+# crane-sim run end to end: graspd, a world and crane-sequencer as real processes on loopback DDS
+# (domain 220) and Modbus/TCP, one small pile with the shipped model. It must pick, end, and write
+# its report; the success rate is the experiment's figure, not judged here.
+add_test(NAME crane_sim_run_one_pile
+         COMMAND ${CMAKE_COMMAND} -E env bash -c
+                 "rm -rf '${CRANE_SIM_SCRATCH}/run' && cd '${PROJECT_SOURCE_DIR}' && '$<TARGET_FILE:crane-sim>' run --runs 1 --max-logs 2 --min-logs 2 --seed 3 --speed 10 --domain 220 --out '${CRANE_SIM_SCRATCH}/run' && ls '${CRANE_SIM_SCRATCH}/run' '${CRANE_SIM_SCRATCH}/run/run-1'")
+set_tests_properties(crane_sim_run_one_pile PROPERTIES
+  ENVIRONMENT "${CRANEPICK_TEST_ENV}"
+  TIMEOUT 600
+  PASS_REGULAR_EXPRESSION "crane-sim: runs=1 attempts=[1-9][0-9]* inaccurate_detection=[0-9]+ physical_failure=[0-9]+ success_rate=[0-9.]+ logs_left=[0-2]\n.*outcomes.svg\nreport.md.*attempt-1.png.*sequencer.json.*world.log")
