@@ -179,8 +179,9 @@ Sequencer::Choice Sequencer::Choose(const Detection& detection, DetectionRecord&
     }
     std::vector<kinematics::Waypoint> waypoints;
     try {
-      waypoints =
-          kinematics::PlanPickAndPlace(solver_.model(), config_.cell, candidate.grasp, p_WG_now);
+      waypoints = kinematics::PlanPickAndPlace(
+          solver_.model(), config_.cell, CommandedGrasp(solver_.model(), config_.grip, candidate),
+          p_WG_now);
     } catch (const std::invalid_argument& e) {
       record.skipped.push_back({i, e.what()});
       continue;

@@ -102,9 +102,14 @@ class SequencerRunTest : public ::testing::Test {
 // 1.3 m) allow about 7 mm; the P-loops' lag on the way a little more.
 constexpr double kOverPointTolerance = 0.02;   // m
 constexpr double kSafeHeightTolerance = 0.02;  // m
+// G counts as having reached a point within this: the in-position tolerances allow up to about
+// 8 mm at full reach, the P-loops settle within their deadbands (2 to 3 mm).
+constexpr double kReached = 0.01;  // m
 
 TEST_F(SequencerRunTest, PicksAndPlacesOneLogThenEndsOnNoGrasp) {
-  const DetectedGrasp grasp = Grasp({1.25, 0.10, 0.04}, 30 * kDeg);
+  // A log 6 cm thick, seen at 10 cm: G goes down to its axis, 2.6 cm below the detected point.
+  DetectedGrasp grasp = Grasp({1.25, 0.10, 0.10}, 30 * kDeg);
+  grasp.diameter = 0.06;
   ScriptedDetector detector({Found({grasp})});
   Make(detector);
   const RunResult result = RunToEnd();
@@ -124,13 +129,21 @@ TEST_F(SequencerRunTest, PicksAndPlacesOneLogThenEndsOnNoGrasp) {
   ASSERT_FALSE(samples.empty());
   const auto plan = PlanFromPark(grasp);
   const Eigen::Vector3d p_pick = Commanded(grasp).p_WG;
-  EXPECT_LT(ClosestApproach(samples, p_pick), 0.015);
-  EXPECT_LT(ClosestApproach(samples, Find(plan, "release").target.p_WG), 0.015);
+  ASSERT_NEAR(p_pick.z(), 0.10 - config_.grip.surface_to_axis * 0.06, 1e-12);
+  EXPECT_LT(ClosestApproach(samples, p_pick), kReached);
+  double lowest_at_pick = std::numeric_limits<double>::infinity();
+  for (const TrajectorySample& s : samples) {
+    if ((s.p_WG - p_pick).head<2>().norm() < kOverPointTolerance) {
+      lowest_at_pick = std::min(lowest_at_pick, s.p_WG.z());
+    }
+  }
+  EXPECT_LT(lowest_at_pick, grasp.grasp.p_WG.z() - 0.02) << "G stopped at the surface";
+  EXPECT_LT(ClosestApproach(samples, Find(plan, "release").target.p_WG), kReached);
   bool closed_at_pick = false;
   bool opened_at_release = false;
   for (const TrajectorySample& s : samples) {
-    if ((s.p_WG - p_pick).norm() < 0.015 && s.opening < 0.01) closed_at_pick = true;
-    if ((s.p_WG - Find(plan, "release").target.p_WG).norm() < 0.015 &&
+    if ((s.p_WG - p_pick).norm() < kReached && s.opening < 0.01) closed_at_pick = true;
+    if ((s.p_WG - Find(plan, "release").target.p_WG).norm() < kReached &&
         std::abs(s.opening - grasp.grasp.opening) < 0.01) {
       opened_at_release = true;
     }
@@ -138,7 +151,7 @@ TEST_F(SequencerRunTest, PicksAndPlacesOneLogThenEndsOnNoGrasp) {
   EXPECT_TRUE(closed_at_pick);
   EXPECT_TRUE(opened_at_release);
   const Eigen::Vector3d p_park = kinematics::ComputeGrapplePose(model_, config_.park).p_WG;
-  EXPECT_LT((samples.back().p_WG - p_park).norm(), 0.015);
+  EXPECT_LT((samples.back().p_WG - p_park).norm(), kReached);
 
   // One event per phase, in order, the commanded grasp on the close.
   EXPECT_THAT(events_.phases(), ::testing::ElementsAre("detect", "approach", "close", "lift",
@@ -218,7 +231,7 @@ TEST_F(SequencerRunTest, MovesSidewaysOnlyAtTheSafeHeightOnTheRecordedTrajectory
   }
   ASSERT_NE(at_grip, nullptr);
   ASSERT_NE(at_release, nullptr);
-  EXPECT_LT((at_release->p_WG - Find(plan, "release").target.p_WG).norm(), 0.015);
+  EXPECT_LT((at_release->p_WG - Find(plan, "release").target.p_WG).norm(), kReached);
   const double turn = kinematics::WrapAngle(at_release->yaw - at_grip->yaw);
   const Eigen::Vector2d offset = (grasp.grasp.p_W_centroid - grasp.grasp.p_WG).head<2>();
   const Eigen::Vector2d centroid = at_release->p_WG.head<2>() + Eigen::Rotation2Dd(turn) * offset;
@@ -250,7 +263,7 @@ TEST_F(SequencerRunTest, SkipsCandidatesThatFailTheChecksOrHaveNoIkSolution) {
   EXPECT_EQ(detection.skipped[1].index, 1);
   EXPECT_THAT(detection.skipped[1].reason, HasSubstr("no IK solution"));
   const std::vector<TrajectorySample> samples = recorder_->samples();
-  EXPECT_LT(ClosestApproach(samples, Commanded(reachable).p_WG), 0.015);
+  EXPECT_LT(ClosestApproach(samples, Commanded(reachable).p_WG), kReached);
   EXPECT_GT(ClosestApproach(samples, Commanded(rejected).p_WG), 0.10);
 }
 
