@@ -4,6 +4,7 @@
 #include "service/dds.h"
 
 #include <chrono>
+#include <cstdlib>
 #include <cstring>
 
 #include <gmock/gmock.h>
@@ -25,6 +26,13 @@ using namespace std::chrono_literals;
 
 using Request = cranepick_srv_dds__DetectGrasps_Request_;
 using Response = cranepick_srv_dds__DetectGrasps_Response_;
+
+TEST(Dds, TestsTalkOnLoopbackOnly) {
+  ASSERT_TRUE(testing::kLoopbackDds);
+  const char* uri = std::getenv("CYCLONEDDS_URI");
+  ASSERT_NE(uri, nullptr);
+  EXPECT_THAT(uri, HasSubstr("deploy/cyclonedds/loopback.xml"));
+}
 
 TEST(Dds, ErrorsNameTheCallAndTheReturnCode) {
   try {

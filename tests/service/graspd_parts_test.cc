@@ -119,7 +119,11 @@ TEST(FrameSources, FilesSourceCyclesThroughADatasetWithItsCameras) {
   EXPECT_NEAR(first.intrinsics.fx, 265.0, 1e-9) << "the scene's own (resized) camera";
   EXPECT_NEAR(first.X_WC.translation().z(), 1.70, 1e-9);
   EXPECT_EQ(first.frame_id, "zed-ceiling");
-  const int valid = cv::countNonZero(first.depth == first.depth);  // NaN != NaN
+  int valid = 0;
+  for (int r = 0; r < first.depth.rows; ++r) {
+    for (int c = 0; c < first.depth.cols; ++c)
+      valid += std::isnan(first.depth.at<float>(r, c)) ? 0 : 1;
+  }
   EXPECT_GT(valid, 320 * 240 / 2);
   const cv::Mat mm =
       cv::imread((dir / "data" / "depth" / "scene_000000.png").string(), cv::IMREAD_UNCHANGED);

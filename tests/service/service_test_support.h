@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <limits>
 
 #include <Eigen/Geometry>
@@ -13,6 +14,14 @@
 #include "detection/pipeline.h"
 
 namespace cranepick::service::testing {
+
+/// Every DDS participant of these tests and of the processes they start must stay on loopback
+/// (DESIGN.md §4). CTest sets CYCLONEDDS_URI; a test binary run by hand sets it here, before
+/// main(), so that it can never talk on the machine's real interface.
+inline const bool kLoopbackDds = [] {
+  return setenv("CYCLONEDDS_URI", "file://" CRANEPICK_SOURCE_DIR "/deploy/cyclonedds/loopback.xml",
+                0) == 0;
+}();
 
 /// DDS domains of the service tests, one per test that talks DDS, so that tests running in
 /// parallel (ctest -j) never see each other. The service tests own 200…229.
