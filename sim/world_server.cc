@@ -56,7 +56,11 @@ WorldServer::WorldServer(const WorldServerOptions& options) : options_(options) 
   scene_seed_ = scene.seed;
   world_ = std::make_unique<World>(model_, std::move(scene));
 
-  core_ = std::make_unique<plc::PlcCore>(plc::MakePlcConfig(model_, crane_yaml), start);
+  plc::PlcConfig plc_config = plc::MakePlcConfig(model_, crane_yaml);
+  // The watchdog guards the Ethernet link, whose silences are wall-clock time; the PLC counts in
+  // simulated time, so at --speed K the same wall-clock limit is K times the configured time.
+  plc_config.watchdog *= options_.speed;
+  core_ = std::make_unique<plc::PlcCore>(plc_config, start);
   server_ = std::make_unique<plc::EmulatorServer>(*core_, options_.address, options_.port);
   runner_ = std::make_unique<plc::ScanRunner>(*core_, options_.speed);
 }
