@@ -29,9 +29,11 @@ TEST(ExperimentTest, HeldAndDeliveredIsSuccess) {
 }
 
 TEST(ExperimentTest, FailureWithAGoodCommandIsPhysical) {
-  EXPECT_EQ(Classify(Attempt(1, "angle", kHeldVerdict, std::nullopt)), AttemptClass::kPhysicalFailure);
+  EXPECT_EQ(Classify(Attempt(1, "angle", kHeldVerdict, std::nullopt)),
+            AttemptClass::kPhysicalFailure);
   // Held, but it landed outside the container.
-  EXPECT_EQ(Classify(Attempt(1, kHeldVerdict, kHeldVerdict, false)), AttemptClass::kPhysicalFailure);
+  EXPECT_EQ(Classify(Attempt(1, kHeldVerdict, kHeldVerdict, false)),
+            AttemptClass::kPhysicalFailure);
 }
 
 TEST(ExperimentTest, FailureWithABadCommandIsInaccurateDetection) {
@@ -39,7 +41,8 @@ TEST(ExperimentTest, FailureWithABadCommandIsInaccurateDetection) {
             AttemptClass::kInaccurateDetection);
   EXPECT_EQ(Classify(Attempt(1, kHeldVerdict, "slip", false)), AttemptClass::kInaccurateDetection);
   // Held but the run ended before the release: not a success.
-  EXPECT_EQ(Classify(Attempt(1, kHeldVerdict, kHeldVerdict, std::nullopt)), AttemptClass::kPhysicalFailure);
+  EXPECT_EQ(Classify(Attempt(1, kHeldVerdict, kHeldVerdict, std::nullopt)),
+            AttemptClass::kPhysicalFailure);
 }
 
 std::vector<RunRecord> TwoRuns() {
@@ -47,14 +50,16 @@ std::vector<RunRecord> TwoRuns() {
   first.run = 0;
   first.seed = 11;
   first.logs = 3;
-  first.attempts = {Attempt(1, kHeldVerdict, kHeldVerdict, true), Attempt(2, "angle", "angle", std::nullopt),
-                    Attempt(3, kHeldVerdict, kHeldVerdict, true), Attempt(4, kHeldVerdict, kHeldVerdict, true)};
+  first.attempts = {
+      Attempt(1, kHeldVerdict, kHeldVerdict, true), Attempt(2, "angle", "angle", std::nullopt),
+      Attempt(3, kHeldVerdict, kHeldVerdict, true), Attempt(4, kHeldVerdict, kHeldVerdict, true)};
   first.end = {"no_grasp", 0};
   RunRecord second;
   second.run = 1;
   second.seed = 12;
   second.logs = 2;
-  second.attempts = {Attempt(1, "off_axis", kHeldVerdict, std::nullopt), Attempt(2, kHeldVerdict, kHeldVerdict, true)};
+  second.attempts = {Attempt(1, "off_axis", kHeldVerdict, std::nullopt),
+                     Attempt(2, kHeldVerdict, kHeldVerdict, true)};
   second.end = {"no_grasp", 1};
   return {first, second};
 }
