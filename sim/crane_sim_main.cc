@@ -6,6 +6,7 @@
 //   run      the closed-loop experiment: world, graspd and crane-sequencer as separate processes,
 //            N piles picked to the end, the paper's Table 3 and a report folder
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <cstdint>
@@ -215,9 +216,48 @@ int RunWorld(const WorldServerOptions& options, int domain) {
       });
   print("ready port=" + std::to_string(world.port()) + " domain=" + std::to_string(domain) +
         " logs=" + std::to_string(world.logs()));
+  // The watchdog: a camera that publishes nothing, or a world that stops ticking, for
+  // 5 s of real time (or five of its periods, when those are longer) says so once on stdout (an
+  // error line), and again when it recovers.
+  using Seconds = std::chrono::duration<double>;
+  struct Progress {
+    const char* what;
+    Seconds stalled;
+    std::uint64_t count = 0;
+    std::chrono::steady_clock::time_point since = std::chrono::steady_clock::now();
+    bool reported = false;
+  };
+  const double frame_period = options.frame_rate > 0.0 ? 1.0 / options.frame_rate : 0.0;
+  Progress camera{"camera", Seconds(std::max(5.0, 5.0 * frame_period / options.speed))};
+  Progress tick{"world tick", Seconds(std::max(5.0, 5.0 * options.tick / options.speed))};
+  const auto watch = [&](Progress& p, std::uint64_t count, const char* unit) {
+    const auto now = std::chrono::steady_clock::now();
+    if (count != p.count) {
+      if (p.reported) {
+        print(std::string(p.what) + " resumed: " + std::to_string(count) + " " + unit);
+      }
+      p = Progress{p.what, p.stalled, count, now, false};
+      return;
+    }
+    if (p.reported || now - p.since < p.stalled) return;
+    p.reported = true;
+    char line[240];
+    std::snprintf(line, sizeof line,
+                  "error: %s stalled: no new %s for %.1f s (%llu so far, simulated t=%.3f, "
+                  "%llu frames, %llu world updates)",
+                  p.what, unit, Seconds(now - p.since).count(),
+                  static_cast<unsigned long long>(count), world.time(),
+                  static_cast<unsigned long long>(world.frames()),
+                  static_cast<unsigned long long>(world.ticks()));
+    print(line);
+  };
   const timespec poll{0, 200'000'000};
   int signal = -1;
-  while (signal < 0) signal = sigtimedwait(&signals, nullptr, &poll);
+  while (signal < 0) {
+    signal = sigtimedwait(&signals, nullptr, &poll);
+    if (options.frame_rate > 0.0) watch(camera, world.frames(), "frames");
+    watch(tick, world.ticks(), "world updates");
+  }
   dds.Stop();
   world.Stop();
   char summary[160];

@@ -192,9 +192,18 @@ std::vector<Log> World::LogsAt(LogPlace place) const {
 }
 
 void World::Resettle(const Log& removed) {
+  // A re-dropped log falls from above onto the logs left on the ground, so the logs that rest on
+  // it (directly or further up its stack) must not count as ground: it would land on top of them,
+  // they would then lie on its old pose and land on top of it, and so on, the two climbing for
+  // ever (issue 7: the world tick hung here with the world's lock held, and the camera with it).
+  // And a log whose support goes never rises: a drop that would lift it leaves it where it lay.
+  // Each log that moves moves down, and there are at most max_drops drops in all: this ends.
+  constexpr double kMoved = 1e-6;  // m: a drop that moves a log less than this leaves it
+  const int max_drops = 4 * static_cast<int>(logs_.size() * logs_.size()) + 4;
+  int drops = 0;
   std::deque<Log> gone = {removed};
   const PileSpec spec;
-  while (!gone.empty()) {
+  while (!gone.empty() && drops < max_drops) {
     const Log below = gone.front();
     gone.pop_front();
     // Lowest first, so that a log drops onto logs that have already settled.
@@ -207,10 +216,12 @@ void World::Resettle(const Log& removed) {
     std::sort(upper.begin(), upper.end(),
               [this](int a, int b) { return logs_[a].p_W().z() < logs_[b].p_W().z(); });
     for (const int j : upper) {
+      if (drops++ >= max_drops) break;
       const Log before = logs_[j];
+      const std::vector<bool> stacked = StackOn(j);
       std::vector<Log> rest;
       for (int k = 0; k < static_cast<int>(logs_.size()); ++k) {
-        if (k != j && OnTheGround(k)) rest.push_back(logs_[k]);
+        if (k != j && OnTheGround(k) && !stacked[k]) rest.push_back(logs_[k]);
       }
       const Eigen::Vector3d axis = before.axis_W();
       const double yaw = std::atan2(axis.y(), axis.x());
@@ -224,11 +235,29 @@ void World::Resettle(const Log& removed) {
         X_WL.linear().col(0) = level;
         X_WL.translation() = Eigen::Vector3d(xy.x(), xy.y(), drop.z);
       }
+      if (X_WL.translation().z() > before.p_W().z() - kMoved) continue;  // would not fall
       logs_[j].X_WL.linear() = RotationKeepingRoll(X_WL.linear().col(0), before.X_WL.linear());
       logs_[j].X_WL.translation() = X_WL.translation();
       gone.push_back(before);
     }
   }
+}
+
+std::vector<bool> World::StackOn(int index) const {
+  std::vector<bool> stacked(logs_.size(), false);
+  std::vector<int> open = {index};
+  while (!open.empty()) {
+    const int lower = open.back();
+    open.pop_back();
+    for (int k = 0; k < static_cast<int>(logs_.size()); ++k) {
+      if (k == index || stacked[k] || !OnTheGround(k)) continue;
+      if (LiesOn(logs_[k], logs_[lower], rules_)) {
+        stacked[k] = true;
+        open.push_back(k);
+      }
+    }
+  }
+  return stacked;
 }
 
 GraspOutcome World::Judge(const GrappleState& grapple) const {

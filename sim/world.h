@@ -20,7 +20,8 @@
 ///    (or the jaws open): it stays where it lay.
 ///  - When a log leaves the pile (held), the logs that lay on it drop again onto what is left
 ///    (log_pile.h's DropLog at their plan position and yaw; level when it finds no rest), and so
-///    on for the logs that lay on those.
+///    on for the logs that lay on those. A log drops onto the logs that do not rest on it (never
+///    onto its own stack) and only ever down: a drop that would lift it leaves it where it lay.
 ///
 /// Not thread-safe: one owner calls Update() (world_server.h wraps it).
 
@@ -137,8 +138,11 @@ class World final {
   bool OnTheGround(int index) const {
     return places_[index] != LogPlace::kHeld && places_[index] != LogPlace::kContainer;
   }
-  /// Drops again the logs that lay on `removed` (its pose before it left the pile).
+  /// Drops again the logs that lay on `removed` (its pose before it left the pile), and those
+  /// that lay on them. A log drops onto the ground logs that do not rest on it, and only down.
   void Resettle(const Log& removed);
+  /// For each log: whether it rests on log `index`, directly or on a log that does (its stack).
+  std::vector<bool> StackOn(int index) const;
   GraspOutcome Judge(const GrappleState& grapple) const;
   WorldEvent Decide(double time, const GrappleState& grapple, const GraspOutcome& outcome);
   WorldEvent Release(double time);

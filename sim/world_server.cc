@@ -121,6 +121,7 @@ void WorldServer::TickLoop() {
       if (on_event_) {
         for (const WorldEvent& event : events) on_event_(event);
       }
+      ++ticks_;
       next = now + options_.tick;
     }
     std::this_thread::sleep_for(pause);
@@ -154,6 +155,7 @@ void WorldServer::CameraLoop() {
     scene.seed = MixSeed(scene_seed_, index);  // fresh sensor noise every frame
     out.frame = renderer.Render(scene, render_options);
     if (on_frame_) on_frame_(out);
+    ++frames_;
     ++index;
     // A frame that took longer than the period is not made up for: the next one comes half a
     // period later and shows the world as it is then (the renderer never takes every core).

@@ -83,6 +83,10 @@ class WorldServer final {
   double time() const { return core_->time(); }
   /// Thread-safe.
   void SetCommandedGrasp(const CommandedGrasp& grasp);
+  /// Frames handed to the frame sink so far, and world updates done so far (thread-safe): a
+  /// watchdog tells a stalled camera or world tick by these not moving.
+  std::uint64_t frames() const { return frames_.load(); }
+  std::uint64_t ticks() const { return ticks_.load(); }
 
  private:
   void TickLoop();
@@ -100,6 +104,8 @@ class WorldServer final {
   EventSink on_event_;
   FrameSink on_frame_;
   std::atomic<bool> running_{false};
+  std::atomic<std::uint64_t> frames_{0};
+  std::atomic<std::uint64_t> ticks_{0};
   std::thread tick_thread_;
   std::thread camera_thread_;
 };

@@ -3,7 +3,11 @@
 
 #include "sim/world.h"
 
+#include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <future>
 #include <numbers>
 #include <optional>
 #include <vector>
@@ -322,6 +326,45 @@ TEST(WorldObstacle, TheGrappleAxisStopsOnTheLogAndNeverJumps) {
   axis.SetObstacle(0.04);
   axis.Step(0.0, 1e-3);
   EXPECT_LE(axis.joint(), below + 1e-12);
+}
+
+TEST(World, TakingALogUnderAStackLetsTheStackDownAndNeverHangs) {
+  // Issue 7: `across` lies on `taken`, `on_top` lies on `across` only. Taking `taken` used to drop
+  // `across` from above onto `on_top` (up, not down), then `on_top` onto `across`, the two
+  // leapfrogging upwards for ever in World::Update with the world's lock held, so the world
+  // process stopped ticking and its camera stopped publishing.
+  const Log taken = LogAt(1, {1.2, 0.0, 0.02}, 0.5 * kPi, 0.0, 0.02, 0.6);
+  const Log across = LogAt(2, {1.2, 0.0, 0.06}, 0.0, 0.0, 0.02, 0.5);
+  const Log on_top = LogAt(3, {1.35, 0.0, 0.10}, 0.5 * kPi, 0.0, 0.02, 0.5);
+  Scene scene = testing::SceneWith({taken, across, on_top});
+  scene.container = ShippedContainer();
+  World world(Model(), scene);
+  // A hang is the failure: the grasp runs on a thread of its own under a generous deadline.
+  auto grasp = std::async(std::launch::async, [&world] {
+    WorldDriver crane(world);
+    crane.MoveTo({1.2, -0.2, 0.02}, 0.0);
+    crane.OpenTo(0.0);
+    return crane.events();
+  });
+  if (grasp.wait_for(std::chrono::seconds(30)) != std::future_status::ready) {
+    std::fprintf(stderr, "World::Update did not return in 30 s after taking the lowest log\n");
+    std::fflush(stderr);
+    std::_Exit(1);  // the thread spins on inside World: nothing to join
+  }
+  const std::vector<WorldEvent> events = grasp.get();
+  ASSERT_EQ(events.size(), 1U);
+  ASSERT_EQ(events[0].reason, GraspReason::kHeld) << events[0].detail;
+  ASSERT_EQ(events[0].log_id, 1);
+  // `across` drops onto the floor (what rested on it is no ground for it), `on_top` comes down
+  // onto it, and nothing rises.
+  const Log& across_now = world.logs()[1];
+  const Log& on_top_now = world.logs()[2];
+  EXPECT_NEAR(across_now.p_W().z(), 0.02, 1e-6);
+  EXPECT_NEAR((across_now.p_W() - across.p_W()).head<2>().norm(), 0.0, 1e-9);
+  EXPECT_LT(on_top_now.p_W().z(), on_top.p_W().z() - 0.01);
+  EXPECT_GT(CapsuleGap(across_now, on_top_now), -1e-6);
+  EXPECT_EQ(world.place(1), LogPlace::kPile);
+  EXPECT_EQ(world.place(2), LogPlace::kPile);
 }
 
 }  // namespace
