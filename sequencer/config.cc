@@ -55,7 +55,8 @@ MotionSettings ParseMotion(const ConfigNode& node) {
 
 DetectSettings ParseDetect(const ConfigNode& node) {
   node.ExpectOnlyKeys({"timeout_ms", "retries", "retry_delay_ms", "settle_ms", "max_candidates",
-                       "sanity_checks", "max_unusable_detections", "frame_after_park"});
+                       "sanity_checks", "max_unusable_detections", "frame_after_park",
+                       "max_tries_per_grasp", "same_grasp_radius_m", "same_grasp_yaw_deg"});
   DetectSettings d;
   d.timeout = Milliseconds(node, "timeout_ms", 1.0, 600000.0);
   d.retries = node.Integer("retries", 0, 100);
@@ -65,6 +66,13 @@ DetectSettings ParseDetect(const ConfigNode& node) {
   d.sanity_checks = Boolean(node, "sanity_checks");
   d.max_unusable_detections = node.Integer("max_unusable_detections", 1, 100);
   d.frame_after_park = Boolean(node, "frame_after_park");
+  // Optional (older configs lack them): the defaults of DetectSettings.
+  if (node.Has("max_tries_per_grasp"))
+    d.max_tries_per_grasp = node.Integer("max_tries_per_grasp", 1, 100);
+  if (node.Has("same_grasp_radius_m"))
+    d.same_grasp_radius = node.NumberIn("same_grasp_radius_m", 0.0, 1.0);
+  if (node.Has("same_grasp_yaw_deg"))
+    d.same_grasp_yaw = node.NumberIn("same_grasp_yaw_deg", 0.0, 90.0) * M_PI / 180.0;
   return d;
 }
 

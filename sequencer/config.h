@@ -50,6 +50,14 @@ struct DetectSettings {
   /// A reply on a frame taken before the crane reached park (it may show the boom, or a log
   /// already picked) is refused and retried like an ERROR.
   bool frame_after_park = true;
+  /// A candidate counts as the same grasp as an earlier attempt of the run when its detected
+  /// centre lies within `same_grasp_radius` (m, in W, so a log lying below a picked one is another
+  /// grasp) and its yaw within `same_grasp_yaw` (rad, modulo pi). A grasp tried this often is
+  /// skipped: the world does not change when a grasp fails, and the detector would offer the same
+  /// one for ever.
+  int max_tries_per_grasp = 2;
+  double same_grasp_radius = 0.03;
+  double same_grasp_yaw = 0.26;
 };
 
 /// Where G goes down to at the pick (section `grip`). Detection's p_WG lies on the log's visible

@@ -166,6 +166,18 @@ std::optional<Detection> Sequencer::DetectWithRetries(double parked_s, Detection
   return std::nullopt;
 }
 
+int Sequencer::TriesAt(const DetectedGrasp& candidate) const {
+  int tries = 0;
+  for (const DetectedGrasp& earlier : tried_) {
+    const double distance = (earlier.grasp.p_WG - candidate.grasp.p_WG).norm();
+    const double yaw =
+        std::abs(kinematics::GraspYawDifference(earlier.grasp.yaw, candidate.grasp.yaw));
+    if (distance <= config_.detect.same_grasp_radius && yaw <= config_.detect.same_grasp_yaw)
+      ++tries;
+  }
+  return tries;
+}
+
 Sequencer::Choice Sequencer::Choose(const Detection& detection, DetectionRecord& record) {
   double opening_now = 0.0;
   const JointVector q_now = MeasuredJoints(&opening_now);
@@ -175,6 +187,11 @@ Sequencer::Choice Sequencer::Choose(const Detection& detection, DetectionRecord&
     const DetectedGrasp& candidate = detection.candidates[i];
     if (config_.detect.sanity_checks && !candidate.passed) {
       record.skipped.push_back({i, "failed the sanity checks: " + candidate.rejection});
+      continue;
+    }
+    if (const int tries = TriesAt(candidate); tries >= config_.detect.max_tries_per_grasp) {
+      record.skipped.push_back(
+          {i, "the same grasp was tried " + std::to_string(tries) + " times in this run"});
       continue;
     }
     std::vector<kinematics::Waypoint> waypoints;
@@ -198,6 +215,7 @@ Sequencer::Choice Sequencer::Choose(const Detection& detection, DetectionRecord&
         if (park.ok()) {
           for (PlannedSegment& s : park.segments) motion.segments.push_back(std::move(s));
           record.chosen = i;
+          tried_.push_back(candidate);
           return Choice{i, std::move(motion)};
         }
         motion.failure = "way back to park: " + park.failure;
@@ -305,6 +323,7 @@ void Sequencer::MakeSafe(const std::string& segment, const MotionOutcome& outcom
 
 RunResult Sequencer::Run() {
   RunResult result;
+  tried_.clear();
   const auto end = [&](EndReason reason, std::string detail) {
     result.reason = reason;
     result.detail = std::move(detail);

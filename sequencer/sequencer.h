@@ -151,6 +151,8 @@ class Sequencer final {
   std::optional<Detection> DetectWithRetries(double parked_s, DetectionRecord& record,
                                              std::string& failure);
   Choice Choose(const Detection& detection, DetectionRecord& record);
+  /// How often this run has already tried the grasp `candidate` stands for (DetectSettings).
+  int TriesAt(const DetectedGrasp& candidate) const;
   /// Executes `motion`; on failure makes the crane safe, fills result.safe_stop and returns false.
   bool Execute(const PlannedMotion& motion, int attempt, const std::optional<DetectedGrasp>& grasp,
                RunResult& result, AttemptRecord* record);
@@ -165,6 +167,7 @@ class Sequencer final {
   MotionExecutor executor_;
   const std::string run_id_;
   SequencerObserver* observer_;
+  std::vector<DetectedGrasp> tried_;  ///< the candidates attempted in this run
   mutable std::mutex state_mutex_;
   std::string state_ = "idle";
 };

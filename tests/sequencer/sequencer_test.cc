@@ -279,6 +279,28 @@ TEST_F(SequencerRunTest, EndsAtTheAttemptLimit) {
   for (const AttemptRecord& a : result.attempts) EXPECT_TRUE(a.completed) << a.number;
 }
 
+TEST_F(SequencerRunTest, TriesTheSameGraspOnlyAsOftenAsConfigured) {
+  config_.detect.max_tries_per_grasp = 2;
+  // The empty world never changes, so the detector offers the same grasp for ever (up to a few
+  // mm and degrees of detection noise); a second candidate a log's width away stays usable once.
+  const DetectedGrasp same = Grasp({1.25, 0.10, 0.04}, 30 * kDeg);
+  const DetectedGrasp jittered = Grasp({1.26, 0.095, 0.04}, 208 * kDeg);  // yaw modulo 180 deg
+  const DetectedGrasp neighbour = Grasp({1.25, 0.18, 0.04}, 30 * kDeg);
+  ScriptedDetector detector({Found({same}), Found({jittered, neighbour}), Found({same, neighbour})},
+                            /*repeat=*/true);
+  Make(detector);
+  const RunResult result = RunToEnd();
+  // same, jittered (its second try), neighbour twice (the same grasp skipped each time), then
+  // nothing is left to try
+  ASSERT_EQ(result.attempts.size(), 4u) << result.detail;
+  EXPECT_EQ(result.attempts[0].candidate_index, 0);
+  EXPECT_EQ(result.attempts[1].candidate_index, 0);
+  EXPECT_EQ(result.attempts[2].candidate_index, 1);
+  EXPECT_EQ(result.attempts[3].candidate_index, 1);
+  EXPECT_EQ(result.reason, EndReason::kNoUsableCandidate) << result.detail;
+  EXPECT_THAT(result.detail, HasSubstr("tried"));
+}
+
 TEST_F(SequencerRunTest, EndsWhenNoCandidateIsUsable) {
   const DetectedGrasp out_of_reach = Grasp({2.60, 0.0, 0.04}, 0.0);
   ScriptedDetector detector({Found({out_of_reach})}, /*repeat=*/true);
