@@ -7,6 +7,7 @@
 //            N piles picked to the end, the paper's Table 3 and a report folder
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <csignal>
 #include <cstdint>
@@ -267,8 +268,19 @@ int RunWorld(const WorldServerOptions& options, int domain) {
   return 0;
 }
 
-/// `crane-sim run`: the experiment, its report folder and the summary line.
+std::atomic<bool> g_stop_experiment{false};
+
+extern "C" void StopExperiment(int /*signal*/) { g_stop_experiment = true; }
+
+/// `crane-sim run`: the experiment, its report folder and the summary line. SIGINT and SIGTERM
+/// stop it with its children (graspd, world, sequencer), which the runner ends by their PIDs.
 int RunExperimentCommand(ExperimentOptions options, const std::string& command) {
+  struct sigaction action {};
+  action.sa_handler = StopExperiment;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+  options.stop = &g_stop_experiment;
   const std::filesystem::path bin = std::filesystem::read_symlink("/proc/self/exe").parent_path();
   options.crane_sim = bin / "crane-sim";
   options.graspd = bin / "graspd";

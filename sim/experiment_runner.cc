@@ -233,6 +233,10 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
                          std::chrono::duration<double>(options.run_timeout_s));
     while (!(exit_code = sequencer.WaitFor(milliseconds(500)))) {
       follow();
+      if (options.stop != nullptr && options.stop->load()) {
+        throw std::runtime_error("stopped by a signal during run " + std::to_string(r + 1) +
+                                 "; every child process was stopped");
+      }
       if (!graspd.Running())
         throw std::runtime_error("graspd died during run " + std::to_string(r + 1) + "; see " +
                                  graspd.log().string());

@@ -7,6 +7,7 @@
 /// (the PLC, the hydraulic crane, the pile and the ceiling camera) and a `crane-sequencer` that
 /// picks until graspd finds no grasp. The world's event lines are the ground truth of each attempt.
 
+#include <atomic>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -38,6 +39,8 @@ struct ExperimentOptions {
   std::filesystem::path graspd_config = "deploy/config/graspd.yaml";
   std::filesystem::path model_dir = "model/weights/default";
   std::string cyclonedds_uri;  ///< passed to every child; must be set (loopback profile)
+  /// Set by a signal handler: the experiment stops its children and throws. May be null.
+  const std::atomic<bool>* stop = nullptr;
 };
 
 /// Runs the experiment and returns its records, calling `progress` with one line per event
