@@ -29,28 +29,40 @@ inline std::filesystem::path RepoFile(const std::string& relative) {
   return SourceDir() / relative;
 }
 
-/// A file in a fresh scratch directory that is removed with the object.
-class ScratchFile {
+/// A fresh directory, removed with the object.
+class TempDir {
  public:
-  ScratchFile(const std::string& name, const std::string& contents) {
+  TempDir() {
     std::string pattern =
         (std::filesystem::temp_directory_path() / "cranepick-test-XXXXXX").string();
     if (mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
-    dir_ = pattern;
-    path_ = dir_ / name;
+    path_ = pattern;
+  }
+  ~TempDir() {
+    std::error_code ignored;
+    std::filesystem::remove_all(path_, ignored);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+
+  const std::filesystem::path& path() const { return path_; }
+  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+/// A file in a fresh scratch directory that is removed with the object.
+class ScratchFile {
+ public:
+  ScratchFile(const std::string& name, const std::string& contents) : path_(dir_ / name) {
     std::ofstream(path_) << contents;
   }
-  ~ScratchFile() {
-    std::error_code ignored;
-    std::filesystem::remove_all(dir_, ignored);
-  }
-  ScratchFile(const ScratchFile&) = delete;
-  ScratchFile& operator=(const ScratchFile&) = delete;
 
   const std::filesystem::path& path() const { return path_; }
 
  private:
-  std::filesystem::path dir_;
+  TempDir dir_;
   std::filesystem::path path_;
 };
 

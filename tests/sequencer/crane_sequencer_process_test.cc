@@ -25,30 +25,11 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 using namespace testing;  // NOLINT(google-build-using-namespace)
+using cranepick::testing::TempDir;
 
 // DDS domains of these tests (every DDS test has its own, tests/ greps for the others).
 constexpr std::uint32_t kDomainPick = 170;
 constexpr std::uint32_t kDomainSigterm = 171;
-
-/// A fresh directory, removed with the object.
-class TempDir {
- public:
-  TempDir() {
-    std::string pattern = (fs::temp_directory_path() / "cranepick-sequencer-XXXXXX").string();
-    if (mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
-    path_ = pattern;
-  }
-  ~TempDir() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  fs::path operator/(const std::string& name) const { return path_ / name; }
-
- private:
-  fs::path path_;
-};
 
 /// The shipped sequencer.yaml with a link deadline fit for a loaded test machine.
 std::string TestSequencerYaml() {

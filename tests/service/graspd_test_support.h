@@ -18,27 +18,7 @@ namespace cranepick::service::testing {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
-/// A fresh directory, removed with the object.
-class TempDir {
- public:
-  TempDir() {
-    std::string pattern = (fs::temp_directory_path() / "cranepick-service-XXXXXX").string();
-    if (mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
-    path_ = pattern;
-  }
-  ~TempDir() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-
-  const fs::path& path() const { return path_; }
-  fs::path operator/(const std::string& name) const { return path_ / name; }
-
- private:
-  fs::path path_;
-};
+using cranepick::testing::TempDir;
 
 struct ProcessResult {
   int exit_code = -1;  ///< -1 when it did not exit normally

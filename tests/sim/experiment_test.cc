@@ -89,8 +89,8 @@ TEST(ExperimentTest, SummaryLineHasTheIssueFormat) {
 }
 
 TEST(ExperimentTest, ReportHoldsTheTableTheCommandAndTheChart) {
-  const testing::ScratchFile scratch("placeholder", "");
-  const std::filesystem::path folder = scratch.path().parent_path();
+  const testing::TempDir scratch;
+  const std::filesystem::path& folder = scratch.path();
   const std::vector<RunRecord> runs = TwoRuns();
   WriteReport(folder, "crane-sim run --runs 2 --seed 11", runs);
   const std::string md = testing::ReadFile(folder / "report.md");
@@ -155,8 +155,8 @@ TEST(ExperimentTest, AttemptsPairGraspsWithTheirReleases) {
 }
 
 TEST(ExperimentTest, ReportIntoAMissingFolderNamesTheFile) {
-  const testing::ScratchFile scratch("placeholder", "");
-  const std::filesystem::path folder = scratch.path().parent_path() / "not-there";
+  const testing::TempDir scratch;
+  const std::filesystem::path folder = scratch / "not-there";
   try {
     WriteReport(folder, "x", TwoRuns());
     FAIL() << "expected an error";
