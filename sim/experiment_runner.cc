@@ -47,23 +47,47 @@ class LogFollower {
   std::streamoff offset_ = 0;
 };
 
-/// The end of the run as the sequencer's --report JSON gives it.
-RunEnd ReadEnd(const std::filesystem::path& report, std::optional<int> exit_code) {
-  RunEnd end;
-  std::ifstream in(report);
+/// The sequencer's --report JSON, read once per run: the parsed document, or the reason there is
+/// none (no file: the sequencer ended without writing it; or it does not parse).
+struct SequencerReport {
+  std::optional<nlohmann::json> json;
+  std::string problem;
+};
+
+SequencerReport ReadSequencerReport(const std::filesystem::path& path) {
+  SequencerReport report;
+  std::ifstream in(path);
   if (!in) {
-    end.reason =
-        exit_code ? "sequencer exited with code " + std::to_string(*exit_code) + " without a report"
-                  : "timeout";
+    report.problem = "no report";
+    return report;
+  }
+  try {
+    report.json = nlohmann::json::parse(in);
+  } catch (const std::exception& e) {
+    report.problem = path.string() + ": unreadable sequencer report (" + e.what() + ")";
+  }
+  return report;
+}
+
+/// The end of the run as the sequencer's report gives it.
+RunEnd ReadEnd(const SequencerReport& report, std::optional<int> exit_code) {
+  RunEnd end;
+  if (!report.json) {
+    if (report.problem != "no report") {
+      end.reason = report.problem;
+    } else {
+      end.reason = exit_code ? "sequencer exited with code " + std::to_string(*exit_code) +
+                                   " without a report"
+                             : "timeout";
+    }
     return end;
   }
   try {
-    const nlohmann::json j = nlohmann::json::parse(in);
-    end.reason = j.at("end").get<std::string>();
-    const std::string detail = j.value("detail", "");
+    end.reason = report.json->at("end").get<std::string>();
+    const std::string detail = report.json->value("detail", "");
     if (!detail.empty() && end.reason != "no_grasp") end.reason += ": " + detail;
   } catch (const std::exception& e) {
-    end.reason = report.string() + ": unreadable sequencer report (" + e.what() + ")";
+    end.reason = std::string("sequencer report without its end: ") + e.what();
   }
   return end;
 }
@@ -81,18 +105,11 @@ int RecordedRequests(const std::filesystem::path& records) {
 /// Gives each attempt the overlay of the detection it came from: the sequencer's report says
 /// which detection each attempt used and how many requests each detection took; graspd numbered
 /// its records in the order it answered, from `first_record` on in this run.
-void AttachOverlays(std::vector<AttemptRecord>& attempts,
-                    const std::filesystem::path& sequencer_report,
+void AttachOverlays(std::vector<AttemptRecord>& attempts, const SequencerReport& sequencer,
                     const std::filesystem::path& records, int first_record,
                     const std::filesystem::path& out, const std::filesystem::path& run_dir) {
-  std::ifstream in(sequencer_report);
-  if (!in) return;
-  nlohmann::json report;
-  try {
-    report = nlohmann::json::parse(in);
-  } catch (const std::exception&) {
-    return;
-  }
+  if (!sequencer.json) return;
+  const nlohmann::json& report = *sequencer.json;
   std::vector<int> last_request;  // per detection: the record number of the request it used
   int request = first_record;
   for (const auto& detection : report.value("detections", nlohmann::json::array())) {
@@ -254,8 +271,9 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
 
     run.attempts = AttemptsFromEvents(events);
     for (AttemptRecord& a : run.attempts) a.run = r;
-    AttachOverlays(run.attempts, dir / "sequencer.json", records, first_record, options.out, dir);
-    run.end = ReadEnd(dir / "sequencer.json", exit_code);
+    const SequencerReport report = ReadSequencerReport(dir / "sequencer.json");
+    AttachOverlays(run.attempts, report, records, first_record, options.out, dir);
+    run.end = ReadEnd(report, exit_code);
     run.end.logs_left = events.empty() ? run.logs : events.back().logs_left;
     const TableRow row = Tally(run);
     const double wall_s =
