@@ -28,6 +28,7 @@
 #include <unistd.h>
 
 #include "common/config.h"
+#include "common/signals.h"
 #include "kinematics/crane_model.h"
 #include "plc/client.h"
 #include "sequencer/config.h"
@@ -102,11 +103,7 @@ std::string DefaultRunId() {
 int main(int argc, char** argv) {
   // Signals are read by sigtimedwait on the main thread: block them before our threads start
   // (Cyclone's and the PLC client's included), so that they inherit the mask.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  const sigset_t signals = cranepick::BlockTerminationSignals();
 
   CLI::App app{"crane-sequencer: pick logs until detection finds no grasp"};
   std::string config_file;

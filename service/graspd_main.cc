@@ -16,6 +16,7 @@
 #include <CLI/CLI.hpp>
 #include <signal.h>
 
+#include "common/signals.h"
 #include "service/graspd.h"
 #include "service/graspd_config.h"
 #include "service/systemd.h"
@@ -60,11 +61,7 @@ int Serve(const cranepick::service::GraspdConfig& config, const sigset_t& signal
 int main(int argc, char** argv) {
   // Signals are read by sigtimedwait on the main thread: block them before any thread starts
   // (Cyclone's included), so that every thread inherits the mask.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  const sigset_t signals = cranepick::BlockTerminationSignals();
 
   CLI::App app{"graspd: grasp detection over DDS"};
   std::string config_file;

@@ -25,6 +25,7 @@
 #include <unistd.h>
 
 #include "common/config.h"
+#include "common/signals.h"
 #include "kinematics/waypoints.h"
 #include "sim/camera.h"
 #include "sim/dataset_writer.h"
@@ -184,11 +185,7 @@ int RunRender(const WorldOptions& world, const std::string& out, std::uint64_t s
 int RunWorld(const WorldServerOptions& options, int domain) {
   // The signals are taken by this thread alone (sigtimedwait below): block them before any
   // thread (PLC, Modbus, DDS, camera) starts, so that every thread inherits the mask.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  const sigset_t signals = cranepick::BlockTerminationSignals();
 
   WorldServer world(options);
   WorldDds dds(domain, world.camera());
