@@ -1,8 +1,8 @@
 # The shipped default model (model/weights/default): sized for the 2-core CPU of this project.
 # Trained in three stages (docs/model.md): configs/default-stage1.yaml from scratch; stage 2
 # (configs/default-stage2.yaml, --init-from stage 1) end to end with a dilated instance head; stage 3,
-# this config (--init-from stage 2): the instance head alone on the frozen trunk, which is ~3x cheaper
-# per step, so the head gets the iterations a 2-core machine cannot give the whole network.
+# this config (--init-from stage 2): the instance head alone on the frozen trunk, so that the
+# trunk's grasp and segmentation outputs stay as stage 2 left them while the head learns.
 # Every key not given here takes its value from cranepick_model/config.py DEFAULTS; see docs/model.md.
 name: default
 seed: 1
