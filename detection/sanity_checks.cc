@@ -21,6 +21,10 @@ constexpr double kDiameterChordSpacingPx = 2.0;
 constexpr double kTopHeightQuantile = 0.9;
 /// Its top depth (for the axis depth): this quantile of the mask's depths.
 constexpr double kTopDepthQuantile = 0.1;
+/// The grasp's depth and the log's top there come from the mask within this of the grasp centre
+/// (m, about the jaw plates' reach along the log), when at least kMinLocalPoints lie there.
+constexpr double kLocalRadiusM = 0.05;
+constexpr int kMinLocalPoints = 20;
 
 bool OnMask(const cv::Mat& mask, cv::Point2d p) {
   const auto col = static_cast<int>(std::lround(p.x));
@@ -124,6 +128,34 @@ LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Poi
   return result;
 }
 
+CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double ring_px,
+                             double limit_height_W_m, double tolerance_m) {
+  CoveredRing result;
+  const int r = std::max(1, static_cast<int>(std::lround(ring_px)));
+  const cv::Rect image(0, 0, mask.cols, mask.rows);
+  const cv::Rect on = cv::boundingRect(mask != 0);
+  if (on.area() == 0) return result;
+  const cv::Rect window = cv::Rect(on.x - r, on.y - r, on.width + 2 * r, on.height + 2 * r) & image;
+  const cv::Mat in = mask(window) != 0;
+  cv::Mat grown;
+  cv::dilate(in, grown,
+             cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1)));
+  for (int row = 0; row < window.height; ++row) {
+    const auto* g = grown.ptr<unsigned char>(row);
+    const auto* m = in.ptr<unsigned char>(row);
+    const auto* z = frame.depth.ptr<float>(window.y + row) + window.x;
+    for (int col = 0; col < window.width; ++col) {
+      if (g[col] == 0 || m[col] != 0 || !ValidDepth(z[col])) continue;
+      ++result.valid_px;
+      const Eigen::Vector3d p_W =
+          frame.X_WC *
+          BackProject(frame.intrinsics, {double(window.x + col), double(window.y + row)}, z[col]);
+      if (p_W.z() > limit_height_W_m + tolerance_m) ++result.higher_px;
+    }
+  }
+  return result;
+}
+
 GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const cv::Mat& mask,
                            const PipelineSettings& settings, bool enforce) {
   GraspAnalysis a;
@@ -133,6 +165,7 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
   // The mask's valid points: depths, heights in W, their mean in W.
   std::vector<double> depths;
   std::vector<double> heights;
+  std::vector<cv::Point> pixels;
   Eigen::Vector3d sum_W = Eigen::Vector3d::Zero();
   for (int row = 0; row < mask.rows; ++row) {
     const auto* m = mask.ptr<unsigned char>(row);
@@ -143,6 +176,7 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
           frame.X_WC * BackProject(frame.intrinsics, {double(col), double(row)}, z[col]);
       depths.push_back(z[col]);
       heights.push_back(p_W.z());
+      pixels.emplace_back(col, row);
       sum_W += p_W;
     }
   }
@@ -158,12 +192,31 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
     return a;
   }
 
-  const double depth_G = Median(depths);
+  // The log near the grasp: its mask points within kLocalRadiusM of the grasp centre (a log
+  // lying askew on another rises along its length; the whole mask's median would put G above or
+  // below the log where the jaws close), all of them when too few lie there.
+  const double whole_median = Median(depths);
+  const double local_px =
+      kLocalRadiusM / MetresPerPixel(frame.intrinsics, {1.0, 0.0}, whole_median);
+  std::vector<double> local_depths;
+  std::vector<double> local_heights;
+  for (std::size_t i = 0; i < depths.size(); ++i) {
+    if (std::hypot(pixels[i].x - centre.x, pixels[i].y - centre.y) <= local_px) {
+      local_depths.push_back(depths[i]);
+      local_heights.push_back(heights[i]);
+    }
+  }
+  if (static_cast<int>(local_depths.size()) < kMinLocalPoints) {
+    local_depths = depths;
+    local_heights = heights;
+  }
+  const double depth_G = Median(local_depths);
   a.p_WG = frame.X_WC * BackProject(frame.intrinsics, centre, depth_G);
   a.yaw_W = ImageDirectionYawInW(frame.intrinsics, frame.X_WC, centre, u, a.p_WG);
   a.p_W_centroid = sum_W / static_cast<double>(depths.size());
-  const double top_depth = Quantile(depths, kTopDepthQuantile);
-  const double top_height = Quantile(heights, kTopHeightQuantile);
+  const double top_depth = Quantile(local_depths, kTopDepthQuantile);
+  const double top_height = Quantile(local_heights, kTopHeightQuantile);
+  const double whole_top_height = Quantile(heights, kTopHeightQuantile);
 
   // Diameter across the log axis; the silhouette's edges lie at the axis depth, a radius below
   // the top: d = c·(z_top + d/2) with c the width in metres per metre of depth.
@@ -215,6 +268,19 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
       }
     }
     a.checks.landing_zones_free = free;
+
+    // Check 5: nothing higher than the log right around it.
+    std::string covered;
+    if (settings.covered_ring_m > 0.0) {
+      const CoveredRing ring = CheckCoveredRing(frame, mask, settings.covered_ring_m / m_per_px,
+                                                top_height, settings.covered_tolerance_m);
+      a.checks.covered_fraction = ring.Fraction();
+      if (ring.Fraction() > settings.max_covered_fraction) {
+        covered = "something higher lies against the log (" + std::to_string(ring.higher_px) +
+                  " of " + std::to_string(ring.valid_px) +
+                  " points around it above its top): likely pinned";
+      }
+    }
     if (enforce && a.rejection.empty()) {
       if (!a.checks.single_piece) {
         a.rejection = "mask in " + std::to_string(pieces) + " pieces: log occluded";
@@ -223,6 +289,8 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
                       Metres(settings.grapple_max_opening_m);
       } else if (!free) {
         a.rejection = blocked;
+      } else if (!covered.empty()) {
+        a.rejection = covered;
       }
     }
   } else {

@@ -15,8 +15,14 @@
 ///    `height_tolerance_m` above the log's top (heights in W; or above a limit
 ///    `landing_limit_below_top_diameters` diameters lower), apart from
 ///    `max_blocked_fraction` of noise, and lie inside the image.
+/// 5. Nothing lies on the log (`covered_ring_m` > 0): of the valid points in a ring that wide
+///    around the mask, at most `max_covered_fraction` lie more than `covered_tolerance_m` above the
+///    log's top. A log lying across this one, or over its end, rises above it right at the mask's
+///    edge; its weight would lever this one out of the jaws on the lift (the world's `pinned`).
+///    The highest log of a pile always passes, so the pile is taken from the top down.
 ///
-/// 3-D: the grasp-centre depth is the median of the valid depth under the mask, back-projected
+/// 3-D: the grasp-centre depth is the median of the valid depth under the mask near the grasp
+/// centre (within 0.05 m; the whole mask when fewer than 20 points lie there), back-projected
 /// through the grasp centre pixel and moved to W with X_WC; the yaw is the closing direction cut
 /// with the horizontal plane of W through that point; the diameter is the mask's median width
 /// across its principal axis near the centre, in metres at the axis depth; the centroid in W is
@@ -69,6 +75,18 @@ struct LandingZone {
 LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Point2d dir,
                              double length_px, double width_px, double limit_height_W_m,
                              double tolerance_m);
+
+/// Check 5's figures: the ring `ring_px` wide around the mask.
+struct CoveredRing {
+  int valid_px = 0;   ///< ring pixels with valid depth
+  int higher_px = 0;  ///< of those, higher in W than `limit_height_W_m + tolerance_m`
+  double Fraction() const { return valid_px > 0 ? double(higher_px) / valid_px : 0.0; }
+};
+
+/// Which points of the ring around `mask` (its dilation by `ring_px`, the mask itself left out)
+/// lie higher in W than `limit_height_W_m + tolerance_m`.
+CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double ring_px,
+                             double limit_height_W_m, double tolerance_m);
 
 /// Everything the checks and the 3-D step find for one candidate.
 struct GraspAnalysis {

@@ -66,7 +66,13 @@ struct PipelineSettings {
   double grapple_max_opening_m = 0.30;  ///< an opening beyond this fails the candidate
   double max_centroid_offset_m = 0.0;  ///< > 0: a larger grasp-to-centroid distance fails (check 3)
   double min_piece_fraction = 0.05;    ///< check 1 ignores pieces below this share of the largest
-  int threads = 0;                     ///< OpenCV threads; 0 leaves OpenCV's setting alone
+  /// Check 5 (nothing lies on the log): the ring this wide around the mask (m at the log's axis
+  /// depth; 0 = off) may hold no more than `max_covered_fraction` of its valid points higher than
+  /// the log's top + `covered_tolerance_m`: a higher object against the log likely lies on it.
+  double covered_ring_m = 0.0;
+  double covered_tolerance_m = 0.02;
+  double max_covered_fraction = 0.02;
+  int threads = 0;  ///< OpenCV threads; 0 leaves OpenCV's setting alone
 };
 
 /// The sanity checks of one candidate (paper §5, supplement).
@@ -77,6 +83,9 @@ struct SanityChecks {
   double opening_m = 0.0;           ///< the same in metres
   cv::Point2d centroid_px;          ///< check 3: mask centroid, camera pixels
   double centroid_offset_px = 0.0;  ///< its distance from the grasp centre, px
+  /// Check 5: share of the valid points in the ring around the mask that lie higher than the
+  /// log's top (a log lying on it, or leaning against it).
+  double covered_fraction = 0.0;
 };
 
 /// One grasp candidate.

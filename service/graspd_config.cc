@@ -75,7 +75,8 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   const ConfigNode checks = root.Child("checks");
   checks.ExpectOnlyKeys({"safety_margin_m", "landing_zone_depth_m", "landing_zone_width_m",
                          "height_tolerance_m", "max_blocked_fraction", "grapple_max_opening_m",
-                         "max_centroid_offset_m"});
+                         "max_centroid_offset_m", "landing_limit_below_top_diameters",
+                         "covered_ring_m", "covered_tolerance_m", "max_covered_fraction"});
   detection::PipelineSettings& p = config.pipeline;
   p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
   p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
@@ -84,6 +85,18 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   p.max_blocked_fraction = checks.NumberIn("max_blocked_fraction", 0.0, 1.0);
   p.grapple_max_opening_m = checks.Positive("grapple_max_opening_m");
   p.max_centroid_offset_m = checks.NumberIn("max_centroid_offset_m", 0.0, 10.0);
+  // Optional keys (older configs keep the defaults of detection::PipelineSettings).
+  if (checks.Has("landing_limit_below_top_diameters")) {
+    p.landing_limit_below_top_diameters =
+        checks.NumberIn("landing_limit_below_top_diameters", 0.0, 2.0);
+  }
+  if (checks.Has("covered_ring_m")) p.covered_ring_m = checks.NumberIn("covered_ring_m", 0.0, 0.5);
+  if (checks.Has("covered_tolerance_m")) {
+    p.covered_tolerance_m = checks.NumberIn("covered_tolerance_m", 0.0, 0.5);
+  }
+  if (checks.Has("max_covered_fraction")) {
+    p.max_covered_fraction = checks.NumberIn("max_covered_fraction", 0.0, 1.0);
+  }
 
   const ConfigNode watchdog = root.Child("watchdog");
   watchdog.ExpectOnlyKeys({"stuck_after_s"});

@@ -198,6 +198,77 @@ TEST(SanityChecks, LandingZoneBlockedOnlyByWhatRisesAboveTheLog) {
   EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, {}, true).passed);
 }
 
+TEST(SanityChecks, ALogLyingOverTheEndFailsCheckFive) {
+  // A log over the end of this one (columns 200..440): it covers columns 420..450 of this log's
+  // rows and beyond, its top 14 cm up where this log's top is 8 cm; this log's mask stops at 420.
+  const double r = 0.04;
+  LogScene s = MakeLogScene(r, 239.5, 200, 440);
+  s.mask(cv::Rect(420, 0, s.mask.cols - 420, s.mask.rows)).setTo(0);
+  const GraspRect grasp = AcrossTheLog(300.0, 239.5);
+  PipelineSettings settings;
+  settings.covered_ring_m = 0.02;
+  ASSERT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, settings, true).passed);  // nothing on it yet
+
+  s.frame.depth(cv::Rect(420, 200, 30, 80)).setTo(kCameraHeightM - 0.14);
+  const GraspAnalysis covered = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
+  EXPECT_FALSE(covered.passed);
+  EXPECT_GT(covered.checks.covered_fraction, settings.max_covered_fraction);
+  EXPECT_NE(covered.rejection.find("pinned"), std::string::npos) << covered.rejection;
+  // Off (the default), the same scene passes; the figure is not computed.
+  const GraspAnalysis off = AnalyseGrasp(s.frame, grasp, s.mask, {}, true);
+  EXPECT_TRUE(off.passed) << off.rejection;
+  // Not enforced: reported, but the candidate passes.
+  const GraspAnalysis report_only = AnalyseGrasp(s.frame, grasp, s.mask, settings, false);
+  EXPECT_TRUE(report_only.passed);
+  EXPECT_GT(report_only.checks.covered_fraction, settings.max_covered_fraction);
+
+  // A lower log against it (top 6 cm) does not count.
+  s.frame.depth(cv::Rect(420, 200, 30, 80)).setTo(kCameraHeightM - 0.06);
+  EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, settings, true).passed);
+}
+
+TEST(SanityChecks, GraspDepthComesFromTheLogNearTheGrasp) {
+  // The same log, lying askew: its surface rises 8 cm from column 200 to column 440 (one end on
+  // another log). A grasp near the low end must get the height there, not the mask's median one.
+  const double r = 0.04;
+  const LogScene flat = MakeLogScene(r, 239.5, 200, 440);
+  const GraspRect grasp = AcrossTheLog(220.0, 239.5);
+  const GraspAnalysis level = AnalyseGrasp(flat.frame, grasp, flat.mask, {}, true);
+  ASSERT_TRUE(std::isfinite(level.p_WG.z()));
+  LogScene askew = MakeLogScene(r, 239.5, 200, 440);
+  const auto rise = [](double col) { return 0.08 * (col - 200.0) / 240.0; };
+  for (int row = 0; row < askew.frame.depth.rows; ++row) {
+    for (int col = 200; col <= 440; ++col) {
+      if (askew.mask.at<unsigned char>(row, col) != 0) {
+        askew.frame.depth.at<float>(row, col) -= static_cast<float>(rise(col));
+      }
+    }
+  }
+  const GraspAnalysis a = AnalyseGrasp(askew.frame, grasp, askew.mask, {}, false);
+  // Within 1 cm of the surface at the grasp; the whole mask's median lies 3.3 cm higher.
+  EXPECT_NEAR(a.p_WG.z(), level.p_WG.z() + rise(220.0), 0.01);
+  EXPECT_LT(a.p_WG.z(), level.p_WG.z() + rise(320.0) - 0.02);
+}
+
+TEST(SanityChecks, CoveredRingCountsOnlyTheRingAroundTheMask) {
+  const double r = 0.04;
+  LogScene s = MakeLogScene(r, 239.5, 200, 440);
+  // Points high above the log but far from it (60 px) are outside a 10 px ring.
+  s.frame.depth(cv::Rect(100, 100, 20, 20)).setTo(kCameraHeightM - 0.5);
+  const double top = 2.0 * r;
+  const CoveredRing far = CheckCoveredRing(s.frame, s.mask, 10.0, top, 0.02);
+  EXPECT_GT(far.valid_px, 0);
+  EXPECT_EQ(far.higher_px, 0);
+  // The same just beside the mask's long edge are in it.
+  const cv::Rect on = cv::boundingRect(s.mask);
+  s.frame.depth(cv::Rect(300, on.y - 5, 20, 4)).setTo(kCameraHeightM - 0.5);
+  const CoveredRing near = CheckCoveredRing(s.frame, s.mask, 10.0, top, 0.02);
+  EXPECT_EQ(near.higher_px, 80);
+  EXPECT_NEAR(near.Fraction(), 80.0 / near.valid_px, 1e-12);
+  EXPECT_EQ(
+      CheckCoveredRing(s.frame, cv::Mat::zeros(s.mask.size(), CV_8U), 10.0, top, 0.02).valid_px, 0);
+}
+
 TEST(SanityChecks, LandingZoneOutsideTheImageIsNotFree) {
   // The log's axis 12 px from the bottom edge: the lower jaw would land off the image.
   const LogScene s = MakeLogScene(0.04, 467.0, 200, 440);
