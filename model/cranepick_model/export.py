@@ -31,9 +31,10 @@ from .network import SEG_STRIDE, build_network
 
 OPSET = 11
 PARITY_TOLERANCE = 1e-4
-# With --allow-relative-parity an export may differ by up to 1e-4 x this (0.1; mask logits are O(10)): the
-# instance head of a trained model amplifies float rounding where a channel is nearly constant over the map
-# (AdaIN divides by sqrt(var + 1e-5)); see docs/model.md "Known gaps".
+# With --allow-relative-parity an export may differ by up to 1e-4 x this (0.1; mask logits are O(10)). The
+# default model needed it until AdaIN's spatial means were split into two single-axis ReduceMeans (OpenCV
+# sums a ReduceMean over axes (2, 3) sequentially in float32; see segmentation.spatial_mean and
+# docs/model.md "Known gaps"); it remains for a head whose AdaIN divides by very small standard deviations.
 RELATIVE_SCALE_CAP = 1000.0
 
 

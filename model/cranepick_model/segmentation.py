@@ -69,12 +69,23 @@ class SemanticHead(nn.Module):
         return self.classifier(x)
 
 
+def spatial_mean(x: torch.Tensor) -> torch.Tensor:
+    """Mean over (H, W), keepdim, as a mean over W followed by a mean over H: the same value (every row
+    has W elements), but it exports as two ReduceMean nodes. OpenCV 4.6 DNN evaluates ReduceMean over
+    axes (2, 3) as one sequential float32 sum over all H x W cells (6,912 at 72 x 96), whose rounding
+    error (relative 1e-5 here, PyTorch's pairwise sum 1e-7) AdaIN's division by small standard deviations
+    turned into 1e-4..4e-4 in the trained head's mask logits; sums over 96 and then 72 are about 40x
+    more accurate."""
+    return x.mean(dim=3, keepdim=True).mean(dim=2, keepdim=True)
+
+
 class AdaIN(nn.Module):
     """Adaptive instance normalisation: x normalised per sample and channel over space, then scaled
     and shifted by (gamma, beta) = ``fc(descriptor)`` (1x1 convs on (P, Cs, 1, 1)).
 
     Written out as mean and variance (ReduceMean, Sqrt, Div) rather than InstanceNormalization so
-    that it exports to the operations OpenCV 4.6 DNN imports."""
+    that it exports to the operations OpenCV 4.6 DNN imports. Each spatial mean is taken over the
+    width first and then over the height (two ReduceMean nodes, see :func:`spatial_mean`)."""
 
     def __init__(self, channels: int, descriptor_in: int, descriptor_channels: int, eps: float = 1e-5):
         super().__init__()
@@ -92,9 +103,9 @@ class AdaIN(nn.Module):
         d = torch.relu(self.fc2(d))
         params = self.affine(d)
         gamma, beta = params[:, : self.channels], params[:, self.channels:]
-        mean = x.mean(dim=(2, 3), keepdim=True)
+        mean = spatial_mean(x)
         centred = x - mean
-        var = (centred * centred).mean(dim=(2, 3), keepdim=True)
+        var = spatial_mean(centred * centred)
         return centred / torch.sqrt(var + self.eps) * gamma + beta
 
 

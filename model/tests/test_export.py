@@ -16,6 +16,7 @@ from onnx import helper, numpy_helper
 from conftest import MODEL_DIR
 from cranepick_model import coordconv, export, manifest as manifest_mod, runtime
 from cranepick_model.evaluate import evaluate_items
+from cranepick_model.segmentation import AdaIN, spatial_mean
 
 
 @pytest.fixture(scope="module")
@@ -122,6 +123,37 @@ def test_identity_nodes_become_initializer_copies():
                             [helper.make_tensor_value_info("y", onnx.TensorProto.FLOAT, [1, 2, 2])])
     with pytest.raises(ValueError, match="Unsqueeze"):
         export.make_opencv_safe(helper.make_model(bad, opset_imports=[helper.make_opsetid("", 11)]))
+
+
+class _AdaINGraph(torch.nn.Module):
+    def __init__(self, adain):
+        super().__init__()
+        self.adain = adain
+
+    def forward(self, x, descriptor):
+        return self.adain(x, descriptor)
+
+
+def test_adain_parity_where_a_channel_mean_dwarfs_its_std():
+    """OpenCV 4.6 sums a ReduceMean over axes (2, 3) sequentially in float32 (relative error ~1e-5 over
+    a 72 x 96 map); with means of 100 and stds of 1 that gave 1.7e-4 after AdaIN. Its spatial means are
+    exported as single-axis ReduceMeans, which keep it within 1e-4 (3e-5 measured)."""
+    torch.manual_seed(0)
+    graph = _AdaINGraph(AdaIN(8, 8, 8)).eval()
+    g = torch.Generator().manual_seed(1)
+    x = 100 + torch.randn(1, 8, 72, 96, generator=g)
+    d = torch.randn(1, 8, 1, 1, generator=g)
+    model = onnx.load_from_string(export._export(graph, (x, d), ["x", "descriptor"], ["y"]))
+    means = [n for n in model.graph.node if n.op_type == "ReduceMean"]
+    assert len(means) == 4 and all(len(helper.get_attribute_value(a)) == 1 for n in means
+                                   for a in n.attribute if a.name == "axes")
+    net = cv2.dnn.readNetFromONNX(np.frombuffer(model.SerializeToString(), np.uint8))
+    net.setInput(x.numpy(), "x")
+    net.setInput(d.numpy(), "descriptor")
+    with torch.no_grad():
+        want = graph(x, d).numpy()
+    assert np.abs(net.forward("y") - want).max() <= 1e-4
+    assert torch.allclose(spatial_mean(x), x.mean(dim=(2, 3), keepdim=True), rtol=1e-6, atol=0)
 
 
 def _write_frame(tmp_path, scene):
