@@ -14,4 +14,12 @@ if(TARGET cranepick_graspd)
   target_compile_definitions(detect-bench PRIVATE
     CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CRANEPICK_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
   add_dependencies(detect-bench graspd crane-sim)
+
+  # The detector and the sequencer's choice graded by the world's grasp rules, in one process
+  # (no DDS traffic, no PLC, no crane motion).
+  add_executable(grade-bench grade_bench.cc)
+  cranepick_target(grade-bench)
+  target_link_libraries(grade-bench PRIVATE
+    cranepick_graspd cranepick_sequencer_dds cranepick_sim_dds cranepick_sim cranepick_detection
+    CLI11::CLI11)
 endif()

@@ -273,7 +273,7 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
     std::string covered;
     if (settings.covered_ring_m > 0.0) {
       const CoveredRing ring = CheckCoveredRing(frame, mask, settings.covered_ring_m / m_per_px,
-                                                top_height, settings.covered_tolerance_m);
+                                                whole_top_height, settings.covered_tolerance_m);
       a.checks.covered_fraction = ring.Fraction();
       if (ring.Fraction() > settings.max_covered_fraction) {
         covered = "something higher lies against the log (" + std::to_string(ring.higher_px) +

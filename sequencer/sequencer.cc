@@ -58,6 +58,34 @@ kinematics::GraspInW CommandedGrasp(const kinematics::CraneModel& model, const G
   return grasp;
 }
 
+int TriesAt(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
+            const DetectSettings& detect) {
+  int tries = 0;
+  for (const DetectedGrasp& earlier : tried) {
+    const double distance = (earlier.grasp.p_WG - candidate.grasp.p_WG).norm();
+    const double yaw =
+        std::abs(kinematics::GraspYawDifference(earlier.grasp.yaw, candidate.grasp.yaw));
+    if (distance <= detect.same_grasp_radius && yaw <= detect.same_grasp_yaw) ++tries;
+  }
+  return tries;
+}
+
+std::string SkipBeforePlanning(const std::vector<DetectedGrasp>& tried,
+                               const DetectedGrasp& candidate, const DetectSettings& detect) {
+  if (detect.sanity_checks && !candidate.passed) {
+    return "failed the sanity checks: " + candidate.rejection;
+  }
+  if (const int tries = TriesAt(tried, candidate, detect); tries >= detect.max_tries_per_grasp) {
+    return "the same grasp was tried " + std::to_string(tries) + " times in this run";
+  }
+  return {};
+}
+
+bool EndsWithNoGrasp(const Detection& detection, const DetectSettings& detect) {
+  return detection.status == DetectionStatus::kNoGrasp &&
+         (detect.sanity_checks || detection.candidates.empty());
+}
+
 std::string_view EndReasonName(EndReason reason) {
   switch (reason) {
     case EndReason::kNoGrasp:
@@ -166,18 +194,6 @@ std::optional<Detection> Sequencer::DetectWithRetries(double parked_s, Detection
   return std::nullopt;
 }
 
-int Sequencer::TriesAt(const DetectedGrasp& candidate) const {
-  int tries = 0;
-  for (const DetectedGrasp& earlier : tried_) {
-    const double distance = (earlier.grasp.p_WG - candidate.grasp.p_WG).norm();
-    const double yaw =
-        std::abs(kinematics::GraspYawDifference(earlier.grasp.yaw, candidate.grasp.yaw));
-    if (distance <= config_.detect.same_grasp_radius && yaw <= config_.detect.same_grasp_yaw)
-      ++tries;
-  }
-  return tries;
-}
-
 Sequencer::Choice Sequencer::Choose(const Detection& detection, DetectionRecord& record) {
   double opening_now = 0.0;
   const JointVector q_now = MeasuredJoints(&opening_now);
@@ -185,13 +201,8 @@ Sequencer::Choice Sequencer::Choose(const Detection& detection, DetectionRecord&
   const double yaw_now = q_now[0] + q_now[4];
   for (int i = 0; i < static_cast<int>(detection.candidates.size()); ++i) {
     const DetectedGrasp& candidate = detection.candidates[i];
-    if (config_.detect.sanity_checks && !candidate.passed) {
-      record.skipped.push_back({i, "failed the sanity checks: " + candidate.rejection});
-      continue;
-    }
-    if (const int tries = TriesAt(candidate); tries >= config_.detect.max_tries_per_grasp) {
-      record.skipped.push_back(
-          {i, "the same grasp was tried " + std::to_string(tries) + " times in this run"});
+    if (std::string skip = SkipBeforePlanning(tried_, candidate, config_.detect); !skip.empty()) {
+      record.skipped.push_back({i, std::move(skip)});
       continue;
     }
     std::vector<kinematics::Waypoint> waypoints;
@@ -372,7 +383,7 @@ RunResult Sequencer::Run() {
     record.status = detection->status;
     record.candidates = static_cast<int>(detection->candidates.size());
     record.message = detection->message;
-    if (detection->status == DetectionStatus::kNoGrasp) {
+    if (EndsWithNoGrasp(*detection, config_.detect)) {
       result.detections.push_back(record);
       Emit(0, "detect", std::nullopt, "NO_GRASP");
       return end(EndReason::kNoGrasp, "detection found no grasp candidate after " +

@@ -27,6 +27,23 @@ namespace cranepick::sequencer {
 kinematics::GraspInW CommandedGrasp(const kinematics::CraneModel& model, const GripSettings& grip,
                                     const DetectedGrasp& detected);
 
+/// How many of the grasps in `tried` (the candidates attempted so far in a run) count as the same
+/// grasp as `candidate`: detected centres within detect.same_grasp_radius (m, in W) and yaws
+/// within detect.same_grasp_yaw (rad, modulo pi).
+int TriesAt(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
+            const DetectSettings& detect);
+
+/// Why the sequencer passes over `candidate` before planning its motion: it failed detection's
+/// sanity checks (when detect.sanity_checks is on), or the same grasp was tried
+/// detect.max_tries_per_grasp times already (TriesAt over `tried`). Empty when it may be planned.
+std::string SkipBeforePlanning(const std::vector<DetectedGrasp>& tried,
+                               const DetectedGrasp& candidate, const DetectSettings& detect);
+
+/// Whether `detection` ends the run as "no grasp": graspd answered NO_GRASP and either the
+/// sanity checks count (detect.sanity_checks) or it sent no candidate at all. Without the checks
+/// the candidates that failed them are still taken (graspd answers NO_GRASP when none passed).
+bool EndsWithNoGrasp(const Detection& detection, const DetectSettings& detect);
+
 /// Why a run ended.
 enum class EndReason {
   kNoGrasp,            ///< detection found no grasp candidate: the pile is done
@@ -151,8 +168,6 @@ class Sequencer final {
   std::optional<Detection> DetectWithRetries(double parked_s, DetectionRecord& record,
                                              std::string& failure);
   Choice Choose(const Detection& detection, DetectionRecord& record);
-  /// How often this run has already tried the grasp `candidate` stands for (DetectSettings).
-  int TriesAt(const DetectedGrasp& candidate) const;
   /// Executes `motion`; on failure makes the crane safe, fills result.safe_stop and returns false.
   bool Execute(const PlannedMotion& motion, int attempt, const std::optional<DetectedGrasp>& grasp,
                RunResult& result, AttemptRecord* record);

@@ -299,26 +299,13 @@ DetectReply GraspServer::Process(const Job& job) {
     reply.timing.pipeline = result.timing;
     reply.foreground_fraction = result.foreground_fraction;
     reply.candidates = std::move(result.candidates);
-    std::size_t passed = 0;
-    const auto record = [&] {
-      if (!config_.record_dir.empty()) Record(frame.bgr, reply);
-      if (!request.return_masks) {
-        for (detection::Candidate& c : reply.candidates) c.mask.release();
-      }
-    };
-    for (const detection::Candidate& c : reply.candidates) passed += c.passed ? 1 : 0;
-    if (passed > 0) {
-      reply.status = DetectStatus::kOk;
-      reply.message = std::to_string(passed) + " of " + std::to_string(reply.candidates.size()) +
-                      " candidates passed the checks";
-    } else {
-      reply.status = DetectStatus::kNoGrasp;
-      reply.message = reply.candidates.empty()
-                          ? "no grasp candidate in the frame"
-                          : "no candidate passed the checks (" +
-                                std::to_string(reply.candidates.size()) + " rejected)";
+    ReplyVerdict verdict = VerdictOn(reply.candidates);
+    reply.status = verdict.status;
+    reply.message = std::move(verdict.message);
+    if (!config_.record_dir.empty()) Record(frame.bgr, reply);
+    if (!request.return_masks) {
+      for (detection::Candidate& c : reply.candidates) c.mask.release();
     }
-    record();
   } catch (const detection::FrameError& e) {
     reply.status = DetectStatus::kError;
     reply.message = std::string("bad frame: ") + e.what();

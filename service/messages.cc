@@ -60,6 +60,19 @@ const detection::Candidate* DetectReply::BestPassed() const {
   return nullptr;
 }
 
+ReplyVerdict VerdictOn(const std::vector<detection::Candidate>& candidates) {
+  std::size_t passed = 0;
+  for (const detection::Candidate& c : candidates) passed += c.passed ? 1 : 0;
+  if (passed > 0) {
+    return {DetectStatus::kOk, std::to_string(passed) + " of " + std::to_string(candidates.size()) +
+                                   " candidates passed the checks"};
+  }
+  return {DetectStatus::kNoGrasp, candidates.empty()
+                                      ? "no grasp candidate in the frame"
+                                      : "no candidate passed the checks (" +
+                                            std::to_string(candidates.size()) + " rejected)"};
+}
+
 EncodedFrame::EncodedFrame(const detection::RgbdFrame& frame) : frame_id_(frame.frame_id) {
   if (frame.bgr.type() != CV_8UC3) {
     throw detection::FrameError("camera frame: colour image must be CV_8UC3 (bgr8), has type " +

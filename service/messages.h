@@ -79,6 +79,17 @@ struct DetectReply {
   const detection::Candidate* BestPassed() const;
 };
 
+/// The status and message of a reply that carries a detection's candidates.
+struct ReplyVerdict {
+  DetectStatus status = DetectStatus::kNoGrasp;
+  std::string message;
+};
+
+/// graspd's verdict on the candidates of one detection: OK ("N of M candidates passed the
+/// checks") when at least one passed the sanity checks, NO_GRASP otherwise (none in the frame,
+/// or every one rejected).
+ReplyVerdict VerdictOn(const std::vector<detection::Candidate>& candidates);
+
 /// An RgbdFrame sample over a detection::RgbdFrame: colour as bgr8, depth as 32FC1 (metres, NaN
 /// invalid), both referring to copies this object owns. Throws detection::FrameError for a
 /// colour image that is not CV_8UC3, a depth image that is not CV_32F of the same size, or an

@@ -148,6 +148,10 @@ std::vector<int> PileSizes(const ExperimentOptions& options) {
   return sizes;
 }
 
+std::uint64_t PileSeed(std::uint64_t seed, int run) {
+  return seed * 1000 + static_cast<std::uint64_t>(run);
+}
+
 std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
                                      const std::function<void(const std::string&)>& progress) {
   if (options.cyclonedds_uri.empty()) {
@@ -197,7 +201,7 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
   for (int r = 0; r < options.runs; ++r) {
     RunRecord run;
     run.run = r;
-    run.seed = static_cast<int>(options.seed * 1000 + static_cast<std::uint64_t>(r));
+    run.seed = static_cast<int>(PileSeed(options.seed, r));
     run.logs = sizes[static_cast<std::size_t>(r)];
     const std::filesystem::path dir = options.out / ("run-" + std::to_string(r + 1));
     std::filesystem::create_directories(dir);

@@ -23,7 +23,7 @@ struct ExperimentOptions {
   int runs = 12;
   int max_logs = 7;
   int min_logs = 0;        ///< 0: max(1, max_logs − 3); each run draws its count in [min, max]
-  std::uint64_t seed = 1;  ///< run r uses pile seed `seed · 1000 + r`
+  std::uint64_t seed = 1;  ///< run r uses pile seed `seed · 1000 + r` (PileSeed)
   double speed = 10.0;     ///< simulated seconds per wall second (world and sequencer together)
   bool sanity_checks = true;
   double frame_rate_hz = 0.5;       ///< camera frames per simulated second
@@ -51,5 +51,8 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
 
 /// The pile sizes of the runs: deterministic from the seed, each in [min_logs, max_logs].
 std::vector<int> PileSizes(const ExperimentOptions& options);
+
+/// The pile seed (`crane-sim world --seed`) of run `run` (0-based) of an experiment with `seed`.
+std::uint64_t PileSeed(std::uint64_t seed, int run);
 
 }  // namespace cranepick::sim

@@ -64,6 +64,18 @@ CranePart CylinderAlong(const Eigen::Vector3d& a, const Eigen::Vector3d& b, doub
   return part;
 }
 
+LogPlace PlaceOf(ReleasePlace place) {
+  switch (place) {
+    case ReleasePlace::kContainer:
+      return LogPlace::kContainer;
+    case ReleasePlace::kRim:
+      return LogPlace::kRim;
+    case ReleasePlace::kFloor:
+      break;
+  }
+  return LogPlace::kFloor;
+}
+
 }  // namespace
 
 void WorldSettings::Validate() const {
@@ -109,6 +121,13 @@ Container ContainerInCell(const kinematics::CellLayout& cell) {
     container.height = cell.container_size.z();
   }
   return container;
+}
+
+Scene WorldScene(const Container& container, int logs, std::uint64_t seed) {
+  PileSpec pile;
+  pile.min_logs = logs;
+  pile.max_logs = logs;
+  return GenerateScene(pile, container, seed);
 }
 
 std::vector<CranePart> CraneParts(const kinematics::CraneModel& model,
@@ -264,6 +283,36 @@ GraspOutcome World::Judge(const GrappleState& grapple) const {
   return EvaluateGrasp(LogsAt(LogPlace::kPile), grapple, model_.grapple, rules_);
 }
 
+GraspOutcome World::JudgeIdeal(const CommandedGrasp& grasp) const {
+  const GrappleState ideal{
+      grasp.p_WG, grasp.yaw,
+      std::clamp(grasp.opening, model_.grapple.min_opening, model_.grapple.max_opening),
+      model_.grapple.min_opening};
+  return Judge(ideal);
+}
+
+GraspOutcome World::PickIdeal(const CommandedGrasp& grasp) {
+  if (state_ == State::kHolding || state_ == State::kLosing) {
+    throw std::logic_error("world: PickIdeal while the grapple holds or clamps log " +
+                           std::to_string(held_index_ + 1));
+  }
+  const GraspOutcome outcome = JudgeIdeal(grasp);
+  if (!outcome.held()) return outcome;
+  const int index = outcome.log_id - 1;
+  const Log taken = logs_[index];
+  places_[index] = LogPlace::kHeld;
+  Resettle(taken);
+  const Container& container = scene_.container;
+  Log carried = taken;
+  carried.X_WL.linear() = RotationKeepingRoll(container.X_WB.linear().col(0), taken.X_WL.linear());
+  carried.X_WL.translation() = container.X_WB * Eigen::Vector3d(0.0, 0.0, container.height);
+  const ReleaseOutcome released =
+      EvaluateRelease(carried, container, LogsAt(LogPlace::kContainer), LogsAt(LogPlace::kPile));
+  logs_[index] = released.log;
+  places_[index] = PlaceOf(released.place);
+  return outcome;
+}
+
 Scene World::SceneNow() const {
   Scene scene = scene_;
   scene.logs = logs_;
@@ -355,11 +404,7 @@ WorldEvent World::Decide(double time, const GrappleState& grapple, const GraspOu
   event.detail = outcome.detail;
   if (commanded_) {
     event.attempt = commanded_->attempt;
-    const GrappleState ideal{
-        commanded_->p_WG, commanded_->yaw,
-        std::clamp(commanded_->opening, model_.grapple.min_opening, model_.grapple.max_opening),
-        model_.grapple.min_opening};
-    const GraspOutcome judged = Judge(ideal);
+    const GraspOutcome judged = JudgeIdeal(*commanded_);
     event.ideal_reason = judged.reason;
     event.ideal_detail = judged.detail;
   }
@@ -394,17 +439,7 @@ WorldEvent World::Release(double time) {
   const ReleaseOutcome outcome = EvaluateRelease(
       logs_[held_index_], scene_.container, LogsAt(LogPlace::kContainer), LogsAt(LogPlace::kPile));
   logs_[held_index_] = outcome.log;
-  switch (outcome.place) {
-    case ReleasePlace::kContainer:
-      places_[held_index_] = LogPlace::kContainer;
-      break;
-    case ReleasePlace::kRim:
-      places_[held_index_] = LogPlace::kRim;
-      break;
-    case ReleasePlace::kFloor:
-      places_[held_index_] = LogPlace::kFloor;
-      break;
-  }
+  places_[held_index_] = PlaceOf(outcome.place);
   WorldEvent event;
   event.kind = WorldEventKind::kRelease;
   event.time = time;

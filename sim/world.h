@@ -93,6 +93,10 @@ enum class LogPlace : std::uint8_t { kPile, kHeld, kContainer, kRim, kFloor };
 /// The container of the cell: pose and size from the sequencer's `cell` section.
 Container ContainerInCell(const kinematics::CellLayout& cell);
 
+/// The scene `crane-sim world --logs N --seed S` starts with: GenerateScene (log_pile.h) of a pile
+/// of exactly `logs` logs (one that finds no place is left out) beside `container`, with `seed`.
+Scene WorldScene(const Container& container, int logs, std::uint64_t seed);
+
 /// The crane's solid parts at configuration `q` with the jaws at `opening` (m): boxes along the
 /// boom and the jib, the hanging link and rotator, the grapple body and the two jaws.
 std::vector<CranePart> CraneParts(const kinematics::CraneModel& model,
@@ -114,6 +118,21 @@ class World final {
 
   /// The commanded grasp from now on (the sequencer's latest PickEvent).
   void SetCommandedGrasp(const CommandedGrasp& grasp) { commanded_ = grasp; }
+
+  /// The outcome of `grasp` with perfect positioning, as Update() judges a commanded grasp's ideal
+  /// outcome: G at grasp.p_WG with the closing direction at grasp.yaw, the jaws come down open to
+  /// grasp.opening (clamped to the grapple's range) and close until they meet a log, over the
+  /// logs on the ground now. Changes nothing. Throws std::invalid_argument for a non-finite grasp.
+  GraspOutcome JudgeIdeal(const CommandedGrasp& grasp) const;
+
+  /// Makes `grasp` as a crane that goes exactly where it says would (offline grading without
+  /// crane motion; the grapple's state from Update() is neither used nor changed): judged as
+  /// JudgeIdeal(). When that holds a log, the log leaves the pile as a held one does (the logs
+  /// that lay on it resettle) and is released straight into the container, level along its long
+  /// axis above its centre (EvaluateRelease); otherwise the world is unchanged. Throws
+  /// std::logic_error while the grapple holds or clamps a log, std::invalid_argument as
+  /// JudgeIdeal().
+  GraspOutcome PickIdeal(const CommandedGrasp& grasp);
 
   /// The opening the grapple axis cannot close below now (a log between the jaws), m.
   std::optional<double> jaw_obstacle() const { return obstacle_; }

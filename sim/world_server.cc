@@ -8,7 +8,6 @@
 #include "common/config.h"
 #include "kinematics/waypoints.h"
 #include "plc/registers.h"
-#include "sim/log_pile.h"
 #include "sim/random.h"
 
 namespace cranepick::sim {
@@ -49,10 +48,7 @@ WorldServer::WorldServer(const WorldServerOptions& options) : options_(options) 
       std::clamp(options_.initial_opening, model_.grapple.min_opening, model_.grapple.max_opening);
   const plc::AxisValues start = ParkedAxes(sequencer, opening);
 
-  PileSpec pile;
-  pile.min_logs = options_.logs;
-  pile.max_logs = options_.logs;
-  Scene scene = GenerateScene(pile, container, options_.seed);
+  Scene scene = WorldScene(container, options_.logs, options_.seed);
   scene_seed_ = scene.seed;
   world_ = std::make_unique<World>(model_, std::move(scene));
 

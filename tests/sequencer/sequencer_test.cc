@@ -301,6 +301,28 @@ TEST_F(SequencerRunTest, TriesTheSameGraspOnlyAsOftenAsConfigured) {
   EXPECT_THAT(result.detail, HasSubstr("tried"));
 }
 
+TEST(EndsWithNoGrasp, WithoutTheChecksRejectedCandidatesAreStillTaken) {
+  DetectSettings detect;
+  Detection none;
+  none.status = DetectionStatus::kNoGrasp;
+  Detection rejected_only = none;
+  DetectedGrasp rejected;
+  rejected.passed = false;
+  rejected.rejection = "mask in 2 pieces: log occluded";
+  rejected_only.candidates.push_back(rejected);
+  Detection ok = rejected_only;
+  ok.status = DetectionStatus::kOk;
+
+  detect.sanity_checks = true;
+  EXPECT_TRUE(EndsWithNoGrasp(none, detect));
+  EXPECT_TRUE(EndsWithNoGrasp(rejected_only, detect));
+  EXPECT_FALSE(EndsWithNoGrasp(ok, detect));
+  detect.sanity_checks = false;
+  EXPECT_TRUE(EndsWithNoGrasp(none, detect));
+  EXPECT_FALSE(EndsWithNoGrasp(rejected_only, detect));
+  EXPECT_FALSE(EndsWithNoGrasp(ok, detect));
+}
+
 TEST_F(SequencerRunTest, EndsWhenNoCandidateIsUsable) {
   const DetectedGrasp out_of_reach = Grasp({2.60, 0.0, 0.04}, 0.0);
   ScriptedDetector detector({Found({out_of_reach})}, /*repeat=*/true);

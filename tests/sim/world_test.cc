@@ -243,6 +243,48 @@ TEST(World, ALogLyingOnTheTakenLogDropsOntoTheFloor) {
   EXPECT_EQ(world.place(1), LogPlace::kPile);
 }
 
+TEST(World, PickIdealTakesTheLogIntoTheContainerAndTheLogOnItResettles) {
+  const Log taken = LogAt(1, {1.2, 0.0, 0.02}, 0.5 * kPi, 0.0, 0.02, 0.6);
+  const Log across = LogAt(2, {1.2, 0.2, 0.06}, 0.0, 0.0, 0.02, 0.5);
+  Scene scene = testing::SceneWith({taken, across});
+  scene.container = ShippedContainer();
+  World world(Model(), scene);
+  const CommandedGrasp grasp{1, {1.2, -0.1, 0.02}, 0.0, 0.07};
+  const GraspOutcome judged = world.JudgeIdeal(grasp);
+  EXPECT_EQ(judged.reason, GraspReason::kHeld) << judged.detail;
+  EXPECT_EQ(world.place(0), LogPlace::kPile);  // judging changes nothing
+
+  const GraspOutcome picked = world.PickIdeal(grasp);
+  ASSERT_EQ(picked.reason, GraspReason::kHeld) << picked.detail;
+  EXPECT_EQ(picked.log_id, 1);
+  EXPECT_EQ(world.place(0), LogPlace::kContainer);
+  EXPECT_EQ(world.logs_left(), 1);
+  EXPECT_EQ(world.held_log_id(), -1);
+  const Container box = ShippedContainer();
+  const Log& boxed = world.logs()[0];
+  EXPECT_NEAR((boxed.p_W() - box.X_WB.translation()).head<2>().norm(), 0.0, 1e-9);
+  EXPECT_NEAR(boxed.p_W().z(), box.X_WB.translation().z() + box.wall + 0.02, 1e-9);
+  EXPECT_NEAR(std::abs(boxed.axis_W().dot(box.X_WB.linear().col(0))), 1.0, 1e-9);
+  // The log that lay across it dropped onto the floor where it was.
+  const Log& dropped = world.logs()[1];
+  EXPECT_EQ(world.place(1), LogPlace::kPile);
+  EXPECT_NEAR(dropped.p_W().z(), 0.02, 1e-6);
+  EXPECT_NEAR((dropped.p_W() - across.p_W()).head<2>().norm(), 0.0, 1e-9);
+  // The camera sees the taken log in the container, not on the pile.
+  EXPECT_NEAR((world.SceneNow().logs[0].p_W() - boxed.p_W()).norm(), 0.0, 1e-12);
+}
+
+TEST(World, PickIdealThatHoldsNothingLeavesTheWorldUnchanged) {
+  World world(Model(), OneLog());
+  const Eigen::Vector3d before = world.logs()[0].p_W();
+  // 25 mm across the log: a jaw lands on it.
+  const GraspOutcome outcome = world.PickIdeal(CommandedGrasp{1, {1.225, 0.0, 0.02}, 0.0, 0.07});
+  EXPECT_EQ(outcome.reason, GraspReason::kOffAxis) << outcome.detail;
+  EXPECT_EQ(world.place(0), LogPlace::kPile);
+  EXPECT_EQ(world.logs_left(), 1);
+  EXPECT_NEAR((world.logs()[0].p_W() - before).norm(), 0.0, 1e-12);
+}
+
 TEST(World, RefusesLogsNotNumberedInOrder) {
   Scene scene = OneLog();
   scene.logs[0].id = 4;
