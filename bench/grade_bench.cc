@@ -46,6 +46,7 @@
 #include <vector>
 
 #include <CLI/CLI.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "detection/pipeline.h"
 #include "kinematics/crane_model.h"
@@ -56,6 +57,7 @@
 #include "sequencer/sequencer.h"
 #include "service/graspd_config.h"
 #include "service/messages.h"
+#include "service/overlay.h"
 #include "sim/camera.h"
 #include "sim/experiment_runner.h"
 #include "sim/random.h"
@@ -81,6 +83,7 @@ struct Options {
   bool no_sanity_checks = false;
   int attempt_limit = 30;
   std::string csv;
+  std::string overlays;  // folder for the picture of every failed chosen grasp; empty = none
   int threads = 1;
 };
 
@@ -267,6 +270,8 @@ class Grader final {
       tried.push_back(detection.candidates[chosen]);
       const Judged& outcome = judged[chosen];
       totals.chosen.Add(outcome);
+      if (!options_.overlays.empty() && outcome.reason != "held")
+        WriteOverlay(pile, attempts, chosen);
       if (outcome.verdict) {
         const sim::GraspOutcome picked = world.PickIdeal(ToWorld(commanded[chosen], attempts));
         held += picked.held() ? 1 : 0;
@@ -283,6 +288,18 @@ class Grader final {
   }
 
  private:
+  /// The last detection's picture with the chosen candidate first (drawn as the selected one).
+  void WriteOverlay(int pile, int attempt, int chosen) {
+    service::DetectReply reply = last_reply_;
+    std::rotate(reply.candidates.begin(), reply.candidates.begin() + chosen,
+                reply.candidates.begin() + chosen + 1);
+    const std::string file = options_.overlays + "/pile-" + std::to_string(pile + 1) + "-attempt-" +
+                             std::to_string(attempt) + ".png";
+    if (!cv::imwrite(file, service::DrawDetections(last_bgr_, reply))) {
+      throw std::runtime_error(file + ": cannot write the overlay");
+    }
+  }
+
   /// The camera frame of the world now, detected on as graspd does and read as the sequencer
   /// reads graspd's reply.
   sequencer::Detection Detect(const sim::World& world, std::uint64_t scene_seed,
@@ -306,13 +323,19 @@ class Grader final {
     reply.model_id = pipeline_.model_id();
     reply.frame_stamp_s = rgbd.stamp_s;
     reply.frame_id = rgbd.frame_id;
+    detect_options.return_masks = !options_.overlays.empty();
     reply.candidates = pipeline_.Detect(rgbd, detect_options).candidates;
     service::ReplyVerdict verdict = service::VerdictOn(reply.candidates);
     reply.status = verdict.status;
     reply.message = std::move(verdict.message);
     totals.detect_ms += MsSince(start);
     ++totals.detections;
-    return sequencer::ToDetection(reply);
+    sequencer::Detection detection = sequencer::ToDetection(reply);
+    if (!options_.overlays.empty()) {
+      last_bgr_ = rgbd.bgr;
+      last_reply_ = std::move(reply);
+    }
+    return detection;
   }
 
   void WriteRows(int pile, int attempt, int detection_number, const sequencer::Detection& detection,
@@ -335,6 +358,8 @@ class Grader final {
   const Options& options_;
   const Setup& setup_;
   detection::Pipeline pipeline_;
+  cv::Mat last_bgr_;  // --overlays: the last detection's frame and reply
+  service::DetectReply last_reply_;
   const sim::Renderer renderer_;
   const sim::Container container_;
   const Eigen::Vector3d p_WG_park_;
@@ -429,6 +454,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
   app.add_option("--csv", options.csv, "one row per candidate of every detection");
+  app.add_option("--overlays", options.overlays,
+                 "existing folder: the picture of every chosen grasp that failed");
   app.add_option("--threads", options.threads, "OpenCV threads, 0 = OpenCV's default")
       ->check(CLI::Range(0, 256))
       ->capture_default_str();

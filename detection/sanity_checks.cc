@@ -244,15 +244,21 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
     a.checks.opening_m = 2.0 * half_px * m_per_px + 2.0 * settings.safety_margin_m;
     a.opening_m = a.checks.opening_m;
 
-    // Check 4: each jaw's landing zone just beyond the opening.
-    const double zone_len_px = settings.landing_zone_depth_m / m_per_px;
+    // Check 4: each jaw's landing zone: all the jaw sweeps on that side while it closes, from
+    // landing_zone_gap_m beyond the mask's edge to landing_zone_depth_m beyond the open tip (on
+    // the side nearer the grasp centre the jaw opens wider than the log's edge by more than the
+    // margin, and a neighbour there is in its way as much as one beyond the tip).
+    const double outer_px = a.checks.opening_px / 2.0 + settings.landing_zone_depth_m / m_per_px;
+    const double gap_px = settings.landing_zone_gap_m / m_per_px;
     const double zone_width_px =
         settings.landing_zone_width_m / MetresPerPixel(frame.intrinsics, {-u.y, u.x}, axis_depth);
     bool free = true;
     std::string blocked;
     for (const double side : {-1.0, 1.0}) {
-      const cv::Point2d zone_centre =
-          centre + u * (side * (a.checks.opening_px + zone_len_px) / 2.0);
+      const double inner_px =
+          std::min((side < 0 ? chord->minus_px : chord->plus_px) + gap_px, outer_px);
+      const double zone_len_px = outer_px - inner_px;
+      const cv::Point2d zone_centre = centre + u * (side * (inner_px + outer_px) / 2.0);
       const LandingZone zone =
           CheckLandingZone(frame, zone_centre, u, zone_len_px, zone_width_px,
                            top_height - settings.landing_limit_below_top_diameters * a.diameter_m,

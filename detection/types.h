@@ -56,7 +56,9 @@ struct DetectOptions {
 /// converted to pixels at the log's depth.
 struct PipelineSettings {
   double safety_margin_m = 0.02;       ///< added on each side of the mask's extent (check 2)
-  double landing_zone_depth_m = 0.04;  ///< each jaw's landing zone beyond the opening, along it
+  double landing_zone_depth_m = 0.04;  ///< each jaw's landing zone reaches this beyond the opening
+  /// ...from this beyond the mask's edge (the jaw sweeps all of it while it closes)
+  double landing_zone_gap_m = 0.01;
   double landing_zone_width_m = 0.08;  ///< the zone's extent along the log axis (plate width)
   double height_tolerance_m = 0.01;    ///< a zone point this much above the log's top blocks it
   /// The zones' limit lies this many log diameters below the log's top: 0 is the top itself (the

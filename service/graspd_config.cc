@@ -76,7 +76,8 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   checks.ExpectOnlyKeys({"safety_margin_m", "landing_zone_depth_m", "landing_zone_width_m",
                          "height_tolerance_m", "max_blocked_fraction", "grapple_max_opening_m",
                          "max_centroid_offset_m", "landing_limit_below_top_diameters",
-                         "covered_ring_m", "covered_tolerance_m", "max_covered_fraction"});
+                         "covered_ring_m", "covered_tolerance_m", "max_covered_fraction",
+                         "min_piece_fraction", "landing_zone_gap_m"});
   detection::PipelineSettings& p = config.pipeline;
   p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
   p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
@@ -89,6 +90,12 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   if (checks.Has("landing_limit_below_top_diameters")) {
     p.landing_limit_below_top_diameters =
         checks.NumberIn("landing_limit_below_top_diameters", 0.0, 2.0);
+  }
+  if (checks.Has("landing_zone_gap_m")) {
+    p.landing_zone_gap_m = checks.NumberIn("landing_zone_gap_m", 0.0, 0.5);
+  }
+  if (checks.Has("min_piece_fraction")) {
+    p.min_piece_fraction = checks.NumberIn("min_piece_fraction", 0.0, 1.0);
   }
   if (checks.Has("covered_ring_m")) p.covered_ring_m = checks.NumberIn("covered_ring_m", 0.0, 0.5);
   if (checks.Has("covered_tolerance_m")) {

@@ -18,15 +18,23 @@ frames:
   # directory: /var/lib/cranepick/frames   # files: RGB-D pairs as crane-sim writes them
   camera: camera.yaml        # files: intrinsics and X_WC of pairs that bring no scene.json
 
-# Sanity checks of the instance masks (paper §5) and the jaws' landing zones.
+# Sanity checks of the instance masks (paper §5), the jaws' landing zones and what lies on the
+# log. docs/detection.md explains each; the values were chosen with build/bin/grade-bench on 24
+# piles (docs/benchmarks.md).
 checks:
-  safety_margin_m: 0.02      # added beyond the mask edge on each side of the opening (check 2)
-  landing_zone_depth_m: 0.04 # each jaw's landing zone beyond the opening
+  min_piece_fraction: 0.3    # check 1: a piece under 30 % of the largest is mask noise, not a log
+  safety_margin_m: 0.02      # check 2: added beyond the mask edge on each side of the opening
+  max_centroid_offset_m: 0.15  # check 3: farther from the mask centroid, heavy logs slip (> 0 on)
+  landing_zone_gap_m: 0.01   # check 4: each jaw's zone starts this far beyond the mask's edge...
+  landing_zone_depth_m: 0.04 # ...and ends this far beyond the open jaw tip
   landing_zone_width_m: 0.08 # the zone's extent along the log (the plate width)
-  height_tolerance_m: 0.01   # a zone point this much above the log's top blocks the zone
+  landing_limit_below_top_diameters: 0.9  # the zone must be free down to this below the log's top
+  height_tolerance_m: 0.01   # a zone point this much above the limit blocks the zone
   max_blocked_fraction: 0.02 # of a zone's valid pixels
   grapple_max_opening_m: 0.30
-  max_centroid_offset_m: 0.0 # > 0: a grasp this far from the mask centroid fails (check 3)
+  covered_ring_m: 0.02       # check 5: the ring around the mask where nothing may rise above...
+  covered_tolerance_m: 0.02  # ...the log's top by more than this...
+  max_covered_fraction: 0.02 # ...on more than this share of its points (0 ring = off)
 
 watchdog:
   stuck_after_s: 60          # no systemd watchdog pings while one request runs longer than this

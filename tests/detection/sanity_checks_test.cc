@@ -269,6 +269,20 @@ TEST(SanityChecks, CoveredRingCountsOnlyTheRingAroundTheMask) {
       CheckCoveredRing(s.frame, cv::Mat::zeros(s.mask.size(), CV_8U), 10.0, top, 0.02).valid_px, 0);
 }
 
+TEST(SanityChecks, LandingZoneCoversTheGapBetweenTheLogAndTheOpenJaw) {
+  // The grasp centre 8 px below the axis row: the opening reaches the upper edge (21 px away) and
+  // the lower jaw opens 21 px + margin below the centre, 16 px beyond the log's lower edge.
+  LogScene s = MakeLogScene(0.04, 239.5, 200, 440);
+  const GraspRect grasp = AcrossTheLog(260.0, 247.5);
+  const GraspAnalysis clear = AnalyseGrasp(s.frame, grasp, s.mask, {}, true);
+  ASSERT_TRUE(clear.passed) << clear.rejection;
+  // A higher neighbour in that gap, inside the opening: the closing jaw sweeps through it.
+  s.frame.depth(cv::Rect(250, 258, 20, 10)).setTo(kCameraHeightM - 0.15);
+  const GraspAnalysis blocked = AnalyseGrasp(s.frame, grasp, s.mask, {}, true);
+  EXPECT_FALSE(blocked.checks.landing_zones_free);
+  EXPECT_NE(blocked.rejection.find("landing zone behind"), std::string::npos) << blocked.rejection;
+}
+
 TEST(SanityChecks, LandingZoneOutsideTheImageIsNotFree) {
   // The log's axis 12 px from the bottom edge: the lower jaw would land off the image.
   const LogScene s = MakeLogScene(0.04, 467.0, 200, 440);

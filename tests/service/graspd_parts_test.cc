@@ -34,6 +34,10 @@ TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
   EXPECT_EQ(config.camera_file, cranepick::testing::RepoFile("deploy/config/camera.yaml"));
   EXPECT_EQ(config.max_frame_age, 1000ms);
   EXPECT_DOUBLE_EQ(config.pipeline.safety_margin_m, 0.02);
+  EXPECT_DOUBLE_EQ(config.pipeline.covered_ring_m, 0.02);  // check 5 on
+  EXPECT_DOUBLE_EQ(config.pipeline.max_centroid_offset_m, 0.15);
+  EXPECT_DOUBLE_EQ(config.pipeline.landing_limit_below_top_diameters, 0.9);
+  EXPECT_DOUBLE_EQ(config.pipeline.min_piece_fraction, 0.3);
   EXPECT_TRUE(std::filesystem::exists(config.model_dir / "manifest.json"));
 }
 
@@ -58,6 +62,21 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_THAT(error("domain: 0", "domain: 300"), HasSubstr("graspd.yaml: dds.domain:"));
   EXPECT_THAT(error("max_age_s: 1.0", "max_age_s: -1"), HasSubstr("frames.max_age_s:"));
   EXPECT_THAT(error("threads: 0", "threads: 0\n  typo: 1"), HasSubstr("model.typo"));
+  EXPECT_THAT(error("covered_ring_m: 0.02", "covered_ring_m: -0.02"),
+              HasSubstr("graspd.yaml: checks.covered_ring_m:"));
+  EXPECT_THAT(error("min_piece_fraction: 0.3", "min_piece_fraction: 2"),
+              HasSubstr("checks.min_piece_fraction:"));
+  // The keys added with check 5 are optional: a config without them keeps the defaults.
+  std::string older = text;
+  for (const char* key : {"  covered_ring_m: 0.02", "  landing_zone_gap_m: 0.01"}) {
+    const std::size_t at = older.find(key);
+    ASSERT_NE(at, std::string::npos) << key;
+    older.erase(at, older.find('\n', at) + 1 - at);
+  }
+  const GraspdConfig defaults =
+      ParseGraspdConfig(ConfigNode::Parse(older, "graspd.yaml"), "/etc/cranepick");
+  EXPECT_DOUBLE_EQ(defaults.pipeline.covered_ring_m, 0.0);
+  EXPECT_DOUBLE_EQ(defaults.pipeline.landing_zone_gap_m, 0.01);
   EXPECT_EQ(ParseFrameSourceKind("inline"), FrameSourceKind::kInline);
   EXPECT_THROW(ParseFrameSourceKind("dds "), std::invalid_argument);
 }
