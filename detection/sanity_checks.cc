@@ -222,6 +222,8 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
   // the top: d = c·(z_top + d/2) with c the width in metres per metre of depth.
   const cv::Point2d axis = MaskAxis(mask);
   const cv::Point2d across(-axis.y, axis.x);
+  // Check 7: the closing direction against the mask's axis normal, in the image (deg in [0, 90]).
+  a.checks.axis_angle_deg = std::acos(std::min(1.0, std::abs(u.dot(across)))) * 180.0 / CV_PI;
   std::vector<double> widths;
   for (int k = -kDiameterChordsPerSide; k <= kDiameterChordsPerSide; ++k) {
     if (const auto chord =
@@ -297,6 +299,13 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
         a.rejection = blocked;
       } else if (!covered.empty()) {
         a.rejection = covered;
+      } else if (settings.max_axis_angle_deg > 0.0 &&
+                 a.checks.axis_angle_deg > settings.max_axis_angle_deg) {
+        std::ostringstream os;
+        os.precision(3);
+        os << "closing " << a.checks.axis_angle_deg << " deg off across its mask's log (limit "
+           << settings.max_axis_angle_deg << " deg): the mask is another log's";
+        a.rejection = os.str();
       }
     }
   } else {

@@ -77,7 +77,7 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
                          "height_tolerance_m", "max_blocked_fraction", "grapple_max_opening_m",
                          "max_centroid_offset_m", "landing_limit_below_top_diameters",
                          "covered_ring_m", "covered_tolerance_m", "max_covered_fraction",
-                         "min_piece_fraction", "landing_zone_gap_m"});
+                         "min_piece_fraction", "landing_zone_gap_m", "max_axis_angle_deg"});
   detection::PipelineSettings& p = config.pipeline;
   p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
   p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
@@ -90,6 +90,9 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   if (checks.Has("landing_limit_below_top_diameters")) {
     p.landing_limit_below_top_diameters =
         checks.NumberIn("landing_limit_below_top_diameters", 0.0, 2.0);
+  }
+  if (checks.Has("max_axis_angle_deg")) {
+    p.max_axis_angle_deg = checks.NumberIn("max_axis_angle_deg", 0.0, 90.0);
   }
   if (checks.Has("landing_zone_gap_m")) {
     p.landing_zone_gap_m = checks.NumberIn("landing_zone_gap_m", 0.0, 0.5);

@@ -283,6 +283,24 @@ TEST(SanityChecks, LandingZoneCoversTheGapBetweenTheLogAndTheOpenJaw) {
   EXPECT_NE(blocked.rejection.find("landing zone behind"), std::string::npos) << blocked.rejection;
 }
 
+TEST(SanityChecks, ClosingAlongTheMasksLogFailsCheckSeven) {
+  // The log runs along image x; closing straight up crosses it, 35 degrees off does not.
+  const LogScene s = MakeLogScene(0.04, 239.5, 200, 440);
+  PipelineSettings settings;
+  settings.max_axis_angle_deg = 20.0;
+  const GraspAnalysis across =
+      AnalyseGrasp(s.frame, AcrossTheLog(300.0, 239.5), s.mask, settings, true);
+  EXPECT_TRUE(across.passed) << across.rejection;
+  EXPECT_LT(across.checks.axis_angle_deg, 1.0);
+  GraspRect slanted = AcrossTheLog(300.0, 239.5);
+  slanted.theta += 35.0 * kPi / 180.0;
+  const GraspAnalysis off = AnalyseGrasp(s.frame, slanted, s.mask, settings, true);
+  EXPECT_NEAR(off.checks.axis_angle_deg, 35.0, 1.0);
+  EXPECT_FALSE(off.passed);
+  EXPECT_NE(off.rejection.find("another log"), std::string::npos) << off.rejection;
+  EXPECT_TRUE(AnalyseGrasp(s.frame, slanted, s.mask, {}, true).passed);  // off by default
+}
+
 TEST(SanityChecks, LandingZoneOutsideTheImageIsNotFree) {
   // The log's axis 12 px from the bottom edge: the lower jaw would land off the image.
   const LogScene s = MakeLogScene(0.04, 467.0, 200, 440);
