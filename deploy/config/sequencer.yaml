@@ -52,7 +52,7 @@ detect:
   sanity_checks: true
   max_unusable_detections: 2  # detections in a row with candidates but none usable: run ends
   frame_after_park: true    # refuse (and retry) replies on frames taken before the crane parked
-  max_tries_per_grasp: 2    # a grasp that failed stays where it was: skip it after this many tries
+  max_tries_per_grasp: 1    # a grasp that failed stays where it was: skip it after this many tries
   same_grasp_radius_m: 0.03 # ...counting candidates this close (detected centre, in W) as the same grasp
   same_grasp_yaw_deg: 15    # ...and this close in yaw (modulo 180 deg)
 
