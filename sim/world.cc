@@ -296,7 +296,7 @@ GraspOutcome World::PickIdeal(const CommandedGrasp& grasp) {
     throw std::logic_error("world: PickIdeal while the grapple holds or clamps log " +
                            std::to_string(held_index_ + 1));
   }
-  const GraspOutcome outcome = JudgeIdeal(grasp);
+  GraspOutcome outcome = JudgeIdeal(grasp);
   if (!outcome.held()) return outcome;
   const int index = outcome.log_id - 1;
   const Log taken = logs_[index];
