@@ -269,6 +269,7 @@ TEST_F(SequencerRunTest, SkipsCandidatesThatFailTheChecksOrHaveNoIkSolution) {
 
 TEST_F(SequencerRunTest, EndsAtTheAttemptLimit) {
   config_.max_attempts = 2;
+  config_.detect.max_tries_per_grasp = 3;  // the limit under test is the attempts', not the grasp's
   // A detector that would find this grasp for ever (the empty world never changes).
   ScriptedDetector detector({Found({Grasp({1.25, 0.10, 0.04}, 30 * kDeg)})}, /*repeat=*/true);
   Make(detector);
