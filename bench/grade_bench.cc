@@ -4,8 +4,8 @@
 // on them.
 //
 //   grade-bench [--model DIR] [--piles N] [--seed S] [--min-logs A] [--max-logs B]
-//               [--no-sanity-checks] [--attempt-limit K] [--csv FILE] [--threads T]
-//               [--graspd-config F] [--sequencer-config F] [--crane F] [--camera F]
+//               [--no-sanity-checks] [--attempt-limit K] [--csv FILE] [--overlays DIR]
+//               [--threads T] [--graspd-config F] [--sequencer-config F] [--crane F] [--camera F]
 //
 // Per pile p (0-based) the world of run p of `crane-sim run --seed S --runs N --min-logs A
 // --max-logs B`: the same pile seed (PileSeed) and size (PileSizes), the same scene (WorldScene)
@@ -15,8 +15,9 @@
 //    as `crane-sim world` draws it), as the camera driver publishes it (ToRgbdFrame).
 // 2. The detection pipeline configured as graspd is (its graspd.yaml, LoadGraspdConfig), the
 //    request as the sequencer makes it (detect.max_candidates), graspd's verdict (VerdictOn:
-//    NO_GRASP when no candidate passed the checks, which ends the pile whether or not the
-//    sequencer heeds the checks) and the reply as the sequencer reads it (ToDetection).
+//    NO_GRASP when no candidate passed the checks) and the reply as the sequencer reads it
+//    (ToDetection). NO_GRASP ends the pile as it ends the sequencer's run (EndsWithNoGrasp: with
+//    the checks, or without them when no candidate came at all).
 // 3. The sequencer's choice: the first candidate not skipped before planning (SkipBeforePlanning:
 //    sanity checks, tries of the same grasp) whose pick-and-place waypoints PlanPickAndPlace
 //    accepts. The IK planning of the motion is skipped: every such candidate counts as reachable.
@@ -48,6 +49,7 @@
 #include <CLI/CLI.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "common/format.h"
 #include "detection/pipeline.h"
 #include "kinematics/crane_model.h"
 #include "kinematics/forward_kinematics.h"
@@ -91,11 +93,7 @@ double MsSince(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
-std::string Fixed(double value, int decimals) {
-  std::array<char, 64> text{};
-  std::snprintf(text.data(), text.size(), "%.*f", decimals, value);
-  return text.data();
-}
+using cranepick::Fixed;
 
 /// A CSV field: quoted, inner quotes doubled.
 std::string Quoted(const std::string& text) {

@@ -8,6 +8,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "common/format.h"
+
 namespace cranepick::sim {
 namespace {
 
@@ -21,12 +23,6 @@ const char* ClassName(AttemptClass c) {
       return "physical failure";
   }
   return "?";
-}
-
-std::string Fixed(double value, int decimals) {
-  char text[64];
-  std::snprintf(text, sizeof text, "%.*f", decimals, value);
-  return text;
 }
 
 void WriteAtomically(const std::filesystem::path& path, const std::string& content) {
