@@ -10,9 +10,10 @@
 ///    2·max(edge distance) so that the symmetric grapple clears both edges, plus the safety
 ///    margin on each side; in metres at the depth of the log's axis (its top plus a radius).
 /// 3. The mask centroid and its distance from the grasp centre.
-/// 4. Both jaws' landing zones beyond the opening, `landing_zone_depth_m` deep along the closing
-///    direction and `landing_zone_width_m` wide along the log, hold no valid depth point more than
-///    `height_tolerance_m` above the log's top (heights in W; or above a limit
+/// 4. Both jaws' landing zones, each from `landing_zone_gap_m` beyond the mask's edge to
+///    `landing_zone_depth_m` beyond the open jaw tip along the closing direction (what the jaw
+///    sweeps while it closes) and `landing_zone_width_m` wide along the log, hold no valid depth
+///    point more than `height_tolerance_m` above the log's top (heights in W; or above a limit
 ///    `landing_limit_below_top_diameters` diameters lower), apart from
 ///    `max_blocked_fraction` of noise, and lie inside the image.
 /// 5. Nothing lies on the log (`covered_ring_m` > 0): of the valid points in a ring that wide
@@ -20,6 +21,8 @@
 ///    log's top. A log lying across this one, or over its end, rises above it right at the mask's
 ///    edge; its weight would lever this one out of the jaws on the lift (the world's `pinned`).
 ///    The highest log of a pile always passes, so the pile is taken from the top down.
+/// 7. The grasp crosses its mask's log (`max_axis_angle_deg` > 0): the closing direction lies at
+///    most that far off the normal of the mask's principal axis in the image.
 ///
 /// 3-D: the grasp-centre depth is the median of the valid depth under the mask near the grasp
 /// centre (within 0.05 m; the whole mask when fewer than 20 points lie there), back-projected

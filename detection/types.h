@@ -72,11 +72,11 @@ struct PipelineSettings {
   /// depth; 0 = off) may hold no more than `max_covered_fraction` of its valid points higher than
   /// the log's top + `covered_tolerance_m`: a higher object against the log likely lies on it.
   double covered_ring_m = 0.0;
+  double covered_tolerance_m = 0.02;
+  double max_covered_fraction = 0.02;
   /// Check 7: the closing direction may be this far off the normal of the mask's principal axis
   /// in the image (deg; 0 = off): farther, and the grasp was meant for another log.
   double max_axis_angle_deg = 0.0;
-  double covered_tolerance_m = 0.02;
-  double max_covered_fraction = 0.02;
   int threads = 0;  ///< OpenCV threads; 0 leaves OpenCV's setting alone
 };
 

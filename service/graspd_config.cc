@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <string_view>
 
 namespace cranepick::service {
 
@@ -87,26 +88,16 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   p.grapple_max_opening_m = checks.Positive("grapple_max_opening_m");
   p.max_centroid_offset_m = checks.NumberIn("max_centroid_offset_m", 0.0, 10.0);
   // Optional keys (older configs keep the defaults of detection::PipelineSettings).
-  if (checks.Has("landing_limit_below_top_diameters")) {
-    p.landing_limit_below_top_diameters =
-        checks.NumberIn("landing_limit_below_top_diameters", 0.0, 2.0);
-  }
-  if (checks.Has("max_axis_angle_deg")) {
-    p.max_axis_angle_deg = checks.NumberIn("max_axis_angle_deg", 0.0, 90.0);
-  }
-  if (checks.Has("landing_zone_gap_m")) {
-    p.landing_zone_gap_m = checks.NumberIn("landing_zone_gap_m", 0.0, 0.5);
-  }
-  if (checks.Has("min_piece_fraction")) {
-    p.min_piece_fraction = checks.NumberIn("min_piece_fraction", 0.0, 1.0);
-  }
-  if (checks.Has("covered_ring_m")) p.covered_ring_m = checks.NumberIn("covered_ring_m", 0.0, 0.5);
-  if (checks.Has("covered_tolerance_m")) {
-    p.covered_tolerance_m = checks.NumberIn("covered_tolerance_m", 0.0, 0.5);
-  }
-  if (checks.Has("max_covered_fraction")) {
-    p.max_covered_fraction = checks.NumberIn("max_covered_fraction", 0.0, 1.0);
-  }
+  const auto optional = [&checks](std::string_view key, double& value, double lo, double hi) {
+    if (checks.Has(key)) value = checks.NumberIn(key, lo, hi);
+  };
+  optional("landing_limit_below_top_diameters", p.landing_limit_below_top_diameters, 0.0, 2.0);
+  optional("landing_zone_gap_m", p.landing_zone_gap_m, 0.0, 0.5);
+  optional("min_piece_fraction", p.min_piece_fraction, 0.0, 1.0);
+  optional("covered_ring_m", p.covered_ring_m, 0.0, 0.5);
+  optional("covered_tolerance_m", p.covered_tolerance_m, 0.0, 0.5);
+  optional("max_covered_fraction", p.max_covered_fraction, 0.0, 1.0);
+  optional("max_axis_angle_deg", p.max_axis_angle_deg, 0.0, 90.0);
 
   const ConfigNode watchdog = root.Child("watchdog");
   watchdog.ExpectOnlyKeys({"stuck_after_s"});
