@@ -44,6 +44,16 @@ Container ShippedContainer() {
   return ContainerInCell(kinematics::ParseCellLayout(sequencer.Child("cell")));
 }
 
+/// Log 1 on the floor along W y (G over it at (1.2, -0.1, 0.02) takes it), log 2 lying level
+/// across it; the shipped container.
+Scene ALogAcrossAnother() {
+  const Log taken = LogAt(1, {1.2, 0.0, 0.02}, 0.5 * kPi, 0.0, 0.02, 0.6);
+  const Log across = LogAt(2, {1.2, 0.2, 0.06}, 0.0, 0.0, 0.02, 0.5);
+  Scene scene = testing::SceneWith({taken, across});
+  scene.container = ShippedContainer();
+  return scene;
+}
+
 /// Drives a World the way the emulated crane would: joints from the IK, the grapple opening
 /// moving at a fixed rate and stopping on the world's obstacle.
 class WorldDriver {
@@ -226,10 +236,8 @@ TEST(World, ASlippingLogIsClampedThenLostOnTheLift) {
 }
 
 TEST(World, ALogLyingOnTheTakenLogDropsOntoTheFloor) {
-  const Log taken = LogAt(1, {1.2, 0.0, 0.02}, 0.5 * kPi, 0.0, 0.02, 0.6);
-  const Log across = LogAt(2, {1.2, 0.2, 0.06}, 0.0, 0.0, 0.02, 0.5);
-  Scene scene = testing::SceneWith({taken, across});
-  scene.container = ShippedContainer();
+  const Scene scene = ALogAcrossAnother();
+  const Log& across = scene.logs[1];
   World world(Model(), scene);
   WorldDriver crane(world);
   crane.MoveTo({1.2, -0.1, 0.02}, 0.0);
@@ -244,10 +252,8 @@ TEST(World, ALogLyingOnTheTakenLogDropsOntoTheFloor) {
 }
 
 TEST(World, PickIdealTakesTheLogIntoTheContainerAndTheLogOnItResettles) {
-  const Log taken = LogAt(1, {1.2, 0.0, 0.02}, 0.5 * kPi, 0.0, 0.02, 0.6);
-  const Log across = LogAt(2, {1.2, 0.2, 0.06}, 0.0, 0.0, 0.02, 0.5);
-  Scene scene = testing::SceneWith({taken, across});
-  scene.container = ShippedContainer();
+  const Scene scene = ALogAcrossAnother();
+  const Log& across = scene.logs[1];
   World world(Model(), scene);
   const CommandedGrasp grasp{1, {1.2, -0.1, 0.02}, 0.0, 0.07};
   const GraspOutcome judged = world.JudgeIdeal(grasp);
