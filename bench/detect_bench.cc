@@ -310,15 +310,20 @@ int main(int argc, char** argv) {
       }
       const auto& [reply, ms] = *result;
       const double overhead = ms - reply.timing.pipeline.total_ms;
+      const detection::Timing& p = reply.timing.pipeline;
       e2e_ms.push_back(ms);
       overhead_ms.push_back(overhead);
       instances.push_back(static_cast<double>(reply.candidates.size()));
       std::printf(
           "frame %zu: %s e2e_ms=%.1f pipeline_ms=%.1f dds_overhead_ms=%.2f (in graspd: "
-          "queue_ms=%.2f frame_ms=%.2f encode_ms=%.2f service_ms=%.1f) instances=%zu\n",
+          "queue_ms=%.2f frame_ms=%.2f encode_ms=%.2f service_ms=%.1f; pipeline: "
+          "preprocess_ms=%.1f "
+          "trunk_ms=%.1f proposals_ms=%.1f grasp_head_ms=%.1f instance_ms=%.1f checks_ms=%.1f) "
+          "instances=%zu\n",
           i, service::ToString(reply.status), ms, reply.timing.pipeline.total_ms, overhead,
           reply.timing.queue_ms, reply.timing.frame_ms, reply.timing.encode_ms,
-          reply.timing.service_ms, reply.candidates.size());
+          reply.timing.service_ms, p.preprocess_ms, p.trunk_ms, p.proposals_ms, p.grasp_head_ms,
+          p.instance_ms, p.checks_ms, reply.candidates.size());
       list_lines.push_back((dataset / "rgb" / names[i]).string() + " " +
                            (dataset / "depth" / names[i]).string() + " " +
                            std::to_string(reply.candidates.size()));
