@@ -129,7 +129,7 @@ LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Poi
 }
 
 CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double ring_px,
-                             double limit_height_W_m, double tolerance_m) {
+                             double limit_height_W_m, double tolerance_m, const Band& band) {
   CoveredRing result;
   const int r = std::max(1, static_cast<int>(std::lround(ring_px)));
   const cv::Rect image(0, 0, mask.cols, mask.rows);
@@ -146,6 +146,7 @@ CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double
     const auto* z = frame.depth.ptr<float>(window.y + row) + window.x;
     for (int col = 0; col < window.width; ++col) {
       if (g[col] == 0 || m[col] != 0 || !ValidDepth(z[col])) continue;
+      if (!band.Contains({double(window.x + col), double(window.y + row)})) continue;
       ++result.valid_px;
       const Eigen::Vector3d p_W =
           frame.X_WC *
@@ -280,8 +281,14 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
     // Check 5: nothing higher than the log right around it.
     std::string covered;
     if (settings.covered_ring_m > 0.0) {
-      const CoveredRing ring = CheckCoveredRing(frame, mask, settings.covered_ring_m / m_per_px,
-                                                whole_top_height, settings.covered_tolerance_m);
+      Band band;
+      if (settings.covered_band_diameters > 0.0) {
+        band = {a.checks.centroid_px, axis,
+                settings.covered_band_diameters * (widths.empty() ? 0.0 : Median(widths))};
+      }
+      const CoveredRing ring =
+          CheckCoveredRing(frame, mask, settings.covered_ring_m / m_per_px, whole_top_height,
+                           settings.covered_tolerance_m, band);
       a.checks.covered_fraction = ring.Fraction();
       if (ring.Fraction() > settings.max_covered_fraction) {
         covered = "something higher lies against the log (" + std::to_string(ring.higher_px) +
@@ -321,15 +328,25 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
                       : "mask in " + std::to_string(pieces) + " pieces: log occluded";
   }
 
-  // Check 3: the centroid's distance, in metres at the grasp depth.
-  if (enforce && a.rejection.empty() && settings.max_centroid_offset_m > 0.0 &&
-      a.checks.centroid_offset_px > 0.0) {
+  // Check 3: the centroid's distance, in metres at the grasp depth, and the moment it gives the
+  // log's weight about the jaws (per metre of log, over ρ·g·π/4: distance × diameter²).
+  if (enforce && a.rejection.empty() && a.checks.centroid_offset_px > 0.0 &&
+      (settings.max_centroid_offset_m > 0.0 || settings.max_centroid_moment_m3 > 0.0)) {
     const cv::Point2d to_centroid = a.checks.centroid_px - centre;
     const double offset_m =
         a.checks.centroid_offset_px * MetresPerPixel(frame.intrinsics, to_centroid, depth_G);
-    if (offset_m > settings.max_centroid_offset_m) {
+    const double moment_m3 = offset_m * a.diameter_m * a.diameter_m;
+    if (settings.max_centroid_offset_m > 0.0 && offset_m > settings.max_centroid_offset_m) {
       a.rejection = "mask centroid " + Metres(offset_m) + " from the grasp centre, more than " +
                     Metres(settings.max_centroid_offset_m);
+    } else if (settings.max_centroid_moment_m3 > 0.0 &&
+               moment_m3 > settings.max_centroid_moment_m3) {
+      std::ostringstream os;
+      os.precision(3);
+      os << "mask centroid " << Metres(offset_m) << " from the grasp centre on a "
+         << Metres(a.diameter_m) << " log: distance x diameter^2 " << moment_m3 * 1e6
+         << " cm^3 exceeds " << settings.max_centroid_moment_m3 * 1e6 << " cm^3 (it would slip)";
+      a.rejection = os.str();
     }
   }
   a.passed = a.rejection.empty();

@@ -20,7 +20,10 @@
 ///    around the mask, at most `max_covered_fraction` lie more than `covered_tolerance_m` above the
 ///    log's top. A log lying across this one, or over its end, rises above it right at the mask's
 ///    edge; its weight would lever this one out of the jaws on the lift (the world's `pinned`).
-///    The highest log of a pile always passes, so the pile is taken from the top down.
+///    The highest log of a pile always passes, so the pile is taken from the top down. With
+///    `covered_band_diameters` > 0 only ring points at most that many log diameters from the
+///    mask's principal axis count: a log lying on this one crosses its axis (beyond an end or in a
+///    gap of the mask), while a higher neighbour beside it only rises beyond its long edges.
 /// 7. The grasp crosses its mask's log (`max_axis_angle_deg` > 0): the closing direction lies at
 ///    most that far off the normal of the mask's principal axis in the image.
 ///
@@ -31,6 +34,7 @@
 /// across its principal axis near the centre, in metres at the axis depth; the centroid in W is
 /// the mean of the mask's back-projected valid points.
 
+#include <cmath>
 #include <optional>
 #include <string>
 
@@ -86,10 +90,20 @@ struct CoveredRing {
   double Fraction() const { return valid_px > 0 ? double(higher_px) / valid_px : 0.0; }
 };
 
+/// A line in the image and a band around it: the points at most `half_width_px` from it.
+struct Band {
+  cv::Point2d point;           ///< on the line
+  cv::Point2d dir{1.0, 0.0};   ///< unit
+  double half_width_px = 0.0;  ///< <= 0: no limit (every point is in the band)
+  bool Contains(cv::Point2d p) const {
+    return half_width_px <= 0.0 || std::abs((p - point).cross(dir)) <= half_width_px;
+  }
+};
+
 /// Which points of the ring around `mask` (its dilation by `ring_px`, the mask itself left out)
-/// lie higher in W than `limit_height_W_m + tolerance_m`.
+/// that lie in `band` lie higher in W than `limit_height_W_m + tolerance_m`.
 CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double ring_px,
-                             double limit_height_W_m, double tolerance_m);
+                             double limit_height_W_m, double tolerance_m, const Band& band = {});
 
 /// Everything the checks and the 3-D step find for one candidate.
 struct GraspAnalysis {

@@ -67,13 +67,21 @@ struct PipelineSettings {
   double max_blocked_fraction = 0.02;   ///< of a zone's valid pixels that may lie above the top
   double grapple_max_opening_m = 0.30;  ///< an opening beyond this fails the candidate
   double max_centroid_offset_m = 0.0;  ///< > 0: a larger grasp-to-centroid distance fails (check 3)
-  double min_piece_fraction = 0.05;    ///< check 1 ignores pieces below this share of the largest
+  /// > 0: check 3 also fails a grasp whose centroid distance × log diameter² exceeds this (m³):
+  /// the moment of the log's weight about the jaws grows with both, so a thin log may be held
+  /// farther from its middle than a thick one.
+  double max_centroid_moment_m3 = 0.0;
+  double min_piece_fraction = 0.05;  ///< check 1 ignores pieces below this share of the largest
   /// Check 5 (nothing lies on the log): the ring this wide around the mask (m at the log's axis
   /// depth; 0 = off) may hold no more than `max_covered_fraction` of its valid points higher than
   /// the log's top + `covered_tolerance_m`: a higher object against the log likely lies on it.
   double covered_ring_m = 0.0;
   double covered_tolerance_m = 0.02;
   double max_covered_fraction = 0.02;
+  /// ...counting only ring points at most this many log diameters from the mask's principal axis
+  /// (0 = the whole ring): a log lying on this one crosses its axis, a higher neighbour beside it
+  /// does not.
+  double covered_band_diameters = 0.0;
   /// Check 7: the closing direction may be this far off the normal of the mask's principal axis
   /// in the image (deg; 0 = off): farther, and the grasp was meant for another log.
   double max_axis_angle_deg = 0.0;

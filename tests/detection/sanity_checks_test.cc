@@ -227,6 +227,44 @@ TEST(SanityChecks, ALogLyingOverTheEndFailsCheckFive) {
   EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, settings, true).passed);
 }
 
+TEST(SanityChecks, CheckFiveBandTellsALogOnItFromAHigherNeighbourBesideIt) {
+  // The log of the scenes above (columns 200..440) and a higher neighbour against its long edge
+  // near one end (top 14 cm, columns 370..450, clear of the landing zones at column 250): the
+  // whole ring sees it, a band of half a diameter around the log's axis does not.
+  const double r = 0.04;
+  LogScene s = MakeLogScene(r, 239.5, 200, 440);
+  const cv::Rect on = cv::boundingRect(s.mask);
+  s.frame.depth(cv::Rect(370, on.y + on.height, 80, 32)).setTo(kCameraHeightM - 0.14);
+  const GraspRect grasp = AcrossTheLog(250.0, 239.5);
+  PipelineSettings ring;
+  ring.covered_ring_m = 0.02;
+  const GraspAnalysis whole = AnalyseGrasp(s.frame, grasp, s.mask, ring, true);
+  EXPECT_FALSE(whole.passed);
+  EXPECT_NE(whole.rejection.find("pinned"), std::string::npos) << whole.rejection;
+  PipelineSettings band = ring;
+  band.covered_band_diameters = 0.5;
+  const GraspAnalysis beside = AnalyseGrasp(s.frame, grasp, s.mask, band, true);
+  EXPECT_TRUE(beside.passed) << beside.rejection;
+  EXPECT_EQ(beside.checks.covered_fraction, 0.0);
+
+  // A log over its end (its mask stops at column 420, the other log's top 14 cm there) crosses
+  // the axis: the band still sees it.
+  LogScene end = MakeLogScene(r, 239.5, 200, 440);
+  end.mask(cv::Rect(420, 0, end.mask.cols - 420, end.mask.rows)).setTo(0);
+  end.frame.depth(cv::Rect(420, 200, 30, 80)).setTo(kCameraHeightM - 0.14);
+  const GraspAnalysis over_end = AnalyseGrasp(end.frame, grasp, end.mask, band, true);
+  EXPECT_FALSE(over_end.passed);
+  EXPECT_NE(over_end.rejection.find("pinned"), std::string::npos) << over_end.rejection;
+}
+
+TEST(SanityChecks, BandHoldsThePointsNearItsLine) {
+  const Band band{{10.0, 10.0}, {1.0, 0.0}, 3.0};
+  EXPECT_TRUE(band.Contains({100.0, 12.9}));
+  EXPECT_TRUE(band.Contains({-50.0, 7.1}));
+  EXPECT_FALSE(band.Contains({10.0, 13.5}));
+  EXPECT_TRUE(Band{}.Contains({1e6, -1e6}));  // no limit
+}
+
 TEST(SanityChecks, GraspDepthComesFromTheLogNearTheGrasp) {
   // The same log, lying askew: its surface rises 8 cm from column 200 to column 440 (one end on
   // another log). A grasp near the low end must get the height there, not the mask's median one.
@@ -318,6 +356,26 @@ TEST(SanityChecks, CentroidFarFromTheGraspFailsWhenLimited) {
   EXPECT_NE(a.rejection.find("centroid"), std::string::npos) << a.rejection;
   settings.max_centroid_offset_m = 0.3;
   EXPECT_TRUE(AnalyseGrasp(s.frame, AcrossTheLog(260.0, 239.5), s.mask, settings, true).passed);
+}
+
+TEST(SanityChecks, CheckThreeMomentLetsAThinLogBeHeldFartherFromItsMiddle) {
+  // The same grasp 60 px (≈ 0.19 m) from the centroid on a log of 8 cm and one of 4 cm: distance
+  // × diameter² is 4x smaller on the thin one. A limit between the two passes only the thin log.
+  PipelineSettings settings;
+  settings.max_centroid_moment_m3 = 0.5e-3;  // thick: ~0.19 x 0.08² = 1.2e-3; thin: 0.3e-3
+  const LogScene thick = MakeLogScene(0.04, 239.5, 200, 440);
+  const GraspAnalysis a =
+      AnalyseGrasp(thick.frame, AcrossTheLog(260.0, 239.5), thick.mask, settings, true);
+  EXPECT_NEAR(a.diameter_m, 0.08, 0.01);
+  EXPECT_FALSE(a.passed);
+  EXPECT_NE(a.rejection.find("would slip"), std::string::npos) << a.rejection;
+  const LogScene thin = MakeLogScene(0.02, 239.5, 200, 440);
+  const GraspAnalysis b =
+      AnalyseGrasp(thin.frame, AcrossTheLog(260.0, 239.5), thin.mask, settings, true);
+  EXPECT_NEAR(b.diameter_m, 0.04, 0.01);
+  EXPECT_TRUE(b.passed) << b.rejection;
+  // Off (0), the thick log passes too.
+  EXPECT_TRUE(AnalyseGrasp(thick.frame, AcrossTheLog(260.0, 239.5), thick.mask, {}, true).passed);
 }
 
 TEST(SanityChecks, GraspOffItsMaskAndMasksWithoutDepthFail) {
