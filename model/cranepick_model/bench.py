@@ -2,7 +2,8 @@
 
     cd model && /usr/bin/python3 -m cranepick_model.bench --weights weights/default [--repeats 10]
 
-Times each graph on random inputs of the manifest's shapes (2 OpenCV threads), and the whole
+Times each graph on random inputs of the manifest's shapes (2 OpenCV threads; the instance head as
+the runtime runs it: its once-per-frame part, then one mask), and the whole
 reference pipeline on a synthetic 640x480 scene, and ends with one ``bench:`` line.
 """
 
@@ -52,13 +53,16 @@ def main(argv=None) -> int:
     desc = rng.standard_normal(ins["descriptor"]).astype(np.float32)
     trunk_ms = _median_ms(lambda: engine.trunk(image), args.repeats)
     head_ms = _median_ms(lambda: engine.grasp_head(rois), args.repeats)
-    inst_ms = _median_ms(lambda: engine.instance_head(seg, maps, desc), args.repeats)
+    context_ms = _median_ms(lambda: engine.instance_context(seg), args.repeats)
+    context = engine.instance_context(seg)
+    inst_ms = _median_ms(lambda: engine.instance_head(context, maps, desc), args.repeats)
     scene = synthetic.synthetic_scene(rng, num_logs=8)
     pipe = runtime.Pipeline(manifest, engine)
     no_mask_ms = _median_ms(lambda: pipe(scene["rgb"], scene["depth"], with_masks=False), max(args.repeats // 2, 1))
     full_ms = _median_ms(lambda: pipe(scene["rgb"], scene["depth"]), max(args.repeats // 2, 1))
     n = len(pipe(scene["rgb"], scene["depth"])["grasps"])
-    print(f"bench: trunk_ms={trunk_ms:.1f} grasp_head_150_rois_ms={head_ms:.1f} instance_head_ms={inst_ms:.1f} "
+    print(f"bench: trunk_ms={trunk_ms:.1f} grasp_head_150_rois_ms={head_ms:.1f} instance_shared_ms={context_ms:.1f} "
+          f"instance_head_ms={inst_ms:.1f} "
           f"pipeline_no_masks_ms={no_mask_ms:.1f} pipeline_ms={full_ms:.1f} (grasps={n}, "
           f"masks={min(n, manifest['instance']['max_masks_per_image'])})")
     return 0

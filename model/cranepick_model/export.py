@@ -3,11 +3,13 @@
     cd model && /usr/bin/python3 -m cranepick_model.export --checkpoint RUN/model.pt --name default \
         [--out weights] [--eval-data DIR] [--card-notes FILE]
 
-Writes trunk.onnx, grasp_head.onnx, instance_head.onnx (opset 11), manifest.json, MODEL_CARD.md and
-model.pt. The ONNX graphs are made OpenCV-4.6-safe: torch's Identity nodes that share deduplicated
-initializers are replaced by copies of the initializer, and graphs containing Unsqueeze are refused.
-Before writing, each graph is loaded in cv2.dnn and compared with PyTorch on random inputs; the
-export fails when any output differs by more than 1e-4.
+Writes trunk.onnx, grasp_head.onnx (its fully connected layers as Gemm), instance_head.onnx, the same
+instance head split into instance_shared.onnx (once per frame) and instance_tail.onnx (once per mask)
+(opset 11), manifest.json, MODEL_CARD.md and model.pt. The ONNX graphs are made OpenCV-4.6-safe:
+torch's Identity nodes that share deduplicated initializers are replaced by copies of the
+initializer, and graphs containing Unsqueeze are refused. Before writing, each graph is loaded in
+cv2.dnn and compared with the trained PyTorch modules on random inputs; the export fails when any
+output differs by more than 1e-4.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import onnx
 from onnx import numpy_helper
 import torch
 from torch import nn
+import torch.nn.functional as F
 
 from . import coordconv, manifest as manifest_mod
 from .network import SEG_STRIDE, build_network
@@ -54,21 +57,61 @@ class TrunkGraph(nn.Module):
 
 
 class GraspHeadGraph(nn.Module):
+    """grasp_head.onnx: the grasp head as fully connected layers (Flatten, then Gemm). The S x S
+    "valid" convolution over an S x S RoI is a linear layer on the flattened RoI (its kernel reshaped
+    to (hidden, C S S) in the same (c, row, column) order) and a 1x1 convolution on a 1x1 map is one
+    too; OpenCV 4.6 DNN loops its convolution over the RoIs (0.38 ms per RoI where Gemm takes a few
+    microseconds). Outputs keep the module's (N, C, 1, 1) shapes."""
+
     def __init__(self, net):
         super().__init__()
         self.head = net.grasp_head
 
     def forward(self, roi_features):
-        return self.head(roi_features)
+        h = self.head
+        x = torch.flatten(roi_features, 1)
+        x = torch.relu(F.linear(x, h.fc6.weight.flatten(1), h.fc6.bias))
+        x = torch.relu(F.linear(x, h.fc7.weight.flatten(1), h.fc7.bias))
+        cls = F.linear(x, h.cls_score.weight.flatten(1), h.cls_score.bias)
+        deltas = F.linear(x, h.bbox_pred.weight.flatten(1), h.bbox_pred.bias)
+        return cls.reshape(-1, h.cls_score.out_channels, 1, 1), deltas.reshape(-1, h.bbox_pred.out_channels, 1, 1)
 
 
 class InstanceHeadGraph(nn.Module):
+    """instance_head.onnx: the whole instance head, one mask per call."""
+
     def __init__(self, net):
         super().__init__()
         self.head = net.instance_head
 
     def forward(self, seg_features, coord_maps, descriptor):
         return self.head(seg_features, coord_maps, descriptor)
+
+
+class InstanceSharedGraph(nn.Module):
+    """instance_shared.onnx: what the masks of a frame share, once per frame (InstanceHead.shared_features)."""
+
+    def __init__(self, net):
+        super().__init__()
+        self.head = net.instance_head
+
+    def forward(self, seg_features):
+        return self.head.shared_features(seg_features)
+
+
+class InstanceTailGraph(nn.Module):
+    """instance_tail.onnx: the rest of the instance head per mask (InstanceHead.forward_from_shared).
+    The composed CoordConv kernel is computed here, once, so that it exports as a constant (OpenCV
+    4.6 DNN refuses a MatMul of two constants)."""
+
+    def __init__(self, net):
+        super().__init__()
+        self.head = net.instance_head
+        with torch.no_grad():
+            self.register_buffer("coord_kernel", self.head.coord_kernel() if self.head.coord_channels else None)
+
+    def forward(self, instance_shared, coord_maps, descriptor):
+        return self.head.forward_from_shared(instance_shared, coord_maps, descriptor, self.coord_kernel)
 
 
 def make_opencv_safe(model: onnx.ModelProto) -> onnx.ModelProto:
@@ -119,7 +162,8 @@ def example_inputs(cfg: dict, seed: int = 0, num_rois: int = 5):
 
 
 def export_graphs(net) -> dict[str, bytes]:
-    """The three ONNX graphs (serialised) of a network, OpenCV-safe."""
+    """The ONNX graphs (serialised) of a network, OpenCV-safe: trunk, grasp head, the whole instance
+    head (one graph, for runtimes that read the first manifest layout) and the same split in two."""
     net = net.eval()
     cfg = net.cfg
     ex = example_inputs(cfg)
@@ -128,11 +172,21 @@ def export_graphs(net) -> dict[str, bytes]:
                     {"roi_features": {0: "n"}, "class_logits": {0: "n"}, "box_deltas": {0: "n"}})
     inst = _export(InstanceHeadGraph(net), (ex["seg_features"], ex["coord_maps"], ex["descriptor"]),
                    ["seg_features", "coord_maps", "descriptor"], ["mask_logits"])
-    return {"trunk.onnx": trunk, "grasp_head.onnx": grasp, "instance_head.onnx": inst}
+    with torch.no_grad():
+        shared = InstanceSharedGraph(net)(ex["seg_features"])
+    inst_shared = _export(InstanceSharedGraph(net), (ex["seg_features"],), ["seg_features"], ["instance_shared"])
+    inst_tail = _export(InstanceTailGraph(net), (shared, ex["coord_maps"], ex["descriptor"]),
+                        ["instance_shared", "coord_maps", "descriptor"], ["mask_logits"])
+    return {"trunk.onnx": trunk, "grasp_head.onnx": grasp, "instance_head.onnx": inst,
+            "instance_shared.onnx": inst_shared, "instance_tail.onnx": inst_tail}
 
 
 def parity_check(net, graphs: dict[str, bytes], seeds=(0, 1)) -> dict:
-    """Max |OpenCV DNN - PyTorch| per graph output over random inputs (and several RoI counts)."""
+    """Max |OpenCV DNN - PyTorch| per graph output over random inputs (and several RoI counts). The
+    reference is the trained modules themselves (``net.trunk``, ``net.grasp_head``,
+    ``net.instance_head``), so the rewritten graphs (the grasp head as Gemm, the instance head split
+    into instance_shared.onnx and instance_tail.onnx, run one after the other as the runtime does)
+    are checked against what was trained, not against their own rewrite."""
     import cv2
 
     net = net.eval()
@@ -142,7 +196,11 @@ def parity_check(net, graphs: dict[str, bytes], seeds=(0, 1)) -> dict:
     def load(name):
         return cv2.dnn.readNetFromONNX(np.frombuffer(graphs[name], np.uint8))
 
+    def record(key, got, want):
+        result[key] = max(result.get(key, 0.0), float(np.abs(got - want.numpy()).max()))
+
     trunk_cv, grasp_cv, inst_cv = load("trunk.onnx"), load("grasp_head.onnx"), load("instance_head.onnx")
+    shared_cv, tail_cv = load("instance_shared.onnx"), load("instance_tail.onnx")
     names = manifest_mod.trunk_output_names(cfg)
     k = coordconv.instance_channels(cfg["instance"])
     for seed in seeds:
@@ -153,21 +211,28 @@ def parity_check(net, graphs: dict[str, bytes], seeds=(0, 1)) -> dict:
             seg = ref[names.index("seg_features")]
             ex["seg_features"] = seg.contiguous()
             ex["descriptor"] = seg[:, :, seg.shape[2] // 2, seg.shape[3] // 2][:, :, None, None].contiguous()
-            ref_g = GraspHeadGraph(net)(ex["roi_features"])
-            ref_i = InstanceHeadGraph(net)(ex["seg_features"], ex["coord_maps"], ex["descriptor"])
+            ref_g = net.grasp_head(ex["roi_features"])
+            ref_i = net.instance_head(ex["seg_features"], ex["coord_maps"], ex["descriptor"])
+            ref_s = net.instance_head.shared_features(ex["seg_features"])
         trunk_cv.setInput(ex["image"].numpy(), "image")
         for n, o, r in zip(names, trunk_cv.forward(names), ref):
-            result[f"trunk/{n}"] = max(result.get(f"trunk/{n}", 0.0), float(np.abs(o - r.numpy()).max()))
+            record(f"trunk/{n}", o, r)
         grasp_cv.setInput(ex["roi_features"].numpy(), "roi_features")
         for n, o, r in zip(["class_logits", "box_deltas"], grasp_cv.forward(["class_logits", "box_deltas"]), ref_g):
-            result[f"grasp_head/{n}"] = max(result.get(f"grasp_head/{n}", 0.0), float(np.abs(o - r.numpy()).max()))
+            record(f"grasp_head/{n}", o, r)
         inst_cv.setInput(ex["seg_features"].numpy(), "seg_features")
         if k:
             inst_cv.setInput(ex["coord_maps"].numpy(), "coord_maps")
         inst_cv.setInput(ex["descriptor"].numpy(), "descriptor")
-        out = inst_cv.forward("mask_logits")
-        result["instance_head/mask_logits"] = max(result.get("instance_head/mask_logits", 0.0),
-                                                  float(np.abs(out - ref_i.numpy()).max()))
+        record("instance_head/mask_logits", inst_cv.forward("mask_logits"), ref_i)
+        shared_cv.setInput(ex["seg_features"].numpy(), "seg_features")
+        shared = shared_cv.forward("instance_shared")
+        record("instance_shared/instance_shared", shared, ref_s)
+        tail_cv.setInput(shared, "instance_shared")
+        if k:
+            tail_cv.setInput(ex["coord_maps"].numpy(), "coord_maps")
+        tail_cv.setInput(ex["descriptor"].numpy(), "descriptor")
+        record("instance_tail/mask_logits", tail_cv.forward("mask_logits"), ref_i)
     return result
 
 
@@ -198,8 +263,10 @@ def write_model_card(path: str, manifest: dict, notes: str = "") -> None:
         "",
         "Joint grasp detection, fore-/background and depth-aware instance segmentation for log picking",
         "(paper §4; DESIGN.md §3 \"Model artefact\"). Graphs: `trunk.onnx`, `grasp_head.onnx`,",
-        "`instance_head.onnx` (ONNX opset 11, checked in OpenCV 4.6 DNN); `manifest.json` holds every",
-        "number the runtime needs; `model.pt` the PyTorch weights the graphs came from.",
+        "`instance_head.onnx` and the same instance head split into `instance_shared.onnx` (once per frame)",
+        "and `instance_tail.onnx` (once per mask) (ONNX opset 11, checked in OpenCV 4.6 DNN);",
+        "`manifest.json` holds every number the runtime needs; `model.pt` the PyTorch weights the graphs",
+        "came from.",
         "",
         "## Architecture",
         "",

@@ -29,6 +29,9 @@ def build_manifest(cfg: dict, *, training: dict | None = None, metrics: dict | N
     h, w = inp["height"], inp["width"]
     seg_channels = cfg["segmentation"]["channels_per_level"] * len(cfg["segmentation"]["levels"])
     fpn = cfg["backbone"]["fpn_channels"]
+    fh, fw = h // SEG_STRIDE, w // SEG_STRIDE
+    coord_shape = [1, coordconv.instance_channels(ins), fh, fw]
+    shared_shape = [1, ins["channels"], fh, fw]
     return {
         "format": FORMAT,
         "name": cfg["name"],
@@ -48,11 +51,23 @@ def build_manifest(cfg: dict, *, training: dict | None = None, metrics: dict | N
                            "output_shapes": {"class_logits": [-1, NUM_CLASSES, 1, 1],
                                              "box_deltas": [-1, 4 * NUM_CLASSES, 1, 1]}},
             "instance_head": {"file": "instance_head.onnx", "batch": 1,
-                              "inputs": {"seg_features": [1, seg_channels, h // SEG_STRIDE, w // SEG_STRIDE],
-                                         "coord_maps": [1, coordconv.instance_channels(ins),
-                                                        h // SEG_STRIDE, w // SEG_STRIDE],
+                              "inputs": {"seg_features": [1, seg_channels, fh, fw], "coord_maps": coord_shape,
                                          "descriptor": [1, seg_channels, 1, 1]},
                               "outputs": ["mask_logits"]},
+            # The same head in two graphs (runtime readers that know them use these instead of
+            # instance_head): instance_shared once per frame, instance_tail once per mask.
+            "instance_shared": {"file": "instance_shared.onnx",
+                                "inputs": {"seg_features": [1, seg_channels, fh, fw]},
+                                "outputs": ["instance_shared"],
+                                "output_shapes": {"instance_shared": shared_shape},
+                                "definition": "InstanceHead.shared_features: the first 3x3 conv of the 1x1 reduction "
+                                              "(bias included) of seg_features alone, before its ReLU"},
+            "instance_tail": {"file": "instance_tail.onnx", "batch": 1,
+                              "inputs": {"instance_shared": shared_shape, "coord_maps": coord_shape,
+                                         "descriptor": [1, seg_channels, 1, 1]},
+                              "outputs": ["mask_logits"],
+                              "definition": "InstanceHead.forward_from_shared: instance_shared plus the CoordConv maps "
+                                            "through the composed reduction and first conv, then the rest of the head"},
         },
         "fpn": {"channels": fpn, "levels": [2, 3, 4, 5, 6], "strides": [4, 8, 16, 32, 64]},
         "anchors": {

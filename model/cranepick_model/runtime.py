@@ -3,7 +3,9 @@
 ``Pipeline(manifest, engine)`` runs trunk -> RPN proposals -> multi-scale RoIAlign -> grasp head ->
 per-class NMS -> depth-aware CoordConv at each grasp centre -> instance head, with every setting
 read from the manifest. Engines: :class:`OpenCVEngine` (the exported ONNX graphs in cv2.dnn, the C++
-runtime's parity target) and :class:`TorchEngine` (the same graphs as PyTorch modules).
+runtime's parity target) and :class:`TorchEngine` (the trained PyTorch modules). An engine's
+``instance_context(seg_features)`` is what the masks of a frame share (computed once per frame) and
+``instance_head(context, coord_maps, descriptor)`` one mask's logits.
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ from .rpn import RegionProposals, flatten_level
 
 
 class TorchEngine:
-    """The three graphs as PyTorch modules of a CranePickNet (in eval mode)."""
+    """The graphs as PyTorch modules of a CranePickNet (in eval mode); the instance head is the
+    trained module as it is (its context is the segmentation features themselves)."""
 
     def __init__(self, net):
         from .export import GraspHeadGraph, InstanceHeadGraph, TrunkGraph
@@ -40,19 +43,26 @@ class TorchEngine:
         cls, deltas = self._grasp(torch.from_numpy(roi_features))
         return cls.numpy(), deltas.numpy()
 
+    def instance_context(self, seg_features: np.ndarray) -> np.ndarray:
+        return seg_features
+
     @torch.no_grad()
-    def instance_head(self, seg_features, coord_maps, descriptor) -> np.ndarray:
-        return self._inst(torch.from_numpy(seg_features), torch.from_numpy(coord_maps),
+    def instance_head(self, context, coord_maps, descriptor) -> np.ndarray:
+        return self._inst(torch.from_numpy(context), torch.from_numpy(coord_maps),
                           torch.from_numpy(descriptor)).numpy()
 
 
 class OpenCVEngine:
-    """The exported graphs of a weights folder, run by OpenCV DNN (CPU backend)."""
+    """The exported graphs of a weights folder, run by OpenCV DNN (CPU backend). When the manifest has
+    the instance head split (``instance_shared`` and ``instance_tail``), the shared graph runs once per
+    frame and the tail once per mask; otherwise ``instance_head`` runs whole for every mask."""
 
     def __init__(self, weights_dir: str, manifest: dict):
         graphs = manifest["graphs"]
+        self.split = "instance_shared" in graphs and "instance_tail" in graphs
         self.nets = {}
-        for key in ("trunk", "grasp_head", "instance_head"):
+        instance = ("instance_shared", "instance_tail") if self.split else ("instance_head",)
+        for key in ("trunk", "grasp_head") + instance:
             path = os.path.join(weights_dir, graphs[key]["file"])
             if not os.path.isfile(path):
                 raise FileNotFoundError(f"{path}: graph file named in manifest.json is missing")
@@ -74,9 +84,20 @@ class OpenCVEngine:
         cls, deltas = net.forward(["class_logits", "box_deltas"])
         return cls, deltas
 
-    def instance_head(self, seg_features, coord_maps, descriptor) -> np.ndarray:
-        net = self.nets["instance_head"]
+    def instance_context(self, seg_features: np.ndarray) -> np.ndarray:
+        if not self.split:
+            return seg_features
+        net = self.nets["instance_shared"]
         net.setInput(np.ascontiguousarray(seg_features, np.float32), "seg_features")
+        return net.forward("instance_shared").copy()
+
+    def instance_head(self, context, coord_maps, descriptor) -> np.ndarray:
+        if self.split:
+            net = self.nets["instance_tail"]
+            net.setInput(np.ascontiguousarray(context, np.float32), "instance_shared")
+        else:
+            net = self.nets["instance_head"]
+            net.setInput(np.ascontiguousarray(context, np.float32), "seg_features")
         if coord_maps.shape[1]:
             net.setInput(np.ascontiguousarray(coord_maps, np.float32), "coord_maps")
         net.setInput(np.ascontiguousarray(descriptor, np.float32), "descriptor")
@@ -157,6 +178,7 @@ class Pipeline:
                                                  self.instance_cfg["depth_max_m"])
             _, _, fh, fw = seg.shape
             masks = np.zeros((min(len(grasps), self.max_masks), h0, w0), bool)
+            context = self.engine.instance_context(seg)
             for i in range(len(masks)):
                 p = grasps[i, :2]
                 maps = coordconv.maps_from_config(depth_feat, p, self.instance_cfg, self.stride)
@@ -169,7 +191,7 @@ class Pipeline:
                 row = min(max(int(np.floor(p[1] / self.stride)), 0), fh - 1)
                 col = min(max(int(np.floor(p[0] / self.stride)), 0), fw - 1)
                 desc = np.ascontiguousarray(seg[:, :, row, col][:, :, None, None])
-                logits = self.engine.instance_head(seg, maps, desc)[0, 0]
+                logits = self.engine.instance_head(context, maps, desc)[0, 0]
                 masks[i] = cv2.resize(logits, (w0, h0), interpolation=cv2.INTER_LINEAR) > self.mask_threshold
         to_camera = np.linalg.inv(np.vstack([data.input_affine((h0, w0), (h, w)), [0, 0, 1]]))[:2]
         return {"grasps": data.transform_grasps(grasps, to_camera), "scores": scores.astype(np.float32),

@@ -143,8 +143,47 @@ class InstanceHead(nn.Module):
         return self._tail(x, descriptor)
 
     def _tail(self, x, descriptor):
-        x = self.adain(self.convs(x), descriptor)
+        return self._after_first_conv(self.convs[0][0](x), descriptor)
+
+    def _after_first_conv(self, pre, descriptor):
+        """The head from the first 3x3 conv's output ``pre`` (before its ReLU) on; ``pre`` is left as
+        it is (no in-place ReLU), so a shared one can serve several masks."""
+        x = self.convs[0][2](torch.relu(pre))
+        x = self.adain(self.convs[2](self.convs[1](x)), descriptor)
         return self.logits(self.post(x))
+
+    def shared_features(self, seg_features):
+        """What every mask of an image shares: the first 3x3 conv (bias included) of the 1x1 reduction
+        of the segmentation features alone, (B, C, h, w), before its ReLU.
+
+        The reduction and that conv are linear and the conv pads with zeros, so for the concatenation
+        x = [seg, maps] conv0(reduce(x)) = conv0(W_seg seg + b) + conv0'(maps), where conv0' is conv0
+        composed with the reduction's CoordConv columns (:meth:`coord_kernel`, no bias): a padded cell
+        is 0 in both parts, so the border cells stay exact. :meth:`forward_from_shared` adds the
+        second part per mask."""
+        cs = seg_features.shape[1]
+        reduced = F.conv2d(seg_features, self.reduce.weight[:, :cs], self.reduce.bias)
+        return self.convs[0][0](reduced)
+
+    def coord_kernel(self) -> torch.Tensor:
+        """The first 3x3 conv composed with the reduction's CoordConv columns: W_m[c, k] =
+        sum_r W_0[c, r] W_reduce[r, Cs + k], shape (C, K, 3, 3), summed in float64."""
+        w0 = self.convs[0][0].weight
+        w_maps = self.reduce.weight[:, self.reduce.in_channels - self.coord_channels:, 0, 0]
+        composed = torch.matmul(w0.double().permute(0, 2, 3, 1), w_maps.double())
+        return composed.permute(0, 3, 1, 2).contiguous().to(w0.dtype)
+
+    def forward_from_shared(self, shared, coord_maps, descriptor, coord_kernel=None):
+        """Same as ``forward(seg_features, coord_maps, descriptor)`` given ``shared =
+        shared_features(seg_features)`` (broadcast over the masks when it has one image): per mask,
+        only the CoordConv maps go through the reduction and the first conv. ``coord_kernel``:
+        :meth:`coord_kernel` computed beforehand (the export passes it as a constant)."""
+        pre = shared
+        if self.coord_channels:
+            first = self.convs[0][0]
+            kernel = self.coord_kernel() if coord_kernel is None else coord_kernel
+            pre = pre + F.conv2d(coord_maps, kernel, padding=first.padding, dilation=first.dilation)
+        return self._after_first_conv(pre, descriptor)
 
 
 def point_descriptors(seg_features: torch.Tensor, points_xy: torch.Tensor, batch_index: torch.Tensor,

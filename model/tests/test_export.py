@@ -18,6 +18,8 @@ from cranepick_model import coordconv, export, manifest as manifest_mod, runtime
 from cranepick_model.evaluate import evaluate_items
 from cranepick_model.segmentation import AdaIN, spatial_mean
 
+GRAPHS = ("trunk.onnx", "grasp_head.onnx", "instance_head.onnx", "instance_shared.onnx", "instance_tail.onnx")
+
 
 @pytest.fixture(scope="module")
 def exported(trained_tiny, tmp_path_factory):
@@ -29,7 +31,8 @@ def exported(trained_tiny, tmp_path_factory):
 
 def test_artefact_files_and_sizes(exported):
     _, _, out, m = exported
-    for name in ("trunk.onnx", "grasp_head.onnx", "instance_head.onnx", "manifest.json", "MODEL_CARD.md", "model.pt"):
+    for name in ("trunk.onnx", "grasp_head.onnx", "instance_head.onnx", "instance_shared.onnx", "instance_tail.onnx",
+                 "manifest.json", "MODEL_CARD.md", "model.pt"):
         assert os.path.isfile(os.path.join(out, name)), name
     card = open(os.path.join(out, "MODEL_CARD.md")).read()
     assert "from scratch" in card and "Parity" in card
@@ -37,7 +40,7 @@ def test_artefact_files_and_sizes(exported):
 
 def test_graphs_are_opencv_safe(exported):
     _, _, out, _ = exported
-    for name in ("trunk.onnx", "grasp_head.onnx", "instance_head.onnx"):
+    for name in GRAPHS:
         model = onnx.load(os.path.join(out, name))
         assert model.opset_import[0].version == export.OPSET
         ops = {n.op_type for n in model.graph.node}
@@ -63,14 +66,47 @@ def test_opencv_matches_torch_within_1e4(exported):
         head.setInput(rois.numpy(), "roi_features")
         cls, deltas = head.forward(["class_logits", "box_deltas"])
         with torch.no_grad():
-            rc, rd = export.GraspHeadGraph(net)(rois)
+            rc, rd = net.grasp_head(rois)
+        assert cls.shape == tuple(rc.shape) and deltas.shape == tuple(rd.shape)
         assert np.abs(cls - rc.numpy()).max() <= 1e-4 and np.abs(deltas - rd.numpy()).max() <= 1e-4
     inst = cv2.dnn.readNetFromONNX(os.path.join(out, "instance_head.onnx"))
     for name in ("seg_features", "coord_maps", "descriptor"):
         inst.setInput(ex[name].numpy(), name)
     with torch.no_grad():
-        ri = export.InstanceHeadGraph(net)(ex["seg_features"], ex["coord_maps"], ex["descriptor"])
+        ri = net.instance_head(ex["seg_features"], ex["coord_maps"], ex["descriptor"])
     assert np.abs(inst.forward("mask_logits") - ri.numpy()).max() <= 1e-4
+
+
+def test_split_instance_head_in_opencv_equals_the_trained_head(exported):
+    """instance_shared.onnx once, then instance_tail.onnx per mask, in OpenCV: the trained module's
+    logits for every mask, with one shared result serving them all."""
+    net, _, out, m = exported
+    assert {"instance_shared/instance_shared", "instance_tail/mask_logits"} <= set(m["parity"])
+    ex = export.example_inputs(net.cfg, seed=5)
+    with torch.no_grad():
+        seg = export.TrunkGraph(net)(ex["image"])[m["graphs"]["trunk"]["outputs"].index("seg_features")]
+    shared_net = cv2.dnn.readNetFromONNX(os.path.join(out, "instance_shared.onnx"))
+    tail = cv2.dnn.readNetFromONNX(os.path.join(out, "instance_tail.onnx"))
+    shared_net.setInput(seg.numpy(), "seg_features")
+    shared = shared_net.forward("instance_shared").copy()
+    assert list(shared.shape) == m["graphs"]["instance_shared"]["output_shapes"]["instance_shared"]
+    assert list(shared.shape) == m["graphs"]["instance_tail"]["inputs"]["instance_shared"]
+    g = torch.Generator().manual_seed(3)
+    for row, col in ((0, 0), (seg.shape[2] // 2, seg.shape[3] // 3), (seg.shape[2] - 1, seg.shape[3] - 1)):
+        maps = torch.rand(ex["coord_maps"].shape, generator=g) * 2 - 1
+        desc = seg[:, :, row, col][:, :, None, None].contiguous()
+        tail.setInput(shared, "instance_shared")
+        tail.setInput(maps.numpy(), "coord_maps")
+        tail.setInput(desc.numpy(), "descriptor")
+        with torch.no_grad():
+            want = net.instance_head(seg, maps, desc).numpy()
+        assert np.abs(tail.forward("mask_logits") - want).max() <= 1e-4
+
+
+def test_grasp_head_graph_has_no_convolution(exported):
+    _, _, out, _ = exported
+    ops = {n.op_type for n in onnx.load(os.path.join(out, "grasp_head.onnx")).graph.node}
+    assert "Conv" not in ops and "Gemm" in ops, ops
 
 
 def test_manifest_has_what_the_runtime_needs(exported):
@@ -85,6 +121,22 @@ def test_manifest_has_what_the_runtime_needs(exported):
     assert len(m["anchors"]["cell_anchors"]) == len(cfg["anchors"]["levels"])
     assert m["graphs"]["instance_head"]["batch"] == 1
     assert m["angles"]["num_bins"] == 18 and m["angles"]["bin_deg"] == 10.0
+
+
+def test_opencv_engine_reads_both_manifest_layouts(exported):
+    """A manifest without instance_shared/instance_tail (the first layout) runs instance_head.onnx
+    whole for every mask and gives the same detections as the split."""
+    _, scenes, out, _ = exported
+    m = runtime.load_manifest(out)
+    old = json.loads(json.dumps(m))
+    del old["graphs"]["instance_shared"], old["graphs"]["instance_tail"]
+    split, whole = runtime.OpenCVEngine(out, m), runtime.OpenCVEngine(out, old)
+    assert split.split and not whole.split and "instance_head" not in split.nets
+    a, b = runtime.Pipeline(m, split)(scenes[0]["rgb"], scenes[0]["depth"]), \
+        runtime.Pipeline(old, whole)(scenes[0]["rgb"], scenes[0]["depth"])
+    assert len(a["grasps"]) > 0
+    np.testing.assert_array_equal(a["grasps"], b["grasps"])
+    assert (a["masks"] != b["masks"]).mean() < 1e-4
 
 
 def test_pipeline_same_detections_through_both_engines(exported):

@@ -79,6 +79,68 @@ def test_instance_head_shared_reduction_equals_concatenation(coord_channels):
                                atol=1e-5, rtol=1e-5)
 
 
+def _randomise_batch_norms(module, seed=0):
+    """Eval-mode batch norms with statistics and affine parameters away from (0, 1)."""
+    g = torch.Generator().manual_seed(seed)
+    for m in module.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            n = m.num_features
+            m.running_mean.copy_(torch.randn(n, generator=g))
+            m.running_var.copy_(torch.rand(n, generator=g) + 0.5)
+            m.weight.data.copy_(torch.randn(n, generator=g))
+            m.bias.data.copy_(torch.randn(n, generator=g))
+    return module.eval()
+
+
+@pytest.mark.parametrize("coord_channels,dilations", [(0, (1, 1, 1)), (6, (1, 2, 4)), (6, (3, 1, 2))])
+def test_instance_head_split_equals_the_whole_head(coord_channels, dilations):
+    """shared_features once per image, forward_from_shared per mask: the same logits as forward,
+    including the border cells (the reduction's bias lies in the shared part) and with a dilated first
+    conv."""
+    torch.manual_seed(0)
+    head = InstanceHead(24, coord_channels, 12, 10, 8, dilations=dilations, post_dilation=2)
+    with torch.no_grad():
+        head.reduce.bias.normal_()  # a reduction bias far from 0 shows a border cell done wrongly
+        head.convs[0][0].weight.mul_(3.0)
+    head = _randomise_batch_norms(head)
+    seg, desc = torch.randn(1, 24, 9, 13), torch.randn(1, 24, 1, 1)
+    with torch.no_grad():
+        shared = head.shared_features(seg)
+        assert shared.shape == (1, 10, 9, 13)
+        before = shared.clone()
+        for seed in range(3):
+            maps = torch.rand(1, coord_channels, 9, 13, generator=torch.Generator().manual_seed(seed)) * 2 - 1
+            want = head(seg, maps, desc)
+            torch.testing.assert_close(head.forward_from_shared(shared, maps, desc), want, atol=2e-5, rtol=1e-5)
+            torch.testing.assert_close(head.forward_from_shared(shared, maps, desc, head.coord_kernel()), want,
+                                       atol=2e-5, rtol=1e-5)
+        assert torch.equal(shared, before)  # the shared part serves every mask unchanged
+
+
+def test_instance_head_coord_kernel_composes_reduction_and_first_conv():
+    head = InstanceHead(5, 3, 4, 6, 4)
+    w0, wr = head.convs[0][0].weight, head.reduce.weight[:, 5:, 0, 0]
+    want = torch.einsum("crij,rk->ckij", w0.double(), wr.double()).float()
+    with torch.no_grad():
+        assert torch.allclose(head.coord_kernel(), want, atol=1e-7, rtol=0)
+    assert head.coord_kernel().shape == (6, 3, 3, 3)
+
+
+def test_grasp_head_graph_as_linear_layers_equals_the_head(tiny_cfg):
+    from cranepick_model.export import GraspHeadGraph
+
+    net = build_network(tiny_cfg).eval()
+    with torch.no_grad():
+        for p in net.grasp_head.parameters():
+            p.normal_(std=0.05)
+        rois = torch.randn(6, tiny_cfg["backbone"]["fpn_channels"], 7, 7)
+        want = net.grasp_head(rois)
+        got = GraspHeadGraph(net)(rois)
+    for g, w in zip(got, want):
+        assert g.shape == w.shape
+        torch.testing.assert_close(g, w, atol=1e-5, rtol=1e-5)
+
+
 def test_instance_head_without_coordconv():
     head = InstanceHead(24, 0, 12, 10, 8)
     assert head(torch.randn(1, 24, 8, 8), torch.zeros(1, 0, 8, 8), torch.randn(1, 24, 1, 1)).shape == (1, 1, 8, 8)
