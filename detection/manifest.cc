@@ -4,6 +4,7 @@
 #include <cmath>
 #include <fstream>
 #include <initializer_list>
+#include <iterator>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -143,6 +144,10 @@ class Reader {
 
 constexpr int kMaxPixels = 1 << 16;
 
+/// The graphs this runtime knows under `graphs`; any other is refused, not ignored.
+constexpr const char* kGraphs[] = {"trunk", "grasp_head", "instance_head", "instance_shared",
+                                   "instance_tail"};
+
 BoxCoding ReadCoding(const Reader& r, const std::string& section) {
   BoxCoding coding;
   const std::vector<double> w = r.Numbers(section + ".box_weights", 4, 1e-9);
@@ -189,9 +194,30 @@ ModelManifest ParseManifest(const std::string& text, const std::string& source) 
     m.std[c] = static_cast<float>(std[c]);
   }
 
+  const json& graphs = r.At("graphs");
+  if (!graphs.is_object()) r.Fail("graphs", "must be an object of graphs");
+  for (const auto& [graph, entry] : graphs.items()) {
+    if (std::find(std::begin(kGraphs), std::end(kGraphs), graph) == std::end(kGraphs)) {
+      r.Fail("graphs." + graph,
+             "unknown graph (this runtime runs trunk, grasp_head and either instance_head or "
+             "instance_shared with instance_tail)");
+    }
+  }
+  m.instance_split = r.Has("graphs.instance_shared") || r.Has("graphs.instance_tail");
+  if (m.instance_split) {
+    for (const char* part : {"instance_shared", "instance_tail"}) {
+      if (!r.Has(std::string("graphs.") + part)) {
+        r.Fail(std::string("graphs.") + part,
+               "missing (the instance head split needs instance_shared and instance_tail)");
+      }
+    }
+  }
+  const std::string instance_graph = m.instance_split ? "instance_tail" : "instance_head";
+  m.instance_context_input = m.instance_split ? "instance_shared" : "seg_features";
   m.trunk_file = r.String("graphs.trunk.file");
   m.grasp_head_file = r.String("graphs.grasp_head.file");
-  m.instance_head_file = r.String("graphs.instance_head.file");
+  m.instance_head_file = r.String("graphs." + instance_graph + ".file");
+  if (m.instance_split) m.instance_shared_file = r.String("graphs.instance_shared.file");
   const json& trunk_inputs = r.At("graphs.trunk.inputs");
   if (!trunk_inputs.is_object() || trunk_inputs.size() != 1) {
     r.Fail("graphs.trunk.inputs", "must name exactly one input");
@@ -302,7 +328,7 @@ ModelManifest ParseManifest(const std::string& text, const std::string& source) 
     }
   };
   need_names("graphs.grasp_head.outputs", {"class_logits", "box_deltas"});
-  need_names("graphs.instance_head.outputs", {"mask_logits"});
+  need_names("graphs." + instance_graph + ".outputs", {"mask_logits"});
   const std::vector<int> roi_shape = Shape(r, "graphs.grasp_head.inputs.roi_features");
   m.roi_channels = roi_shape[1];
   if (roi_shape[2] != m.roi_output_size || roi_shape[3] != m.roi_output_size) {
@@ -349,23 +375,38 @@ ModelManifest ParseManifest(const std::string& text, const std::string& source) 
   m.mask_threshold_logit = static_cast<float>(r.Number("instance.mask_threshold_logit"));
   m.max_masks_per_image = r.Integer("instance.max_masks_per_image", 1, 1 << 20);
 
-  m.instance_batch = r.Integer("graphs.instance_head.batch", -1, 1 << 16);
-  if (m.instance_batch == 0) r.Fail("graphs.instance_head.batch", "must be -1 (any) or at least 1");
-  const std::vector<int> seg_shape = Shape(r, "graphs.instance_head.inputs.seg_features");
-  if (seg_shape[1] != m.seg_channels) {
-    r.Fail("graphs.instance_head.inputs.seg_features",
-           "channels differ from segmentation.channels");
+  const std::string ig = "graphs." + instance_graph;
+  m.instance_batch = r.Integer(ig + ".batch", -1, 1 << 16);
+  if (m.instance_batch == 0) r.Fail(ig + ".batch", "must be -1 (any) or at least 1");
+  const int fh = m.input_height / m.seg_stride;
+  const int fw = m.input_width / m.seg_stride;
+  auto need_map = [&](const std::string& key, int channels, const std::string& of) {
+    const std::vector<int> shape = Shape(r, key);
+    if (shape[1] != channels) r.Fail(key, "channels differ from " + of);
+    if ((shape[2] != fh && shape[2] != -1) || (shape[3] != fw && shape[3] != -1)) {
+      r.Fail(key, "is not " + std::to_string(fh) + "x" + std::to_string(fw) +
+                      " (the input size over segmentation.stride)");
+    }
+  };
+  if (m.instance_split) {
+    const std::string sg = "graphs.instance_shared";
+    need_map(sg + ".inputs.seg_features", m.seg_channels, "segmentation.channels");
+    need_names(sg + ".outputs", {"instance_shared"});
+    const std::vector<int> shared_shape = Shape(r, sg + ".output_shapes.instance_shared");
+    if (shared_shape[1] < 1) r.Fail(sg + ".output_shapes.instance_shared", "needs a channel count");
+    m.instance_shared_channels = shared_shape[1];
+    need_map(ig + ".inputs.instance_shared", m.instance_shared_channels,
+             sg + ".output_shapes.instance_shared");
+  } else {
+    need_map(ig + ".inputs.seg_features", m.seg_channels, "segmentation.channels");
   }
-  const std::vector<int> desc_shape = Shape(r, "graphs.instance_head.inputs.descriptor");
+  const std::vector<int> desc_shape = Shape(r, ig + ".inputs.descriptor");
   if (desc_shape[1] != m.seg_channels) {
-    r.Fail("graphs.instance_head.inputs.descriptor", "channels differ from segmentation.channels");
+    r.Fail(ig + ".inputs.descriptor", "channels differ from segmentation.channels");
   }
   if (m.coord_channels + m.axis_channels > 0) {
-    const std::vector<int> coord_shape = Shape(r, "graphs.instance_head.inputs.coord_maps");
-    if (coord_shape[1] != m.coord_channels + m.axis_channels) {
-      r.Fail("graphs.instance_head.inputs.coord_maps",
-             "channels differ from instance.coordconv.channels plus instance.axis_maps.channels");
-    }
+    need_map(ig + ".inputs.coord_maps", m.coord_channels + m.axis_channels,
+             "instance.coordconv.channels plus instance.axis_maps.channels");
   }
   return m;
 }

@@ -44,11 +44,20 @@ struct ModelManifest {
   std::array<float, 3> std{};
 
   // graphs
-  std::string trunk_file, grasp_head_file, instance_head_file;
+  std::string trunk_file, grasp_head_file;
   std::string trunk_input;                 ///< input name of the trunk
   std::vector<std::string> trunk_outputs;  ///< output names of the trunk
   int roi_channels = 0;                    ///< grasp head input channels
-  int instance_batch = 1;                  ///< masks per instance-head call; -1 = any
+  /// The instance head in two graphs (graphs.instance_shared and graphs.instance_tail): the shared
+  /// graph runs once per frame on seg_features, the tail per mask on its output. Without them
+  /// (the first layout) graphs.instance_head runs whole for every mask.
+  bool instance_split = false;
+  std::string instance_head_file;      ///< the per-mask graph: instance_tail's file when split
+  std::string instance_shared_file;    ///< empty unless split
+  std::string instance_context_input;  ///< the per-mask graph's first input: seg_features or
+                                       ///< instance_shared
+  int instance_shared_channels = 0;    ///< channels of instance_shared (split only)
+  int instance_batch = 1;              ///< masks per per-mask call; -1 = any
   int seg_channels = 0;
   int coord_channels = 0;
   int axis_channels = 0;  ///< grasp-axis maps after the CoordConv maps (0 or kAxisChannels)
@@ -107,7 +116,8 @@ struct ModelManifest {
 };
 
 /// Reads `file`. Throws ModelError "<file>: <key>: <problem>" when it cannot be read, is not JSON,
-/// has another format, or a key is missing, ill-typed, out of range or inconsistent.
+/// has another format, names a graph this runtime does not know, or a key is missing, ill-typed,
+/// out of range or inconsistent.
 ModelManifest LoadManifest(const std::filesystem::path& file);
 
 /// Same from JSON text; `source` names it in messages.

@@ -129,6 +129,7 @@ class Pipeline::Impl {
     m_ = LoadManifest(model_dir / "manifest.json");
     trunk_ = LoadGraph(model_dir, m_.trunk_file);
     grasp_head_ = LoadGraph(model_dir, m_.grasp_head_file);
+    if (m_.instance_split) instance_shared_ = LoadGraph(model_dir, m_.instance_shared_file);
     instance_head_ = LoadGraph(model_dir, m_.instance_head_file);
     coordconv_ = {m_.coordconv_variant, m_.coord_stride,  m_.coord_radius_px,
                   m_.coord_alpha,       m_.coord_beta,    m_.coord_depth_min_m,
@@ -171,8 +172,17 @@ class Pipeline::Impl {
     return {outs[0], outs[1]};
   }
 
-  cv::Mat RunInstanceHead(const cv::Mat& seg, const cv::Mat& maps, const cv::Mat& descriptor) {
-    instance_head_.setInput(seg, "seg_features");
+  /// What the masks of a frame share: instance_shared's output when the head is split, else the
+  /// segmentation features themselves (the whole head takes them per mask).
+  cv::Mat InstanceContext(const cv::Mat& seg) {
+    if (!m_.instance_split) return seg;
+    instance_shared_.setInput(seg, "seg_features");
+    return instance_shared_.forward("instance_shared").clone();
+  }
+
+  /// One mask's logits from the frame's instance context (InstanceContext).
+  cv::Mat RunInstanceHead(const cv::Mat& context, const cv::Mat& maps, const cv::Mat& descriptor) {
+    instance_head_.setInput(context, m_.instance_context_input);
     if (m_.coord_channels + m_.axis_channels > 0) instance_head_.setInput(maps, "coord_maps");
     instance_head_.setInput(descriptor, "descriptor");
     return instance_head_.forward("mask_logits").clone();
@@ -231,16 +241,30 @@ class Pipeline::Impl {
     } catch (const cv::Exception& e) {
       fail("grasp_head", std::string("OpenCV DNN cannot run it: ") + e.what());
     }
+    cv::Mat context;
+    try {
+      context = InstanceContext(seg);
+    } catch (const cv::Exception& e) {
+      fail("instance_shared", std::string("OpenCV DNN cannot run it: ") + e.what());
+    }
+    if (m_.instance_split && (context.dims != 4 || context.size[0] != 1 ||
+                              context.size[1] != m_.instance_shared_channels ||
+                              context.size[2] != fh || context.size[3] != fw)) {
+      fail("instance_shared", "instance_shared is " + ShapeText(context) + ", expected (1, " +
+                                  std::to_string(m_.instance_shared_channels) + ", " +
+                                  std::to_string(fh) + ", " + std::to_string(fw) + ")");
+    }
+    const std::string per_mask = m_.instance_split ? "instance_tail" : "instance_head";
     try {
       const cv::Mat logits =
-          RunInstanceHead(seg, Blob({1, m_.coord_channels + m_.axis_channels, fh, fw}),
+          RunInstanceHead(context, Blob({1, m_.coord_channels + m_.axis_channels, fh, fw}),
                           Blob({1, m_.seg_channels, 1, 1}));
       if (logits.total() != static_cast<std::size_t>(fh) * static_cast<std::size_t>(fw)) {
-        fail("instance_head", "mask_logits is " + ShapeText(logits) + ", expected " +
-                                  std::to_string(fh) + "x" + std::to_string(fw));
+        fail(per_mask, "mask_logits is " + ShapeText(logits) + ", expected " + std::to_string(fh) +
+                           "x" + std::to_string(fw));
       }
     } catch (const cv::Exception& e) {
-      fail("instance_head", std::string("OpenCV DNN cannot run it: ") + e.what());
+      fail(per_mask, std::string("OpenCV DNN cannot run it: ") + e.what());
     }
   }
 
@@ -408,11 +432,11 @@ class Pipeline::Impl {
             theta};
   }
 
-  /// The instance mask (CV_8U 0/255, camera size) of the grasp at `p_input`.
-  /// The instance mask at camera size of the grasp centred at `p_input` (input pixels) whose jaws
-  /// close along `theta` (rad; used by the axis maps).
-  cv::Mat Mask(const cv::Mat& seg, const cv::Mat& feature_depth, cv::Point2d p_input, double theta,
-               const cv::Size& camera) {
+  /// The instance mask (CV_8U 0/255, camera size) of the grasp centred at `p_input` (input pixels)
+  /// whose jaws close along `theta` (rad; used by the axis maps); `context` is the frame's
+  /// InstanceContext(seg).
+  cv::Mat Mask(const cv::Mat& seg, const cv::Mat& context, const cv::Mat& feature_depth,
+               cv::Point2d p_input, double theta, const cv::Size& camera) {
     const int c = seg.size[1];
     const int fh = seg.size[2];
     const int fw = seg.size[3];
@@ -430,7 +454,7 @@ class Pipeline::Impl {
       maps = ConcatChannels(
           maps, AxisMaps(feature_depth.size(), p_input, theta, m_.seg_stride, m_.axis_radius_px));
     }
-    const cv::Mat logits = RunInstanceHead(seg, maps, descriptor);
+    const cv::Mat logits = RunInstanceHead(context, maps, descriptor);
     const cv::Mat logits_2d(fh, fw, CV_32F, const_cast<float*>(logits.ptr<float>()));
     cv::Mat up;
     cv::resize(logits_2d, up, camera, 0, 0, cv::INTER_LINEAR);
@@ -441,7 +465,8 @@ class Pipeline::Impl {
   ModelManifest m_;
   cv::dnn::Net trunk_;
   cv::dnn::Net grasp_head_;
-  cv::dnn::Net instance_head_;
+  cv::dnn::Net instance_shared_;  ///< empty unless the manifest splits the instance head
+  cv::dnn::Net instance_head_;    ///< the per-mask graph: instance_head or instance_tail
   CoordConvParams coordconv_;
   std::map<std::tuple<std::size_t, int, int>, std::vector<Box>> anchors_;
 };
@@ -513,6 +538,7 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
 
   const cv::Mat& seg = out.at("seg_features");
   cv::Mat feature_depth;
+  cv::Mat instance_context;  // computed for the first mask of the frame
   int passed = 0;
   for (std::size_t i = 0; i < grasps.size() && passed < options.max_candidates &&
                           static_cast<int>(i) < m_.max_masks_per_image;
@@ -532,10 +558,12 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
     if (feature_depth.empty()) {
       feature_depth =
           FeatureDepth(depth_input, m_.seg_stride, m_.coord_depth_min_m, m_.coord_depth_max_m);
+      instance_context = InstanceContext(seg);
     }
     const cv::Point2d p_input((static_cast<double>(g.box.x1) + g.box.x2) / 2.0,
                               (static_cast<double>(g.box.y1) + g.box.y2) / 2.0);
-    cv::Mat mask = Mask(seg, feature_depth, p_input, theta_deg * CV_PI / 180.0, camera);
+    cv::Mat mask =
+        Mask(seg, instance_context, feature_depth, p_input, theta_deg * CV_PI / 180.0, camera);
     result.timing.instance_ms += MsSince(t);
 
     t = Clock::now();

@@ -5,7 +5,7 @@
 /// and in the crane frame W out, with the instance-mask sanity checks of the paper (§5) and the
 /// landing-zone check it left for future work.
 ///
-/// The network runs as three ONNX graphs in OpenCV DNN (DESIGN.md §3 "Model artefact"); every
+/// The network runs as ONNX graphs in OpenCV DNN (DESIGN.md §3 "Model artefact"); every
 /// number of the pre- and post-processing comes from the model directory's `manifest.json`.
 /// The Python reference `model/cranepick_model/runtime.py` is the parity target: same resizing and
 /// normalisation, anchors, proposal selection, RoIAlign, box decoding, NMS, CoordConv maps and
@@ -20,11 +20,12 @@
 
 namespace cranepick::detection {
 
-/// The pipeline over one model directory. Loads the manifest and the three graphs once; not
+/// The pipeline over one model directory. Loads the manifest and its graphs once; not
 /// thread-safe (one caller at a time). Non-copyable.
 class Pipeline final {
  public:
-  /// Loads `model_dir` (manifest.json, trunk.onnx, grasp_head.onnx, instance_head.onnx).
+  /// Loads `model_dir` (manifest.json, trunk.onnx, grasp_head.onnx, and instance_head.onnx or,
+  /// where the manifest splits the instance head, instance_shared.onnx and instance_tail.onnx).
   /// Throws ModelError naming the file and key for a missing, unknown or ill-typed manifest or a
   /// graph OpenCV cannot load; std::invalid_argument for settings out of range.
   explicit Pipeline(const std::filesystem::path& model_dir, const PipelineSettings& settings = {});

@@ -3,6 +3,7 @@
 
 #include "detection/pipeline.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -42,7 +43,8 @@ class EditedModel {
     std::string pattern = (fs::temp_directory_path() / "cranepick-model-XXXXXX").string();
     if (mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
     dir_ = pattern;
-    for (const char* graph : {"trunk.onnx", "grasp_head.onnx", "instance_head.onnx"}) {
+    for (const char* graph : {"trunk.onnx", "grasp_head.onnx", "instance_head.onnx",
+                              "instance_shared.onnx", "instance_tail.onnx"}) {
       fs::create_symlink(DefaultModel() / graph, dir_ / graph);
     }
     nlohmann::json manifest = ReadJson(DefaultModel() / "manifest.json");
@@ -120,6 +122,54 @@ TEST(Manifest, RefusesWhatItDoesNotUnderstand) {
   EXPECT_THROW(ParseManifest("{\"format\": ", "m.json"), ModelError);
 }
 
+/// The first manifest layout: the instance head as one graph, no instance_shared/instance_tail.
+void UseTheWholeInstanceHead(nlohmann::json& m) {
+  m["graphs"].erase("instance_shared");
+  m["graphs"].erase("instance_tail");
+}
+
+TEST(Manifest, ReadsBothInstanceHeadLayouts) {
+  const ModelManifest split = LoadManifest(DefaultModel() / "manifest.json");
+  EXPECT_TRUE(split.instance_split);
+  EXPECT_EQ(split.instance_shared_file, "instance_shared.onnx");
+  EXPECT_EQ(split.instance_head_file, "instance_tail.onnx");
+  EXPECT_EQ(split.instance_context_input, "instance_shared");
+  EXPECT_EQ(split.instance_shared_channels, 32);
+  nlohmann::json old = ReadJson(DefaultModel() / "manifest.json");
+  UseTheWholeInstanceHead(old);
+  const ModelManifest whole = ParseManifest(old.dump(), "old/manifest.json");
+  EXPECT_FALSE(whole.instance_split);
+  EXPECT_EQ(whole.instance_head_file, "instance_head.onnx");
+  EXPECT_EQ(whole.instance_context_input, "seg_features");
+  EXPECT_TRUE(whole.instance_shared_file.empty());
+}
+
+TEST(Manifest, RefusesGraphsItDoesNotKnowAndHalfASplit) {
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) {
+              m["graphs"]["instance_batched"] = {{"file", "instance_batched.onnx"}};
+            }),
+            "weights/x/manifest.json: graphs.instance_batched: unknown graph (this runtime runs "
+            "trunk, grasp_head and either instance_head or instance_shared with instance_tail)");
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) { m["graphs"].erase("instance_tail"); }),
+            "weights/x/manifest.json: graphs.instance_tail: missing (the instance head split "
+            "needs instance_shared and instance_tail)");
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) {
+              m["graphs"]["instance_tail"]["inputs"]["instance_shared"][1] = 16;
+            }),
+            "weights/x/manifest.json: graphs.instance_tail.inputs.instance_shared: channels "
+            "differ from graphs.instance_shared.output_shapes.instance_shared");
+  EXPECT_EQ(ManifestError(
+                [](nlohmann::json& m) { m["graphs"]["instance_shared"]["outputs"] = {"shared"}; }),
+            "weights/x/manifest.json: graphs.instance_shared.outputs: lacks 'instance_shared'");
+  // Without the split the whole head's entry is what is checked.
+  EXPECT_EQ(ManifestError([](nlohmann::json& m) {
+              UseTheWholeInstanceHead(m);
+              m["graphs"]["instance_head"]["inputs"]["seg_features"][1] = 64;
+            }),
+            "weights/x/manifest.json: graphs.instance_head.inputs.seg_features: channels differ "
+            "from segmentation.channels");
+}
+
 TEST(Manifest, FileErrorsNameTheFile) {
   try {
     LoadManifest("/nonexistent/manifest.json");
@@ -166,6 +216,30 @@ TEST(PipelineModel, RefusesMissingGraphsAndGraphsThatDisagreeWithTheManifest) {
       EXPECT_NE(std::string(e.what()).find("graphs.trunk: RPN outputs of p2"), std::string::npos)
           << e.what();
     }
+  }
+}
+
+TEST(PipelineModel, BothInstanceHeadLayoutsGiveTheSameCandidates) {
+  // The shipped manifest splits the instance head; the first layout runs instance_head.onnx whole.
+  const EditedModel whole(UseTheWholeInstanceHead);
+  Pipeline old_layout(whole.dir());
+  DetectOptions options;
+  options.max_candidates = 100;
+  options.sanity_checks = false;
+  options.return_masks = true;
+  const DetectionResult a = SharedPipeline().Detect(Scene(), options);
+  const DetectionResult b = old_layout.Detect(Scene(), options);
+  ASSERT_EQ(a.candidates.size(), b.candidates.size());
+  ASSERT_GE(a.candidates.size(), 5u);
+  for (std::size_t i = 0; i < a.candidates.size(); ++i) {
+    const Candidate& x = a.candidates[i];
+    const Candidate& y = b.candidates[i];
+    EXPECT_EQ(x.score, y.score);
+    EXPECT_EQ(x.rect.x, y.rect.x);
+    EXPECT_EQ(x.rect.y, y.rect.y);
+    const double intersection = cv::countNonZero(x.mask & y.mask);
+    const double union_area = cv::countNonZero(x.mask | y.mask);
+    EXPECT_GE(intersection / std::max(union_area, 1.0), 0.99) << "candidate " << i;
   }
 }
 
