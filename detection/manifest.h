@@ -47,17 +47,13 @@ struct ModelManifest {
   std::string trunk_file, grasp_head_file;
   std::string trunk_input;                 ///< input name of the trunk
   std::vector<std::string> trunk_outputs;  ///< output names of the trunk
+  std::string instance_head_file;          ///< the per-mask graph: instance_tail's file when split
+  std::string instance_shared_file;        ///< empty unless split
+  std::string instance_context_input;      ///< the per-mask graph's first input: seg_features or
+                                           ///< instance_shared
   int roi_channels = 0;                    ///< grasp head input channels
-  /// The instance head in two graphs (graphs.instance_shared and graphs.instance_tail): the shared
-  /// graph runs once per frame on seg_features, the tail per mask on its output. Without them
-  /// (the first layout) graphs.instance_head runs whole for every mask.
-  bool instance_split = false;
-  std::string instance_head_file;      ///< the per-mask graph: instance_tail's file when split
-  std::string instance_shared_file;    ///< empty unless split
-  std::string instance_context_input;  ///< the per-mask graph's first input: seg_features or
-                                       ///< instance_shared
-  int instance_shared_channels = 0;    ///< channels of instance_shared (split only)
-  int instance_batch = 1;              ///< masks per per-mask call; -1 = any
+  int instance_shared_channels = 0;        ///< channels of instance_shared (split only)
+  int instance_batch = 1;                  ///< masks per per-mask call; -1 = any
   int seg_channels = 0;
   int coord_channels = 0;
   int axis_channels = 0;  ///< grasp-axis maps after the CoordConv maps (0 or kAxisChannels)
@@ -106,7 +102,11 @@ struct ModelManifest {
   double coord_depth_max_m = 0.0;
   double coord_focal_px = 0.0;
   int coord_stride = 0;
-  bool axis_maps = false;       ///< instance.axis_maps.enabled (absent in older manifests: off)
+  bool axis_maps = false;  ///< instance.axis_maps.enabled (absent in older manifests: off)
+  /// The instance head in two graphs (graphs.instance_shared and graphs.instance_tail): the shared
+  /// graph runs once per frame on seg_features, the tail per mask on its output. Without them
+  /// (the first layout) graphs.instance_head runs whole for every mask.
+  bool instance_split = false;
   double axis_radius_px = 0.0;  ///< R of the axis maps, input pixels
   float mask_threshold_logit = 0.0f;
   int max_masks_per_image = 0;
