@@ -25,6 +25,9 @@ constexpr double kTopDepthQuantile = 0.1;
 /// (m, about the jaw plates' reach along the log), when at least kMinLocalPoints lie there.
 constexpr double kLocalRadiusM = 0.05;
 constexpr int kMinLocalPoints = 20;
+/// The trace of a log beyond its mask goes at most this far each way (m at the axis depth; longer
+/// than any log the crane takes).
+constexpr double kMaxTraceM = 1.0;
 
 bool OnMask(const cv::Mat& mask, cv::Point2d p) {
   const auto col = static_cast<int>(std::lround(p.x));
@@ -157,6 +160,102 @@ CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double
   return result;
 }
 
+std::optional<LogTrace> TraceLog(const RgbdFrame& frame, const cv::Mat& mask,
+                                 cv::Point2d centroid_px, cv::Point2d axis, double width_px,
+                                 double tolerance_m, double max_extension_px) {
+  const cv::Point2d a = axis * (1.0 / std::hypot(axis.x, axis.y));
+  const cv::Point2d n(-a.y, a.x);
+  const double band = std::max(1.0, 0.25 * width_px);
+  const auto height_at = [&frame](int col, int row) -> std::optional<double> {
+    if (col < 0 || row < 0 || col >= frame.depth.cols || row >= frame.depth.rows) {
+      return std::nullopt;
+    }
+    const float z = frame.depth.at<float>(row, col);
+    if (!ValidDepth(z)) return std::nullopt;
+    return (frame.X_WC * BackProject(frame.intrinsics, {double(col), double(row)}, z)).z();
+  };
+
+  // The mask's top along its axis, and a line h = alpha + beta·s through it.
+  std::vector<cv::Point2d> samples;  // (s, h)
+  const cv::Rect on = cv::boundingRect(mask);
+  LogTrace trace;
+  bool any = false;
+  for (int row = on.y; row < on.y + on.height; ++row) {
+    const auto* m = mask.ptr<unsigned char>(row);
+    for (int col = on.x; col < on.x + on.width; ++col) {
+      if (m[col] == 0) continue;
+      const cv::Point2d d = cv::Point2d(col, row) - centroid_px;
+      if (std::abs(d.dot(n)) > band) continue;
+      const double s_px = d.dot(a);
+      trace.mask_lo_px = any ? std::min(trace.mask_lo_px, s_px) : s_px;
+      trace.mask_hi_px = any ? std::max(trace.mask_hi_px, s_px) : s_px;
+      any = true;
+      if (const auto h = height_at(col, row)) samples.emplace_back(s_px, *h);
+    }
+  }
+  if (samples.size() < 10) return std::nullopt;
+  double alpha = 0.0;
+  double beta = 0.0;
+  for (int pass = 0; pass < 2; ++pass) {  // the second without the first fit's outliers
+    double n_used = 0.0, ss = 0.0, sh = 0.0, sss = 0.0, ssh = 0.0;
+    for (const cv::Point2d& p : samples) {
+      if (pass == 1 && std::abs(p.y - (alpha + beta * p.x)) > tolerance_m) continue;
+      n_used += 1.0;
+      ss += p.x;
+      sh += p.y;
+      sss += p.x * p.x;
+      ssh += p.x * p.y;
+    }
+    if (n_used < 2.0) break;
+    const double det = n_used * sss - ss * ss;
+    beta = std::abs(det) > 1e-9 ? (n_used * ssh - ss * sh) / det : 0.0;
+    alpha = (sh - beta * ss) / n_used;
+  }
+
+  // Walk on from each end while the band's median height stays on the line.
+  constexpr int kMaxMisses = 3;
+  const auto walk = [&](double edge, double sign, bool& under_higher) {
+    double last = edge;
+    int misses = 0;
+    for (int k = 1; k <= static_cast<int>(max_extension_px) && misses < kMaxMisses; ++k) {
+      const double s_px = edge + sign * k;
+      const cv::Point2d on_axis = centroid_px + a * s_px;
+      if (on_axis.x < 0.0 || on_axis.y < 0.0 || on_axis.x > frame.depth.cols - 1.0 ||
+          on_axis.y > frame.depth.rows - 1.0) {
+        break;
+      }
+      std::vector<double> heights;
+      for (double t = -band; t <= band; t += 1.0) {
+        const cv::Point2d p = on_axis + n * t;
+        if (const auto h =
+                height_at(static_cast<int>(std::lround(p.x)), static_cast<int>(std::lround(p.y)))) {
+          heights.push_back(*h);
+        }
+      }
+      if (heights.empty()) {
+        ++misses;
+        continue;
+      }
+      const double off = Median(heights) - (alpha + beta * s_px);
+      if (std::abs(off) <= tolerance_m) {
+        last = s_px;
+        misses = 0;
+        under_higher = false;
+      } else {
+        ++misses;
+        under_higher = off > 0.0;
+      }
+    }
+    return last;
+  };
+  trace.lo_px = walk(trace.mask_lo_px, -1.0, trace.lo_under_higher);
+  trace.hi_px = walk(trace.mask_hi_px, 1.0, trace.hi_under_higher);
+  const double mid = (trace.lo_px + trace.hi_px) / 2.0;
+  trace.middle_px = centroid_px + a * mid;
+  trace.middle_height_W_m = alpha + beta * mid;
+  return trace;
+}
+
 GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const cv::Mat& mask,
                            const PipelineSettings& settings, bool enforce) {
   GraspAnalysis a;
@@ -237,6 +336,30 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
   a.diameter_m = c_across < 1.0 ? c_across * top_depth / (1.0 - c_across / 2.0) : 0.0;
   const double axis_depth = top_depth + a.diameter_m / 2.0;
 
+  // The log beyond its mask's ends (trace_tolerance_m > 0): its middle stands for the centroid
+  // (check 3, the release offset) and check 5's ring goes around the traced log.
+  cv::Mat traced_mask = mask;
+  cv::Point2d middle_px = a.checks.centroid_px;
+  if (settings.trace_tolerance_m > 0.0 && !widths.empty()) {
+    const double width_px = Median(widths);
+    const double max_extension_px = kMaxTraceM / MetresPerPixel(frame.intrinsics, axis, axis_depth);
+    if (const auto trace = TraceLog(frame, mask, a.checks.centroid_px, axis, width_px,
+                                    settings.trace_tolerance_m, max_extension_px)) {
+      middle_px = trace->middle_px;
+      a.checks.traced_length_px = trace->hi_px - trace->lo_px;
+      if (const auto p = RayOnHorizontalPlane(frame.intrinsics, frame.X_WC, middle_px,
+                                              trace->middle_height_W_m)) {
+        a.p_W_centroid = *p;
+      }
+      traced_mask = mask.clone();
+      const int thickness = std::max(1, static_cast<int>(std::lround(width_px)));
+      const cv::Point2d c = a.checks.centroid_px;
+      cv::line(traced_mask, c + axis * trace->mask_hi_px, c + axis * trace->hi_px, 255, thickness);
+      cv::line(traced_mask, c + axis * trace->mask_lo_px, c + axis * trace->lo_px, 255, thickness);
+    }
+  }
+  a.checks.log_middle_px = middle_px;
+
   // Check 2: the opening along the closing direction.
   const double m_per_px = MetresPerPixel(frame.intrinsics, u, axis_depth);
   const auto chord = ChordThrough(mask, centre, u);
@@ -283,11 +406,19 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
     if (settings.covered_ring_m > 0.0) {
       Band band;
       if (settings.covered_band_diameters > 0.0) {
-        band = {a.checks.centroid_px, axis,
-                settings.covered_band_diameters * (widths.empty() ? 0.0 : Median(widths))};
+        band.point = a.checks.centroid_px;
+        band.dir = axis;
+        band.half_width_px =
+            settings.covered_band_diameters * (widths.empty() ? 0.0 : Median(widths));
+      }
+      if (settings.covered_free_near_grasp_m > 0.0) {
+        band.dir = axis;
+        band.gap_centre = centre;
+        band.gap_half_px =
+            settings.covered_free_near_grasp_m / MetresPerPixel(frame.intrinsics, axis, axis_depth);
       }
       const CoveredRing ring =
-          CheckCoveredRing(frame, mask, settings.covered_ring_m / m_per_px, whole_top_height,
+          CheckCoveredRing(frame, traced_mask, settings.covered_ring_m / m_per_px, whole_top_height,
                            settings.covered_tolerance_m, band);
       a.checks.covered_fraction = ring.Fraction();
       if (ring.Fraction() > settings.max_covered_fraction) {
@@ -332,9 +463,9 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
   // log's weight about the jaws (per metre of log, over ρ·g·π/4: distance × diameter²).
   if (enforce && a.rejection.empty() && a.checks.centroid_offset_px > 0.0 &&
       (settings.max_centroid_offset_m > 0.0 || settings.max_centroid_moment_m3 > 0.0)) {
-    const cv::Point2d to_centroid = a.checks.centroid_px - centre;
-    const double offset_m =
-        a.checks.centroid_offset_px * MetresPerPixel(frame.intrinsics, to_centroid, depth_G);
+    const cv::Point2d to_centroid = middle_px - centre;
+    const double offset_m = std::hypot(to_centroid.x, to_centroid.y) *
+                            MetresPerPixel(frame.intrinsics, to_centroid, depth_G);
     const double moment_m3 = offset_m * a.diameter_m * a.diameter_m;
     if (settings.max_centroid_offset_m > 0.0 && offset_m > settings.max_centroid_offset_m) {
       a.rejection = "mask centroid " + Metres(offset_m) + " from the grasp centre, more than " +

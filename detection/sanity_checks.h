@@ -90,12 +90,16 @@ struct CoveredRing {
   double Fraction() const { return valid_px > 0 ? double(higher_px) / valid_px : 0.0; }
 };
 
-/// A line in the image and a band around it: the points at most `half_width_px` from it.
+/// A line in the image and a band around it: the points at most `half_width_px` from it, less
+/// those within `gap_half_px` along it of `gap_centre`.
 struct Band {
   cv::Point2d point;           ///< on the line
   cv::Point2d dir{1.0, 0.0};   ///< unit
   double half_width_px = 0.0;  ///< <= 0: no limit (every point is in the band)
+  cv::Point2d gap_centre;
+  double gap_half_px = 0.0;  ///< <= 0: no gap
   bool Contains(cv::Point2d p) const {
+    if (gap_half_px > 0.0 && std::abs((p - gap_centre).dot(dir)) < gap_half_px) return false;
     return half_width_px <= 0.0 || std::abs((p - point).cross(dir)) <= half_width_px;
   }
 };
@@ -104,6 +108,30 @@ struct Band {
 /// that lie in `band` lie higher in W than `limit_height_W_m + tolerance_m`.
 CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double ring_px,
                              double limit_height_W_m, double tolerance_m, const Band& band = {});
+
+/// The log traced along its axis in the depth image, beyond the ends of its mask: an instance
+/// mask often stops short of the log's end (or at a log lying over it), while the depth image
+/// still shows the log's top surface there. Positions are along the mask's principal axis,
+/// pixels from its centroid.
+struct LogTrace {
+  double mask_lo_px = 0.0;  ///< the mask's own extent (near its axis)
+  double mask_hi_px = 0.0;
+  double lo_px = 0.0;  ///< the traced extent, never inside the mask's
+  double hi_px = 0.0;
+  bool lo_under_higher = false;  ///< the trace stopped at something higher than the log (that end)
+  bool hi_under_higher = false;
+  cv::Point2d middle_px;           ///< the traced extent's middle, on the axis
+  double middle_height_W_m = 0.0;  ///< the log's top there (the line fitted to the mask's top)
+};
+
+/// Fits a line to the heights in W of the mask's valid points near its axis (within a quarter
+/// of `width_px` of it), then walks on from each end of the mask along the axis, one pixel at a
+/// time, while the median height across that band stays within `tolerance_m` of the line (up to
+/// 3 samples off the line or without depth are passed over; at most `max_extension_px` each
+/// way). Nullopt when fewer than 10 such mask points have depth.
+std::optional<LogTrace> TraceLog(const RgbdFrame& frame, const cv::Mat& mask,
+                                 cv::Point2d centroid_px, cv::Point2d axis, double width_px,
+                                 double tolerance_m, double max_extension_px);
 
 /// Everything the checks and the 3-D step find for one candidate.
 struct GraspAnalysis {

@@ -82,6 +82,13 @@ struct PipelineSettings {
   /// (0 = the whole ring): a log lying on this one crosses its axis, a higher neighbour beside it
   /// does not.
   double covered_band_diameters = 0.0;
+  /// ...and not those within this of the grasp centre along the axis (m; 0 = none): a log lying
+  /// on this one right beside the jaws gives its weight little lever about them.
+  double covered_free_near_grasp_m = 0.0;
+  /// > 0: the log is traced in the depth image beyond its mask's ends while its top stays within
+  /// this of the line fitted to the mask's top; the traced log's middle then stands for the mask
+  /// centroid (check 3 and the centroid in W) and check 5's ring goes around the traced log.
+  double trace_tolerance_m = 0.0;
   /// Check 7: the closing direction may be this far off the normal of the mask's principal axis
   /// in the image (deg; 0 = off): farther, and the grasp was meant for another log.
   double max_axis_angle_deg = 0.0;
@@ -101,6 +108,9 @@ struct SanityChecks {
   double covered_fraction = 0.0;
   /// Check 7: the closing direction's angle off the mask axis's normal, deg in [0, 90].
   double axis_angle_deg = 0.0;
+  /// The log's middle: the traced log's (trace_tolerance_m > 0), else the mask centroid, px.
+  cv::Point2d log_middle_px;
+  double traced_length_px = 0.0;  ///< the traced log's length along the mask axis (0: not traced)
 };
 
 /// One grasp candidate.

@@ -78,8 +78,9 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
                          "height_tolerance_m", "max_blocked_fraction", "grapple_max_opening_m",
                          "max_centroid_offset_m", "landing_limit_below_top_diameters",
                          "covered_ring_m", "covered_tolerance_m", "max_covered_fraction",
-                         "covered_band_diameters", "max_centroid_moment_m3", "min_piece_fraction",
-                         "landing_zone_gap_m", "max_axis_angle_deg"});
+                         "covered_band_diameters", "max_centroid_moment_m3", "trace_tolerance_m",
+                         "covered_free_near_grasp_m", "min_piece_fraction", "landing_zone_gap_m",
+                         "max_axis_angle_deg"});
   detection::PipelineSettings& p = config.pipeline;
   p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
   p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
@@ -100,6 +101,8 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   optional("max_covered_fraction", p.max_covered_fraction, 0.0, 1.0);
   optional("covered_band_diameters", p.covered_band_diameters, 0.0, 10.0);
   optional("max_centroid_moment_m3", p.max_centroid_moment_m3, 0.0, 1.0);
+  optional("trace_tolerance_m", p.trace_tolerance_m, 0.0, 0.5);
+  optional("covered_free_near_grasp_m", p.covered_free_near_grasp_m, 0.0, 1.0);
   optional("max_axis_angle_deg", p.max_axis_angle_deg, 0.0, 90.0);
 
   const ConfigNode watchdog = root.Child("watchdog");

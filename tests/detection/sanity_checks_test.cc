@@ -263,6 +263,14 @@ TEST(SanityChecks, BandHoldsThePointsNearItsLine) {
   EXPECT_TRUE(band.Contains({-50.0, 7.1}));
   EXPECT_FALSE(band.Contains({10.0, 13.5}));
   EXPECT_TRUE(Band{}.Contains({1e6, -1e6}));  // no limit
+  // A gap along the line: 5 px either side of x = 50 are out, whatever their distance from it.
+  Band gap = band;
+  gap.gap_centre = {50.0, 40.0};
+  gap.gap_half_px = 5.0;
+  EXPECT_FALSE(gap.Contains({52.0, 11.0}));
+  EXPECT_FALSE(gap.Contains({45.5, 9.0}));
+  EXPECT_TRUE(gap.Contains({56.0, 11.0}));
+  EXPECT_FALSE(gap.Contains({56.0, 14.0}));  // beyond the gap but outside the band
 }
 
 TEST(SanityChecks, GraspDepthComesFromTheLogNearTheGrasp) {
@@ -376,6 +384,61 @@ TEST(SanityChecks, CheckThreeMomentLetsAThinLogBeHeldFartherFromItsMiddle) {
   EXPECT_TRUE(b.passed) << b.rejection;
   // Off (0), the thick log passes too.
   EXPECT_TRUE(AnalyseGrasp(thick.frame, AcrossTheLog(260.0, 239.5), thick.mask, {}, true).passed);
+}
+
+TEST(SanityChecks, TraceFollowsTheLogBeyondAShortMaskToItsEnds) {
+  // The log spans columns 200..440 but its mask only 200..320 (a mask that stopped short).
+  LogScene s = MakeLogScene(0.04, 239.5, 200, 440);
+  s.mask(cv::Rect(321, 0, s.mask.cols - 321, s.mask.rows)).setTo(0);
+  const auto centroid = MaskCentroid(s.mask);
+  ASSERT_TRUE(centroid.has_value());
+  const auto trace = TraceLog(s.frame, s.mask, *centroid, MaskAxis(s.mask), 26.0, 0.02, 400.0);
+  ASSERT_TRUE(trace.has_value());
+  // Along +x from the centroid (260): the mask reaches 320, the log 440, and both end at 200.
+  const double sign = MaskAxis(s.mask).x > 0 ? 1.0 : -1.0;
+  const double hi = sign > 0 ? trace->hi_px : -trace->lo_px;
+  const double lo = sign > 0 ? trace->lo_px : -trace->hi_px;
+  EXPECT_NEAR(centroid->x + hi, 440.0, 2.0);
+  EXPECT_NEAR(centroid->x + lo, 200.0, 2.0);
+  EXPECT_NEAR(trace->middle_px.x, 320.0, 2.0);
+  EXPECT_NEAR(trace->middle_px.y, 239.5, 0.5);
+  EXPECT_NEAR(trace->middle_height_W_m, 0.08, 0.005);              // the top of a log of 8 cm
+  EXPECT_FALSE(trace->lo_under_higher || trace->hi_under_higher);  // floor beyond both ends
+
+  // A higher log over it at columns 380..410: the trace stops there, under something higher.
+  s.frame.depth(cv::Rect(380, 180, 31, 120)).setTo(kCameraHeightM - 0.16);
+  const auto under = TraceLog(s.frame, s.mask, *centroid, MaskAxis(s.mask), 26.0, 0.02, 400.0);
+  ASSERT_TRUE(under.has_value());
+  EXPECT_NEAR(centroid->x + (sign > 0 ? under->hi_px : -under->lo_px), 379.0, 2.0);
+  EXPECT_TRUE(sign > 0 ? under->hi_under_higher : under->lo_under_higher);
+  // The walk is bounded.
+  const auto short_walk = TraceLog(s.frame, s.mask, *centroid, MaskAxis(s.mask), 26.0, 0.02, 10.0);
+  ASSERT_TRUE(short_walk.has_value());
+  EXPECT_NEAR(centroid->x + (sign > 0 ? short_walk->hi_px : -short_walk->lo_px), 330.0, 1.5);
+}
+
+TEST(SanityChecks, TracedMiddleMovesTheCentroidAndCheckFiveSeesWhatLiesOverTheEnd) {
+  // The short mask of the last test, a grasp at column 300 and a log over the far end (420..450,
+  // 14 cm high): the mask's centroid (260) lies 40 px from the grasp, the traced middle 10 px;
+  // the ring around the short mask sees only the log itself beyond 320, the traced log's ring the
+  // log over its end.
+  LogScene s = MakeLogScene(0.04, 239.5, 200, 440);
+  s.mask(cv::Rect(321, 0, s.mask.cols - 321, s.mask.rows)).setTo(0);
+  s.frame.depth(cv::Rect(420, 200, 30, 80)).setTo(kCameraHeightM - 0.14);
+  const GraspRect grasp = AcrossTheLog(300.0, 239.5);
+  PipelineSettings settings;
+  settings.covered_ring_m = 0.02;
+  const GraspAnalysis plain = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
+  EXPECT_TRUE(plain.passed) << plain.rejection;
+  EXPECT_NEAR(plain.checks.log_middle_px.x, 260.0, 1.0);
+  EXPECT_EQ(plain.checks.traced_length_px, 0.0);
+  settings.trace_tolerance_m = 0.02;
+  const GraspAnalysis traced = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
+  EXPECT_NEAR(traced.checks.log_middle_px.x, 309.5, 2.0);  // columns 200..419 visible
+  EXPECT_NEAR(traced.checks.traced_length_px, 219.0, 3.0);
+  EXPECT_NEAR(traced.p_W_centroid.y(), -(309.5 - 319.5) / 530.0 * (kCameraHeightM - 0.08), 0.005);
+  EXPECT_FALSE(traced.passed);
+  EXPECT_NE(traced.rejection.find("pinned"), std::string::npos) << traced.rejection;
 }
 
 TEST(SanityChecks, GraspOffItsMaskAndMasksWithoutDepthFail) {
