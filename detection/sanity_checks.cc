@@ -267,10 +267,13 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
   std::vector<double> heights;
   std::vector<cv::Point> pixels;
   Eigen::Vector3d sum_W = Eigen::Vector3d::Zero();
-  for (int row = 0; row < mask.rows; ++row) {
+  // Everything below looks at the mask's bounding box only (a log covers a few % of the image).
+  const cv::Rect on = cv::boundingRect(mask);
+  const cv::Mat on_mask = on.area() > 0 ? mask(on) : mask;
+  for (int row = on.y; row < on.y + on.height; ++row) {
     const auto* m = mask.ptr<unsigned char>(row);
     const auto* z = frame.depth.ptr<float>(row);
-    for (int col = 0; col < mask.cols; ++col) {
+    for (int col = on.x; col < on.x + on.width; ++col) {
       if (m[col] == 0 || !ValidDepth(z[col])) continue;
       const Eigen::Vector3d p_W =
           frame.X_WC * BackProject(frame.intrinsics, {double(col), double(row)}, z[col]);
@@ -281,11 +284,12 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
     }
   }
 
-  const int pieces = CountPieces(mask, settings.min_piece_fraction);
+  const int pieces = CountPieces(on_mask, settings.min_piece_fraction);
   a.checks.single_piece = pieces == 1;
-  if (const auto c = MaskCentroid(mask)) {
-    a.checks.centroid_px = *c;
-    a.checks.centroid_offset_px = std::hypot(c->x - centre.x, c->y - centre.y);
+  if (const auto c = MaskCentroid(on_mask)) {
+    a.checks.centroid_px = *c + cv::Point2d(on.x, on.y);
+    a.checks.centroid_offset_px =
+        std::hypot(a.checks.centroid_px.x - centre.x, a.checks.centroid_px.y - centre.y);
   }
   if (depths.empty()) {
     a.rejection = pieces == 0 ? "empty mask" : "no valid depth on the mask";
@@ -320,7 +324,7 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
 
   // Diameter across the log axis; the silhouette's edges lie at the axis depth, a radius below
   // the top: d = c·(z_top + d/2) with c the width in metres per metre of depth.
-  const cv::Point2d axis = MaskAxis(mask);
+  const cv::Point2d axis = MaskAxis(on_mask);  // central moments: the same for the box
   const cv::Point2d across(-axis.y, axis.x);
   // Check 7: the closing direction against the mask's axis normal, in the image (deg in [0, 90]).
   a.checks.axis_angle_deg = std::acos(std::min(1.0, std::abs(u.dot(across)))) * 180.0 / CV_PI;
