@@ -1,4 +1,4 @@
-# The C++ inference pipeline (DESIGN.md §3 "Model artefact"): OpenCV DNN on the three exported
+# The C++ inference pipeline (DESIGN.md §3 "Model artefact"): OpenCV DNN on the exported
 # graphs, with the pre- and post-processing of model/cranepick_model/runtime.py.
 add_library(cranepick_detection
   anchors.cc
