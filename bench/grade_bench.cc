@@ -323,6 +323,8 @@ class Grader final {
     reply.frame_id = rgbd.frame_id;
     detect_options.return_masks = !options_.overlays.empty();
     reply.candidates = pipeline_.Detect(rgbd, detect_options).candidates;
+    last_checks_.clear();
+    for (const detection::Candidate& c : reply.candidates) last_checks_.push_back(c.checks);
     service::ReplyVerdict verdict = service::VerdictOn(reply.candidates);
     reply.status = verdict.status;
     reply.message = std::move(verdict.message);
@@ -349,13 +351,22 @@ class Grader final {
             << (static_cast<int>(i) == chosen ? 1 : 0) << ',' << Fixed(centroid_offset, 4) << ','
             << Fixed(c.diameter, 4) << ',' << Fixed(c.grasp.opening, 4) << ','
             << Fixed(commanded[i].p_WG.z(), 4) << ',' << judged[i].reason << ','
-            << Quoted(judged[i].detail) << ',' << Quoted(skipped[i]) << '\n';
+            << Quoted(judged[i].detail) << ',' << Quoted(skipped[i]);
+      if (i < last_checks_.size()) {
+        const detection::SanityChecks& k = last_checks_[i];
+        *csv_ << ',' << Fixed(k.covered_fraction, 4) << ',' << Fixed(k.traced_length_px, 1) << ','
+              << Fixed(k.axis_angle_deg, 1);
+      } else {
+        *csv_ << ",,,";
+      }
+      *csv_ << '\n';
     }
   }
 
   const Options& options_;
   const Setup& setup_;
   detection::Pipeline pipeline_;
+  std::vector<detection::SanityChecks> last_checks_;  // the last detection's, for --csv
   cv::Mat last_bgr_;  // --overlays: the last detection's frame and reply
   service::DetectReply last_reply_;
   const sim::Renderer renderer_;
@@ -379,7 +390,8 @@ int Run(const Options& options) {
     csv.emplace(options.csv);
     if (!*csv) throw std::runtime_error(options.csv + ": cannot write");
     *csv << "pile,attempt,detection,candidate,score,passed,rejection,chosen,centroid_offset_m,"
-            "diameter_m,opening_m,commanded_z_m,ideal_reason,ideal_detail,skipped\n";
+            "diameter_m,opening_m,commanded_z_m,ideal_reason,ideal_detail,skipped,covered_fraction,"
+            "traced_length_px,axis_angle_deg\n";
   }
   Grader grader(options, setup, csv ? &*csv : nullptr);
   const std::vector<int> sizes = sim::PileSizes(options.experiment);
