@@ -22,9 +22,13 @@ frames:
 # log. docs/detection.md explains each; the values were chosen with build/bin/grade-bench on 24
 # piles (docs/benchmarks.md).
 checks:
-  min_piece_fraction: 0.3    # check 1: a piece under 30 % of the largest is mask noise, not a log
+  # check 1: pieces under this share of the largest are mask noise. 1.0: only a mask in pieces of
+  # equal size fails; check 5 (below) sees a log lying across this one directly, and check 1 cost
+  # logs left without buying success (docs/benchmarks.md "Tuning the checks")
+  min_piece_fraction: 1.0
   safety_margin_m: 0.02      # check 2: added beyond the mask edge on each side of the opening
-  max_centroid_offset_m: 0.15  # check 3: farther from the mask centroid, heavy logs slip (> 0 on)
+  max_centroid_offset_m: 0.35  # check 3: never farther than this from the log's middle...
+  max_centroid_moment_m3: 0.0007  # ...nor distance x diameter^2 above this (heavy logs slip)
   landing_zone_gap_m: 0.01   # check 4: each jaw's zone starts this far beyond the mask's edge...
   landing_zone_depth_m: 0.04 # ...and ends this far beyond the open jaw tip
   landing_zone_width_m: 0.08 # the zone's extent along the log (the plate width)
@@ -34,7 +38,12 @@ checks:
   grapple_max_opening_m: 0.30
   covered_ring_m: 0.02       # check 5: the ring around the mask where nothing may rise above...
   covered_tolerance_m: 0.02  # ...the log's top by more than this...
-  max_covered_fraction: 0.02 # ...on more than this share of its points (0 ring = off)
+  max_covered_fraction: 0.02 # ...on more than this share of its points (0 ring = off)...
+  covered_band_diameters: 0.5  # ...counting the ring's points within this of the log's axis...
+  covered_free_near_grasp_m: 0.20  # ...and farther than this from the grasp along it
+  # the log traced in the depth image beyond its mask's ends while its top stays within this of
+  # the mask's: its middle for check 3 and the release, check 5's ring around all of it
+  trace_tolerance_m: 0.02
 
 watchdog:
   stuck_after_s: 60          # no systemd watchdog pings while one request runs longer than this
