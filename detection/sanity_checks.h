@@ -9,7 +9,11 @@
 /// 2. The opening: the mask's extent along the closing direction through the grasp centre,
 ///    2·max(edge distance) so that the symmetric grapple clears both edges, plus the safety
 ///    margin on each side; in metres at the depth of the log's axis (its top plus a radius).
-/// 3. The mask centroid and its distance from the grasp centre.
+/// 3. The mask centroid and its distance from the grasp centre, limited by `max_centroid_offset_m`
+///    and, as distance × diameter² (the moment of the log's weight about the jaws per unit length
+///    and density), by `max_centroid_moment_m3`. With `trace_tolerance_m` > 0 the log is traced in
+///    the depth image beyond its mask's ends (TraceLog) and the traced log's middle stands for the
+///    centroid (here and in p_W_centroid) and check 5's ring goes around the traced log.
 /// 4. Both jaws' landing zones, each from `landing_zone_gap_m` beyond the mask's edge to
 ///    `landing_zone_depth_m` beyond the open jaw tip along the closing direction (what the jaw
 ///    sweeps while it closes) and `landing_zone_width_m` wide along the log, hold no valid depth
