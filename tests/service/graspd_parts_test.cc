@@ -35,9 +35,13 @@ TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
   EXPECT_EQ(config.max_frame_age, 1000ms);
   EXPECT_DOUBLE_EQ(config.pipeline.safety_margin_m, 0.02);
   EXPECT_DOUBLE_EQ(config.pipeline.covered_ring_m, 0.02);  // check 5 on
-  EXPECT_DOUBLE_EQ(config.pipeline.max_centroid_offset_m, 0.15);
+  EXPECT_DOUBLE_EQ(config.pipeline.max_centroid_offset_m, 0.35);
+  EXPECT_DOUBLE_EQ(config.pipeline.max_centroid_moment_m3, 0.0007);
   EXPECT_DOUBLE_EQ(config.pipeline.landing_limit_below_top_diameters, 0.9);
-  EXPECT_DOUBLE_EQ(config.pipeline.min_piece_fraction, 0.3);
+  EXPECT_DOUBLE_EQ(config.pipeline.min_piece_fraction, 1.0);
+  EXPECT_DOUBLE_EQ(config.pipeline.covered_band_diameters, 0.5);
+  EXPECT_DOUBLE_EQ(config.pipeline.covered_free_near_grasp_m, 0.20);
+  EXPECT_DOUBLE_EQ(config.pipeline.trace_tolerance_m, 0.02);
   EXPECT_TRUE(std::filesystem::exists(config.model_dir / "manifest.json"));
 }
 
@@ -64,11 +68,19 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_THAT(error("threads: 0", "threads: 0\n  typo: 1"), HasSubstr("model.typo"));
   EXPECT_THAT(error("covered_ring_m: 0.02", "covered_ring_m: -0.02"),
               HasSubstr("graspd.yaml: checks.covered_ring_m:"));
-  EXPECT_THAT(error("min_piece_fraction: 0.3", "min_piece_fraction: 2"),
+  EXPECT_THAT(error("min_piece_fraction: 1.0", "min_piece_fraction: 2"),
               HasSubstr("checks.min_piece_fraction:"));
+  EXPECT_THAT(error("trace_tolerance_m: 0.02", "trace_tolerance_m: -1"),
+              HasSubstr("checks.trace_tolerance_m:"));
+  EXPECT_THAT(error("max_centroid_moment_m3: 0.0007", "max_centroid_moment_m3: 2"),
+              HasSubstr("checks.max_centroid_moment_m3:"));
+  EXPECT_THAT(error("covered_band_diameters: 0.5", "covered_band_diameters: nan"),
+              HasSubstr("checks.covered_band_diameters:"));
   // The keys added with check 5 are optional: a config without them keeps the defaults.
   std::string older = text;
-  for (const char* key : {"  covered_ring_m: 0.02", "  landing_zone_gap_m: 0.01"}) {
+  for (const char* key : {"  covered_ring_m: 0.02", "  landing_zone_gap_m: 0.01",
+                          "  trace_tolerance_m: 0.02", "  max_centroid_moment_m3: 0.0007",
+                          "  covered_band_diameters: 0.5", "  covered_free_near_grasp_m: 0.20"}) {
     const std::size_t at = older.find(key);
     ASSERT_NE(at, std::string::npos) << key;
     older.erase(at, older.find('\n', at) + 1 - at);
@@ -77,6 +89,10 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
       ParseGraspdConfig(ConfigNode::Parse(older, "graspd.yaml"), "/etc/cranepick");
   EXPECT_DOUBLE_EQ(defaults.pipeline.covered_ring_m, 0.0);
   EXPECT_DOUBLE_EQ(defaults.pipeline.landing_zone_gap_m, 0.01);
+  EXPECT_DOUBLE_EQ(defaults.pipeline.trace_tolerance_m, 0.0);
+  EXPECT_DOUBLE_EQ(defaults.pipeline.max_centroid_moment_m3, 0.0);
+  EXPECT_DOUBLE_EQ(defaults.pipeline.covered_band_diameters, 0.0);
+  EXPECT_DOUBLE_EQ(defaults.pipeline.covered_free_near_grasp_m, 0.0);
   EXPECT_EQ(ParseFrameSourceKind("inline"), FrameSourceKind::kInline);
   EXPECT_THROW(ParseFrameSourceKind("dds "), std::invalid_argument);
 }
