@@ -80,6 +80,18 @@ void CheckSettings(const PipelineSettings& s) {
   non_negative("height_tolerance_m", s.height_tolerance_m);
   non_negative("max_centroid_offset_m", s.max_centroid_offset_m);
   non_negative("grapple_max_opening_m", s.grapple_max_opening_m);
+  non_negative("landing_zone_gap_m", s.landing_zone_gap_m);
+  non_negative("max_centroid_moment_m3", s.max_centroid_moment_m3);
+  non_negative("covered_ring_m", s.covered_ring_m);
+  non_negative("covered_tolerance_m", s.covered_tolerance_m);
+  non_negative("covered_band_diameters", s.covered_band_diameters);
+  non_negative("covered_free_near_grasp_m", s.covered_free_near_grasp_m);
+  non_negative("trace_tolerance_m", s.trace_tolerance_m);
+  non_negative("max_axis_angle_deg", s.max_axis_angle_deg);
+  if (!(s.max_covered_fraction >= 0.0 && s.max_covered_fraction <= 1.0)) {
+    throw std::invalid_argument("PipelineSettings.max_covered_fraction must lie in [0, 1], got " +
+                                std::to_string(s.max_covered_fraction));
+  }
   if (!(s.landing_limit_below_top_diameters >= 0.0 && s.landing_limit_below_top_diameters <= 1.0)) {
     throw std::invalid_argument(
         "PipelineSettings.landing_limit_below_top_diameters must lie in [0, 1], got " +

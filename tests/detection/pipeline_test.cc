@@ -250,6 +250,20 @@ TEST(PipelineModel, RefusesSettingsOutOfRange) {
   s = {};
   s.safety_margin_m = -0.01;
   EXPECT_THROW(Pipeline(DefaultModel(), s), std::invalid_argument);
+  s = {};
+  s.trace_tolerance_m = std::nan("");
+  try {
+    Pipeline pipeline(DefaultModel(), s);
+    ADD_FAILURE() << "a NaN trace tolerance was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("trace_tolerance_m"), std::string::npos) << e.what();
+  }
+  s = {};
+  s.max_covered_fraction = 2.0;
+  EXPECT_THROW(Pipeline(DefaultModel(), s), std::invalid_argument);
+  s = {};
+  s.max_centroid_moment_m3 = -1e-3;
+  EXPECT_THROW(Pipeline(DefaultModel(), s), std::invalid_argument);
 }
 
 std::string FrameErrorOf(const std::function<void(RgbdFrame&)>& edit) {
