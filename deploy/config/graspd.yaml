@@ -8,7 +8,7 @@ dds:
   reply_match_timeout_s: 5.0 # a reply waits this long for the client's reader to match
 
 model:
-  dir: ../../model/weights/default   # manifest.json + trunk, grasp_head, instance_head .onnx
+  dir: ../../model/weights/default   # manifest.json + the ONNX graphs it names (docs/model.md)
   threads: 0                 # OpenCV threads; 0 keeps OpenCV's default (all cores)
 
 frames:
