@@ -225,8 +225,9 @@ std::optional<LogTrace> TraceLog(const RgbdFrame& frame, const cv::Mat& mask,
         break;
       }
       std::vector<double> heights;
-      for (double t = -band; t <= band; t += 1.0) {
-        const cv::Point2d p = on_axis + n * t;
+      const int half = static_cast<int>(std::floor(band));
+      for (int t = -half; t <= half; ++t) {
+        const cv::Point2d p = on_axis + n * static_cast<double>(t);
         if (const auto h =
                 height_at(static_cast<int>(std::lround(p.x)), static_cast<int>(std::lround(p.y)))) {
           heights.push_back(*h);
@@ -471,14 +472,16 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
     const double offset_m = std::hypot(to_centroid.x, to_centroid.y) *
                             MetresPerPixel(frame.intrinsics, to_centroid, depth_G);
     const double moment_m3 = offset_m * a.diameter_m * a.diameter_m;
+    const std::string what =
+        a.checks.traced_length_px > 0.0 ? "traced log's middle" : "mask centroid";
     if (settings.max_centroid_offset_m > 0.0 && offset_m > settings.max_centroid_offset_m) {
-      a.rejection = "mask centroid " + Metres(offset_m) + " from the grasp centre, more than " +
+      a.rejection = what + " " + Metres(offset_m) + " from the grasp centre, more than " +
                     Metres(settings.max_centroid_offset_m);
     } else if (settings.max_centroid_moment_m3 > 0.0 &&
                moment_m3 > settings.max_centroid_moment_m3) {
       std::ostringstream os;
       os.precision(3);
-      os << "mask centroid " << Metres(offset_m) << " from the grasp centre on a "
+      os << what << " " << Metres(offset_m) << " from the grasp centre on a "
          << Metres(a.diameter_m) << " log: distance x diameter^2 " << moment_m3 * 1e6
          << " cm^3 exceeds " << settings.max_centroid_moment_m3 * 1e6 << " cm^3 (it would slip)";
       a.rejection = os.str();
