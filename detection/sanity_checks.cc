@@ -166,6 +166,7 @@ std::optional<LogTrace> TraceLog(const RgbdFrame& frame, const cv::Mat& mask,
   const cv::Point2d a = axis * (1.0 / std::hypot(axis.x, axis.y));
   const cv::Point2d n(-a.y, a.x);
   const double band = std::max(1.0, 0.25 * width_px);
+  const double side = 0.75 * width_px;  // beside the silhouette, a quarter diameter off its edge
   const auto height_at = [&frame](int col, int row) -> std::optional<double> {
     if (col < 0 || row < 0 || col >= frame.depth.cols || row >= frame.depth.rows) {
       return std::nullopt;
@@ -237,8 +238,18 @@ std::optional<LogTrace> TraceLog(const RgbdFrame& frame, const cv::Mat& mask,
         ++misses;
         continue;
       }
-      const double off = Median(heights) - (alpha + beta * s_px);
-      if (std::abs(off) <= tolerance_m) {
+      const double line = alpha + beta * s_px;
+      const double off = Median(heights) - line;
+      // A log seen from above drops off beside its silhouette: just beyond its edge at least one
+      // side lies lower than its top (or has no depth, as log edges often do). Where neither does,
+      // the trace has run onto something as high as the log across its path (a log crossing it).
+      const auto side_lower = [&](double sign_n) {
+        const cv::Point2d p = on_axis + n * (sign_n * side);
+        const auto h =
+            height_at(static_cast<int>(std::lround(p.x)), static_cast<int>(std::lround(p.y)));
+        return !h || *h < line - tolerance_m;
+      };
+      if (std::abs(off) <= tolerance_m && (side_lower(-1.0) || side_lower(1.0))) {
         last = s_px;
         misses = 0;
         under_higher = false;

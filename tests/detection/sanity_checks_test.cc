@@ -411,6 +411,17 @@ TEST(SanityChecks, TraceFollowsTheLogBeyondAShortMaskToItsEnds) {
   ASSERT_TRUE(under.has_value());
   EXPECT_NEAR(centroid->x + (sign > 0 ? under->hi_px : -under->lo_px), 379.0, 2.0);
   EXPECT_TRUE(sign > 0 ? under->hi_under_higher : under->lo_under_higher);
+  // A log as high as this one across its path beyond the end (columns 441..470, rows 150..330,
+  // flat at its top): the band alone matches there, but nothing beside the path drops off, so the
+  // trace ends at the log's own end.
+  LogScene crossed = MakeLogScene(0.04, 239.5, 200, 440);
+  crossed.mask(cv::Rect(321, 0, crossed.mask.cols - 321, crossed.mask.rows)).setTo(0);
+  crossed.frame.depth(cv::Rect(441, 150, 30, 181)).setTo(kCameraHeightM - 0.078);
+  const auto stopped =
+      TraceLog(crossed.frame, crossed.mask, *centroid, MaskAxis(crossed.mask), 26.0, 0.02, 400.0);
+  ASSERT_TRUE(stopped.has_value());
+  EXPECT_NEAR(centroid->x + (sign > 0 ? stopped->hi_px : -stopped->lo_px), 440.0, 2.0);
+
   // The walk is bounded.
   const auto short_walk = TraceLog(s.frame, s.mask, *centroid, MaskAxis(s.mask), 26.0, 0.02, 10.0);
   ASSERT_TRUE(short_walk.has_value());
