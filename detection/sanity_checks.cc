@@ -359,8 +359,13 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
   if (settings.trace_tolerance_m > 0.0 && !widths.empty()) {
     const double width_px = Median(widths);
     const double max_extension_px = kMaxTraceM / MetresPerPixel(frame.intrinsics, axis, axis_depth);
-    if (const auto trace = TraceLog(frame, mask, a.checks.centroid_px, axis, width_px,
-                                    settings.trace_tolerance_m, max_extension_px)) {
+    const auto [lowest, highest] = std::minmax_element(heights.begin(), heights.end());
+    const auto trace = TraceLog(frame, mask, a.checks.centroid_px, axis, width_px,
+                                settings.trace_tolerance_m, max_extension_px);
+    // A trace whose line puts the log's middle more than a diameter above or below anything the
+    // mask saw has followed something else (an extrapolated slope across a pile): not used.
+    if (trace && trace->middle_height_W_m <= *highest + a.diameter_m &&
+        trace->middle_height_W_m >= *lowest - a.diameter_m) {
       middle_px = trace->middle_px;
       a.checks.traced_length_px = trace->hi_px - trace->lo_px;
       if (const auto p = RayOnHorizontalPlane(frame.intrinsics, frame.X_WC, middle_px,

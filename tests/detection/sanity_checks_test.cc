@@ -452,6 +452,33 @@ TEST(SanityChecks, TracedMiddleMovesTheCentroidAndCheckFiveSeesWhatLiesOverTheEn
   EXPECT_NE(traced.rejection.find("pinned"), std::string::npos) << traced.rejection;
 }
 
+TEST(SanityChecks, ATraceThatClimbsFarAboveTheMaskIsNotUsed) {
+  // A surface rising 1 mm a pixel along the log from column 200, its mask only 200..240 (top at
+  // most 0.12 m): the trace follows the slope 300 px and more, so its middle would lie over 0.2 m
+  // high, more than a diameter (0.08 m) above anything the mask saw. Not used.
+  LogScene s = MakeLogScene(0.04, 239.5, 200, 639);
+  for (int row = 0; row < s.frame.depth.rows; ++row) {
+    for (int col = 200; col <= 639; ++col) {
+      if (s.mask.at<unsigned char>(row, col) != 0) {
+        s.frame.depth.at<float>(row, col) -= static_cast<float>(0.001 * (col - 200));
+      }
+    }
+  }
+  s.mask(cv::Rect(241, 0, s.mask.cols - 241, s.mask.rows)).setTo(0);
+  PipelineSettings settings;
+  settings.trace_tolerance_m = 0.02;
+  const auto centroid = MaskCentroid(s.mask);
+  ASSERT_TRUE(centroid.has_value());
+  const auto climbed = TraceLog(s.frame, s.mask, *centroid, MaskAxis(s.mask), 26.0, 0.02, 500.0);
+  ASSERT_TRUE(climbed.has_value());
+  EXPECT_GT(climbed->hi_px - climbed->lo_px, 300.0);  // it did follow the slope
+  EXPECT_GT(climbed->middle_height_W_m, 0.2);
+  const GraspAnalysis a =
+      AnalyseGrasp(s.frame, AcrossTheLog(220.0, 239.5), s.mask, settings, false);
+  EXPECT_EQ(a.checks.traced_length_px, 0.0);
+  EXPECT_NEAR(a.checks.log_middle_px.x, 220.0, 1.0);  // the mask centroid
+}
+
 TEST(SanityChecks, GraspOffItsMaskAndMasksWithoutDepthFail) {
   LogScene s = MakeLogScene(0.04, 239.5, 200, 440);
   const GraspAnalysis off = AnalyseGrasp(s.frame, AcrossTheLog(100.0, 239.5), s.mask, {}, true);
