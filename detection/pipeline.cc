@@ -87,6 +87,7 @@ void CheckSettings(const PipelineSettings& s) {
   non_negative("covered_band_diameters", s.covered_band_diameters);
   non_negative("covered_free_near_grasp_m", s.covered_free_near_grasp_m);
   non_negative("trace_tolerance_m", s.trace_tolerance_m);
+  non_negative("max_log_length_m", s.max_log_length_m);
   non_negative("max_axis_angle_deg", s.max_axis_angle_deg);
   if (!(s.max_covered_fraction >= 0.0 && s.max_covered_fraction <= 1.0)) {
     throw std::invalid_argument("PipelineSettings.max_covered_fraction must lie in [0, 1], got " +

@@ -364,8 +364,13 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
                                 settings.trace_tolerance_m, max_extension_px);
     // A trace whose line puts the log's middle more than a diameter above or below anything the
     // mask saw has followed something else (an extrapolated slope across a pile): not used.
+    // Nor one longer than any log the crane takes (it ran on along the floor or another log).
+    const double traced_m =
+        trace ? (trace->hi_px - trace->lo_px) * MetresPerPixel(frame.intrinsics, axis, axis_depth)
+              : 0.0;
     if (trace && trace->middle_height_W_m <= *highest + a.diameter_m &&
-        trace->middle_height_W_m >= *lowest - a.diameter_m) {
+        trace->middle_height_W_m >= *lowest - a.diameter_m &&
+        (settings.max_log_length_m <= 0.0 || traced_m <= settings.max_log_length_m)) {
       middle_px = trace->middle_px;
       a.checks.traced_length_px = trace->hi_px - trace->lo_px;
       if (const auto p = RayOnHorizontalPlane(frame.intrinsics, frame.X_WC, middle_px,

@@ -89,6 +89,8 @@ struct PipelineSettings {
   /// this of the line fitted to the mask's top; the traced log's middle then stands for the mask
   /// centroid (check 3 and the centroid in W) and check 5's ring goes around the traced log.
   double trace_tolerance_m = 0.0;
+  /// ...and a trace longer than this (m; 0 = no limit) is not used: no log the crane takes is.
+  double max_log_length_m = 0.0;
   /// Check 7: the closing direction may be this far off the normal of the mask's principal axis
   /// in the image (deg; 0 = off): farther, and the grasp was meant for another log.
   double max_axis_angle_deg = 0.0;

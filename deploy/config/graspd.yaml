@@ -44,6 +44,7 @@ checks:
   # the log traced in the depth image beyond its mask's ends while its top stays within this of
   # the mask's: its middle for check 3 and the release, check 5's ring around all of it
   trace_tolerance_m: 0.02
+  max_log_length_m: 0.95     # ...but a trace longer than this is not used (crane-sim's logs: <= 0.90 m)
 
 watchdog:
   stuck_after_s: 60          # no systemd watchdog pings while one request runs longer than this

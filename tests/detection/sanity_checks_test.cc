@@ -450,6 +450,15 @@ TEST(SanityChecks, TracedMiddleMovesTheCentroidAndCheckFiveSeesWhatLiesOverTheEn
   EXPECT_NEAR(traced.p_W_centroid.y(), -(309.5 - 319.5) / 530.0 * (kCameraHeightM - 0.08), 0.005);
   EXPECT_FALSE(traced.passed);
   EXPECT_NE(traced.rejection.find("pinned"), std::string::npos) << traced.rejection;
+
+  // The traced log is 220 px ≈ 0.67 m long: a limit of 0.5 m leaves the mask centroid in use.
+  settings.max_log_length_m = 0.5;
+  const GraspAnalysis too_long = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
+  EXPECT_EQ(too_long.checks.traced_length_px, 0.0);
+  EXPECT_NEAR(too_long.checks.log_middle_px.x, 260.0, 1.0);
+  settings.max_log_length_m = 0.9;
+  EXPECT_NEAR(AnalyseGrasp(s.frame, grasp, s.mask, settings, true).checks.log_middle_px.x, 309.5,
+              2.0);
 }
 
 TEST(SanityChecks, ATraceThatClimbsFarAboveTheMaskIsNotUsed) {

@@ -42,6 +42,7 @@ TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
   EXPECT_DOUBLE_EQ(config.pipeline.covered_band_diameters, 0.5);
   EXPECT_DOUBLE_EQ(config.pipeline.covered_free_near_grasp_m, 0.20);
   EXPECT_DOUBLE_EQ(config.pipeline.trace_tolerance_m, 0.02);
+  EXPECT_DOUBLE_EQ(config.pipeline.max_log_length_m, 0.95);
   EXPECT_TRUE(std::filesystem::exists(config.model_dir / "manifest.json"));
 }
 
