@@ -347,27 +347,25 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
       widths.push_back(chord->Length());
     }
   }
-  const double c_across =
-      (widths.empty() ? 0.0 : Median(widths)) * MetresPerPixel(frame.intrinsics, across, 1.0);
+  const double width_px = widths.empty() ? 0.0 : Median(widths);
+  const double c_across = width_px * MetresPerPixel(frame.intrinsics, across, 1.0);
   a.diameter_m = c_across < 1.0 ? c_across * top_depth / (1.0 - c_across / 2.0) : 0.0;
   const double axis_depth = top_depth + a.diameter_m / 2.0;
+  const double along_m_per_px = MetresPerPixel(frame.intrinsics, axis, axis_depth);
 
   // The log beyond its mask's ends (trace_tolerance_m > 0): its middle stands for the centroid
   // (check 3, the release offset) and check 5's ring goes around the traced log.
   cv::Mat traced_mask = mask;
   cv::Point2d middle_px = a.checks.centroid_px;
   if (settings.trace_tolerance_m > 0.0 && !widths.empty()) {
-    const double width_px = Median(widths);
-    const double max_extension_px = kMaxTraceM / MetresPerPixel(frame.intrinsics, axis, axis_depth);
+    const double max_extension_px = kMaxTraceM / along_m_per_px;
     const auto [lowest, highest] = std::minmax_element(heights.begin(), heights.end());
     const auto trace = TraceLog(frame, mask, a.checks.centroid_px, axis, width_px,
                                 settings.trace_tolerance_m, max_extension_px);
     // A trace whose line puts the log's middle more than a diameter above or below anything the
     // mask saw has followed something else (an extrapolated slope across a pile): not used.
     // Nor one longer than any log the crane takes (it ran on along the floor or another log).
-    const double traced_m =
-        trace ? (trace->hi_px - trace->lo_px) * MetresPerPixel(frame.intrinsics, axis, axis_depth)
-              : 0.0;
+    const double traced_m = trace ? (trace->hi_px - trace->lo_px) * along_m_per_px : 0.0;
     if (trace && trace->middle_height_W_m <= *highest + a.diameter_m &&
         trace->middle_height_W_m >= *lowest - a.diameter_m &&
         (settings.max_log_length_m <= 0.0 || traced_m <= settings.max_log_length_m)) {
@@ -434,14 +432,12 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
       if (settings.covered_band_diameters > 0.0) {
         band.point = a.checks.centroid_px;
         band.dir = axis;
-        band.half_width_px =
-            settings.covered_band_diameters * (widths.empty() ? 0.0 : Median(widths));
+        band.half_width_px = settings.covered_band_diameters * width_px;
       }
       if (settings.covered_free_near_grasp_m > 0.0) {
         band.dir = axis;
         band.gap_centre = centre;
-        band.gap_half_px =
-            settings.covered_free_near_grasp_m / MetresPerPixel(frame.intrinsics, axis, axis_depth);
+        band.gap_half_px = settings.covered_free_near_grasp_m / along_m_per_px;
       }
       const CoveredRing ring =
           CheckCoveredRing(frame, traced_mask, settings.covered_ring_m / m_per_px, whole_top_height,
