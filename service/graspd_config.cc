@@ -93,7 +93,7 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   const auto optional = [&checks](std::string_view key, double& value, double lo, double hi) {
     if (checks.Has(key)) value = checks.NumberIn(key, lo, hi);
   };
-  optional("landing_limit_below_top_diameters", p.landing_limit_below_top_diameters, 0.0, 2.0);
+  optional("landing_limit_below_top_diameters", p.landing_limit_below_top_diameters, 0.0, 1.0);
   optional("landing_zone_gap_m", p.landing_zone_gap_m, 0.0, 0.5);
   optional("min_piece_fraction", p.min_piece_fraction, 0.0, 1.0);
   optional("covered_ring_m", p.covered_ring_m, 0.0, 0.5);

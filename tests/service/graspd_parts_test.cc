@@ -71,6 +71,10 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
               HasSubstr("graspd.yaml: checks.covered_ring_m:"));
   EXPECT_THAT(error("min_piece_fraction: 1.0", "min_piece_fraction: 2"),
               HasSubstr("checks.min_piece_fraction:"));
+  // The pipeline takes [0, 1]: the config refuses more, naming its key.
+  EXPECT_THAT(
+      error("landing_limit_below_top_diameters: 0.9", "landing_limit_below_top_diameters: 1.5"),
+      HasSubstr("checks.landing_limit_below_top_diameters:"));
   EXPECT_THAT(error("trace_tolerance_m: 0.02", "trace_tolerance_m: -1"),
               HasSubstr("checks.trace_tolerance_m:"));
   EXPECT_THAT(error("max_centroid_moment_m3: 0.0007", "max_centroid_moment_m3: 2"),
