@@ -11,8 +11,10 @@
 // 3. e2e: request written to reply taken, measured by the client (DetectClient::Detect), after two
 //    untimed warm-up requests; dds_overhead = e2e − the pipeline time graspd reports for that
 //    request (reply timing.pipeline_ms); instances = instance masks computed per frame.
-// 4. torch_forward: bench/torch_forward.py in /usr/bin/python3 on the same frames, T torch
-//    threads, the same number of instance-head runs per frame.
+// 4. torch_forward: bench/torch_forward.py --serve in /usr/bin/python3 (started with graspd, the
+//    model loaded once), T torch threads, the same number of instance-head runs per frame; each
+//    frame goes to graspd and then to PyTorch before the next, so that both sides see the
+//    machine in the same state. ratio = e2e p50 / torch_forward p50.
 // 5. ddsperf_rtt: `ddsperf ping`/`pong` round trip on loopback in domain D + 1 (3 s).
 //
 // Ends with:
@@ -103,6 +105,71 @@ class Child {
   bool exited_ = false;
 };
 
+/// A child process that answers line by line: its stdin and stdout are pipes to this process,
+/// its stderr goes to a file. SIGKILL on destruction if still running.
+class LineChild {
+ public:
+  LineChild(const std::vector<std::string>& argv, const fs::path& log) {
+    int to_child[2];
+    int from_child[2];
+    if (pipe2(to_child, O_CLOEXEC) != 0 || pipe2(from_child, O_CLOEXEC) != 0) {
+      throw std::runtime_error("cannot create pipes for " + argv[0]);
+    }
+    std::vector<std::string> storage = argv;
+    std::vector<char*> args;
+    args.reserve(storage.size() + 1);
+    for (std::string& s : storage) args.push_back(s.data());
+    args.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_adddup2(&actions, to_child[0], 0);
+    posix_spawn_file_actions_adddup2(&actions, from_child[1], 1);
+    posix_spawn_file_actions_addopen(&actions, 2, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const int rc = posix_spawnp(&pid_, args[0], &actions, nullptr, args.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    close(to_child[0]);
+    close(from_child[1]);
+    if (rc != 0) {
+      close(to_child[1]);
+      close(from_child[0]);
+      throw std::runtime_error("cannot start " + argv[0]);
+    }
+    in_ = fdopen(to_child[1], "w");
+    out_ = fdopen(from_child[0], "r");
+  }
+  ~LineChild() {
+    if (in_ != nullptr) std::fclose(in_);  // end of input: the child ends
+    if (out_ != nullptr) std::fclose(out_);
+    int status = 0;
+    if (waitpid(pid_, &status, WNOHANG) == 0) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, &status, 0);
+    }
+  }
+  LineChild(const LineChild&) = delete;
+  LineChild& operator=(const LineChild&) = delete;
+
+  /// Sends one line and returns the child's next line of output (without its newline), or
+  /// nothing when the child ended instead.
+  std::optional<std::string> Ask(const std::string& line) {
+    if (std::fprintf(in_, "%s\n", line.c_str()) < 0 || std::fflush(in_) != 0) return std::nullopt;
+    return ReadLine();
+  }
+  std::optional<std::string> ReadLine() {
+    std::string text;
+    for (int c = std::fgetc(out_); c != EOF; c = std::fgetc(out_)) {
+      if (c == '\n') return text;
+      text.push_back(static_cast<char>(c));
+    }
+    return std::nullopt;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  FILE* in_ = nullptr;
+  FILE* out_ = nullptr;
+};
+
 std::string ReadText(const fs::path& path) {
   std::ifstream in(path);
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
@@ -157,24 +224,6 @@ double DdsperfRttMs(std::uint32_t domain, const fs::path& scratch) {
     return kNan;
   }
   return Percentile(medians_us, 50) / 1000.0;
-}
-
-/// The p50 of bench/torch_forward.py on the frames of `list`, ms.
-double TorchForwardMs(const fs::path& model, const fs::path& list, int threads,
-                      const fs::path& scratch) {
-  const auto [code, output] = Run(
-      {"/usr/bin/python3", (fs::path(CRANEPICK_SOURCE_DIR) / "bench/torch_forward.py").string(),
-       "--model", model.string(), "--frames", list.string(), "--threads", std::to_string(threads)},
-      scratch / "torch_forward.log");
-  std::smatch match;
-  if (code != 0 ||
-      !std::regex_search(output, match, std::regex(R"(torch_forward: p50_ms=([0-9.]+))"))) {
-    std::fprintf(stderr, "detect-bench: torch_forward.py failed (exit %d):\n%s\n", code,
-                 output.c_str());
-    return kNan;
-  }
-  std::printf("%s", output.substr(output.rfind("torch_forward:")).c_str());
-  return std::stod(match[1]);
 }
 
 }  // namespace
@@ -267,11 +316,32 @@ int main(int argc, char** argv) {
     std::this_thread::sleep_for(20ms);
   }
 
-  // 3. End to end.
+  // The PyTorch side: bench/torch_forward.py --serve, loaded once, asked frame by frame.
+  LineChild torch_forward(
+      {"/usr/bin/python3", (source / "bench/torch_forward.py").string(), "--model",
+       model_dir.string(), "--serve", "--threads", std::to_string(threads)},
+      scratch / "torch_forward.log");
+  // Returns the forward's time on one frame (the first `instances` grasps' masks), ms.
+  const auto torch_ms_on = [&](std::size_t i, std::size_t instances) -> double {
+    const auto answer = torch_forward.Ask((dataset / "rgb" / names[i]).string() + " " +
+                                          (dataset / "depth" / names[i]).string() + " " +
+                                          std::to_string(instances));
+    std::smatch match;
+    if (!answer || !std::regex_search(*answer, match, std::regex(R"(forward_ms=([0-9.]+))"))) {
+      std::fprintf(stderr, "detect-bench: torch_forward.py failed on frame %zu: %s\n%s\n", i,
+                   answer ? answer->c_str() : "(ended)",
+                   ReadText(scratch / "torch_forward.log").c_str());
+      return kNan;
+    }
+    return std::stod(match[1]);
+  };
+
+  // 3.-4. End to end and the PyTorch forward, in turn on each frame: whatever else the machine
+  // does at the time slows both sides alike (one side after the other drifted by 30 %).
   std::vector<double> e2e_ms;
+  std::vector<double> torch_ms;
   std::vector<double> overhead_ms;
   std::vector<double> instances;
-  std::vector<std::string> list_lines;
   {
     const dds::Participant participant(domain);
     service::DetectClient client(participant);
@@ -301,7 +371,11 @@ int main(int argc, char** argv) {
       }
       return std::nullopt;
     };
-    for (int warm = 0; warm < 2; ++warm) detect(rgbd[0], -1.0 - warm);
+    for (int warm = 0; warm < 2; ++warm) {
+      if (const auto result = detect(rgbd[0], -1.0 - warm)) {
+        torch_ms_on(0, result->first.candidates.size());
+      }
+    }
     for (std::size_t i = 0; i < rgbd.size(); ++i) {
       const auto result = detect(rgbd[i], 1.0 + static_cast<double>(i));
       if (!result) {
@@ -314,32 +388,26 @@ int main(int argc, char** argv) {
       e2e_ms.push_back(ms);
       overhead_ms.push_back(overhead);
       instances.push_back(static_cast<double>(reply.candidates.size()));
+      torch_ms.push_back(torch_ms_on(i, reply.candidates.size()));
       std::printf(
-          "frame %zu: %s e2e_ms=%.1f pipeline_ms=%.1f dds_overhead_ms=%.2f (in graspd: "
-          "queue_ms=%.2f frame_ms=%.2f encode_ms=%.2f service_ms=%.1f; pipeline: "
+          "frame %zu: %s e2e_ms=%.1f torch_forward_ms=%.1f pipeline_ms=%.1f dds_overhead_ms=%.2f "
+          "(in graspd: queue_ms=%.2f frame_ms=%.2f encode_ms=%.2f service_ms=%.1f; pipeline: "
           "preprocess_ms=%.1f "
           "trunk_ms=%.1f proposals_ms=%.1f grasp_head_ms=%.1f instance_ms=%.1f checks_ms=%.1f) "
           "instances=%zu\n",
-          i, service::ToString(reply.status), ms, reply.timing.pipeline.total_ms, overhead,
-          reply.timing.queue_ms, reply.timing.frame_ms, reply.timing.encode_ms,
+          i, service::ToString(reply.status), ms, torch_ms.back(), reply.timing.pipeline.total_ms,
+          overhead, reply.timing.queue_ms, reply.timing.frame_ms, reply.timing.encode_ms,
           reply.timing.service_ms, p.preprocess_ms, p.trunk_ms, p.proposals_ms, p.grasp_head_ms,
           p.instance_ms, p.checks_ms, reply.candidates.size());
-      list_lines.push_back((dataset / "rgb" / names[i]).string() + " " +
-                           (dataset / "depth" / names[i]).string() + " " +
-                           std::to_string(reply.candidates.size()));
+      std::fflush(stdout);
     }
   }
   graspd.Signal(SIGTERM);
   graspd.Wait();
-
-  // 4. The PyTorch forward on the same frames.
-  {
-    std::ofstream list(scratch / "frames.txt");
-    for (const std::string& l : list_lines) list << l << "\n";
-  }
-  const double torch_ms = list_lines.empty()
-                              ? kNan
-                              : TorchForwardMs(model_dir, scratch / "frames.txt", threads, scratch);
+  const double torch_p50 = Percentile(torch_ms, 50);
+  std::printf("torch_forward: p50_ms=%s p95_ms=%s frames=%zu threads=%d\n",
+              Figure(torch_p50).c_str(), Figure(Percentile(torch_ms, 95)).c_str(), torch_ms.size(),
+              threads);
 
   // 5. Cyclone's own round trip on loopback.
   const double rtt_ms = DdsperfRttMs(domain + 1, scratch);
@@ -348,8 +416,8 @@ int main(int argc, char** argv) {
   std::printf(
       "detect-bench: e2e_p50_ms=%s e2e_p95_ms=%s torch_forward_p50_ms=%s ratio=%s "
       "dds_overhead_p50_ms=%s ddsperf_rtt_p50_ms=%s instances=%s\n",
-      Figure(e2e_p50).c_str(), Figure(Percentile(e2e_ms, 95)).c_str(), Figure(torch_ms).c_str(),
-      Figure(e2e_p50 / torch_ms, 2).c_str(), Figure(Percentile(overhead_ms, 50), 2).c_str(),
+      Figure(e2e_p50).c_str(), Figure(Percentile(e2e_ms, 95)).c_str(), Figure(torch_p50).c_str(),
+      Figure(e2e_p50 / torch_p50, 2).c_str(), Figure(Percentile(overhead_ms, 50), 2).c_str(),
       Figure(rtt_ms, 3).c_str(), Figure(Percentile(instances, 50), 0).c_str());
   return 0;
 }

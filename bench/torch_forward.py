@@ -1,6 +1,7 @@
 """The PyTorch forward of an exported cranepick model on given frames (detect-bench's reference).
 
     /usr/bin/python3 bench/torch_forward.py --model model/weights/default --frames LIST [--threads T]
+    /usr/bin/python3 bench/torch_forward.py --model model/weights/default --serve [--threads T]
 
 LIST has one frame per line: ``<rgb.png> <depth.png> <instances>`` (depth 16-bit mm, 0 = none;
 instances: how many instance masks the C++ pipeline computed on that frame). For every frame the
@@ -10,6 +11,11 @@ the instance head once per mask for the first ``instances`` grasps. Pre-processi
 proposal decoding, NMS, CoordConv maps and mask thresholds are not timed (they are not the
 network). The first frame is run once untimed to warm up. Prints one line per frame and ends with
 ``torch_forward: p50_ms=T p95_ms=T frames=N threads=T``. Prints figures; never passes or fails.
+
+With ``--serve`` (detect-bench's way, so that graspd and PyTorch take turns on each frame) the
+model is loaded once and each line read from stdin, in LIST's format, is answered on stdout with
+``forward_ms=T instances=K``, or ``error: ...`` naming what was wrong with the line; end of input
+ends it. Nothing is warmed up in this mode: the caller sends warm-up lines.
 """
 
 from __future__ import annotations
@@ -18,6 +24,26 @@ import argparse
 import os
 import sys
 import time
+
+
+def _threads_argument(argv) -> str:
+    """The value of --threads in argv (os.cpu_count() when absent), read before any import that
+    loads OpenBLAS."""
+    for i, word in enumerate(argv):
+        if word == "--threads" and i + 1 < len(argv):
+            return argv[i + 1]
+        if word.startswith("--threads="):
+            return word.split("=", 1)[1]
+    return str(os.cpu_count() or 1)
+
+
+# torch.set_num_threads() bounds ATen's and oneDNN's threads, not OpenBLAS's (Debian's torch does
+# its BLAS calls through OpenBLAS, which starts a thread a core and spins them): unbounded, the
+# "one thread" forward ran on both cores, 2-5 times slower (the instance head 29 ms instead of
+# 5.2, the trunk 80 ms instead of 39). OpenBLAS reads this when it is loaded, by numpy below.
+if __name__ == "__main__":
+    os.environ["OPENBLAS_NUM_THREADS"] = _threads_argument(sys.argv[1:])
+    os.environ["OMP_NUM_THREADS"] = os.environ["OPENBLAS_NUM_THREADS"]
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "model"))
 
@@ -87,28 +113,58 @@ def timed_forward(net, pipe: runtime.Pipeline, bgr, depth_m, instances: int) -> 
     return spent
 
 
+def parse_frame_line(line: str, where: str):
+    """``<rgb> <depth> <instances>`` as (rgb, depth, instances); ValueError naming ``where``."""
+    words = line.split()
+    if len(words) != 3:
+        raise ValueError(f"{where}: expected '<rgb> <depth> <instances>', got {line.strip()!r}")
+    try:
+        instances = int(words[2])
+    except ValueError:
+        raise ValueError(f"{where}: instances {words[2]!r} is not an integer") from None
+    if instances < 0:
+        raise ValueError(f"{where}: instances {instances} is negative")
+    return words[0], words[1], instances
+
+
+def serve(net, pipe: runtime.Pipeline) -> int:
+    """Answers frame lines from stdin until its end (--serve)."""
+    for number, line in enumerate(sys.stdin, 1):
+        try:
+            rgb_path, depth_path, instances = parse_frame_line(line, f"stdin:{number}")
+            bgr, depth = read_frame(rgb_path, depth_path)
+        except (FileNotFoundError, ValueError) as e:
+            print(f"error: {e}", flush=True)
+            continue
+        ms = 1000.0 * timed_forward(net, pipe, bgr, depth, instances)
+        print(f"forward_ms={ms:.1f} instances={instances}", flush=True)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--model", required=True, help="model directory with model.pt and manifest.json")
-    parser.add_argument("--frames", required=True, help="list file: <rgb> <depth> <instances> per line")
+    parser.add_argument("--frames", help="list file: <rgb> <depth> <instances> per line")
+    parser.add_argument("--serve", action="store_true", help="answer frame lines from stdin")
     parser.add_argument("--threads", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args(argv)
+    if args.serve == (args.frames is not None):
+        parser.error("give exactly one of --frames LIST and --serve")
     torch.set_num_threads(args.threads)
     try:
         manifest = runtime.load_manifest(args.model)
         net, _ = load_network(os.path.join(args.model, "model.pt"))
         frames = []
-        with open(args.frames, encoding="utf-8") as f:
-            for number, line in enumerate(f, 1):
-                words = line.split()
-                if not words:
-                    continue
-                if len(words) != 3:
-                    raise ValueError(f"{args.frames}:{number}: expected '<rgb> <depth> <instances>'")
-                frames.append((words[0], words[1], int(words[2])))
+        if not args.serve:
+            with open(args.frames, encoding="utf-8") as f:
+                for number, line in enumerate(f, 1):
+                    if line.split():
+                        frames.append(parse_frame_line(line, f"{args.frames}:{number}"))
     except (FileNotFoundError, ValueError) as e:
         print(f"torch_forward: {e}", file=sys.stderr)
         return 2
+    if args.serve:
+        return serve(net, runtime.Pipeline(manifest, runtime.TorchEngine(net)))
     if not frames:
         print(f"torch_forward: {args.frames}: no frames", file=sys.stderr)
         return 2
