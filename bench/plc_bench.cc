@@ -1,6 +1,8 @@
 // plc-bench: the PLC link's cycle on loopback. cranepick's client runs its fixed-rate cycle
 // against the emulated PLC; then a libmodbus client does the same function-23 transaction at the
-// same rate against the same emulator. Prints figures; never passes or fails on time.
+// same rate against the same emulator. Before them, in each round, the machine alone: a bare
+// sleep loop at the same rate and a loop that never sleeps, which bound what any client can do
+// on this machine. Prints figures; never passes or fails on time.
 
 #include <algorithm>
 #include <chrono>
@@ -100,6 +102,55 @@ std::vector<double> RunLibmodbus(const PlcCore& core, std::uint16_t port, double
   return rtt_us;
 }
 
+/// What the machine itself allows at this rate, with no I/O: ticks of a bare absolute-time sleep
+/// loop that woke more than a period late (the client's own criterion for a missed tick).
+struct TimerAlone {
+  std::uint64_t ticks = 0;
+  std::uint64_t late = 0;
+  double max_late_us = 0.0;
+};
+
+void RunTimerAlone(double rate, double seconds, TimerAlone& result) {
+  const auto period =
+      std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / rate));
+  const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                      std::chrono::duration<double>(seconds));
+  auto next = Clock::now() + period;
+  while (next < end) {
+    std::this_thread::sleep_until(next);
+    const auto lateness = Clock::now() - next;
+    ++result.ticks;
+    if (lateness > period) ++result.late;
+    result.max_late_us =
+        std::max(result.max_late_us, std::chrono::duration<double, std::micro>(lateness).count());
+    next += period;
+    while (next + period < Clock::now()) next += period;  // skipped, as the client skips them
+  }
+}
+
+/// A thread that never sleeps: the longest gaps between two readings of the clock are the times
+/// the virtual CPU was taken away from it.
+struct BusyAlone {
+  std::uint64_t gaps_over_period = 0;
+  double max_gap_us = 0.0;
+};
+
+void RunBusyAlone(double rate, double seconds, BusyAlone& result) {
+  const auto period =
+      std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / rate));
+  const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                      std::chrono::duration<double>(seconds));
+  auto previous = Clock::now();
+  while (previous < end) {
+    const auto now = Clock::now();
+    const auto gap = now - previous;
+    if (gap > period) ++result.gaps_over_period;
+    result.max_gap_us =
+        std::max(result.max_gap_us, std::chrono::duration<double, std::micro>(gap).count());
+    previous = now;
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -125,7 +176,13 @@ int main(int argc, char** argv) {
     ClientStats stats;
     std::vector<double> ours;
     std::vector<double> theirs;
+    TimerAlone timer;
+    BusyAlone busy;
     for (int round = 0; round < rounds; ++round) {
+      // The machine alone, under the same load (the emulator scanning) but with no link: a bare
+      // sleep loop at the rate, then a loop that never sleeps, a tenth of the round each.
+      RunTimerAlone(rate, round_seconds, timer);
+      RunBusyAlone(rate, round_seconds / 10.0, busy);
       ClientStats round_stats;
       const std::vector<double> a =
           RunClient(config, server.port(), rate, round_seconds, round_stats);
@@ -144,6 +201,13 @@ int main(int argc, char** argv) {
                 static_cast<unsigned long long>(runner.scans()),
                 static_cast<unsigned long long>(runner.overruns()),
                 static_cast<unsigned long long>(stats.timeouts));
+    std::printf(
+        "plc-bench: machine alone: sleep_ticks=%llu sleep_late_over_period=%llu "
+        "sleep_max_late_us=%.0f busy_seconds=%.2f busy_gaps_over_period=%llu "
+        "busy_max_gap_us=%.0f\n",
+        static_cast<unsigned long long>(timer.ticks), static_cast<unsigned long long>(timer.late),
+        timer.max_late_us, seconds / 10.0, static_cast<unsigned long long>(busy.gaps_over_period),
+        busy.max_gap_us);
     std::printf(
         "plc-bench: rate_hz=%.0f cycles=%llu missed=%llu rtt_p50_us=%.1f rtt_p99_us=%.1f "
         "libmodbus_rtt_p50_us=%.1f libmodbus_rtt_p99_us=%.1f\n",
