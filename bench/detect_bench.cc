@@ -321,7 +321,9 @@ int main(int argc, char** argv) {
       {"/usr/bin/python3", (source / "bench/torch_forward.py").string(), "--model",
        model_dir.string(), "--serve", "--threads", std::to_string(threads)},
       scratch / "torch_forward.log");
-  // Returns the forward's time on one frame (the first `instances` grasps' masks), ms.
+  // Returns the forward's time on one frame (the first `instances` grasps' masks), ms; its
+  // stages in `stages`.
+  std::string stages;
   const auto torch_ms_on = [&](std::size_t i, std::size_t instances) -> double {
     const auto answer = torch_forward.Ask((dataset / "rgb" / names[i]).string() + " " +
                                           (dataset / "depth" / names[i]).string() + " " +
@@ -333,6 +335,7 @@ int main(int argc, char** argv) {
                    ReadText(scratch / "torch_forward.log").c_str());
       return kNan;
     }
+    stages = std::regex_replace(*answer, std::regex(R"(^forward_ms=[0-9.]+ | instances=.*$)"), "");
     return std::stod(match[1]);
   };
 
@@ -393,12 +396,12 @@ int main(int argc, char** argv) {
           "frame %zu: %s e2e_ms=%.1f torch_forward_ms=%.1f pipeline_ms=%.1f dds_overhead_ms=%.2f "
           "(in graspd: queue_ms=%.2f frame_ms=%.2f encode_ms=%.2f service_ms=%.1f; pipeline: "
           "preprocess_ms=%.1f "
-          "trunk_ms=%.1f proposals_ms=%.1f grasp_head_ms=%.1f instance_ms=%.1f checks_ms=%.1f) "
-          "instances=%zu\n",
+          "trunk_ms=%.1f proposals_ms=%.1f grasp_head_ms=%.1f instance_ms=%.1f checks_ms=%.1f; "
+          "torch: %s) instances=%zu\n",
           i, service::ToString(reply.status), ms, torch_ms.back(), reply.timing.pipeline.total_ms,
           overhead, reply.timing.queue_ms, reply.timing.frame_ms, reply.timing.encode_ms,
           reply.timing.service_ms, p.preprocess_ms, p.trunk_ms, p.proposals_ms, p.grasp_head_ms,
-          p.instance_ms, p.checks_ms, reply.candidates.size());
+          p.instance_ms, p.checks_ms, stages.c_str(), reply.candidates.size());
       std::fflush(stdout);
     }
   }

@@ -14,7 +14,7 @@ network). The first frame is run once untimed to warm up. Prints one line per fr
 
 With ``--serve`` (detect-bench's way, so that graspd and PyTorch take turns on each frame) the
 model is loaded once and each line read from stdin, in LIST's format, is answered on stdout with
-``forward_ms=T instances=K``, or ``error: ...`` naming what was wrong with the line; end of input
+``forward_ms=T trunk_ms=T grasp_head_ms=T instance_ms=T instances=K``, or ``error: ...`` naming what was wrong with the line; end of input
 ends it. Nothing is warmed up in this mode: the caller sends warm-up lines.
 """
 
@@ -68,26 +68,28 @@ def read_frame(rgb_path: str, depth_path: str):
 
 
 @torch.no_grad()
-def timed_forward(net, pipe: runtime.Pipeline, bgr, depth_m, instances: int) -> float:
-    """Seconds spent in the network's modules on one frame."""
+def timed_forward(net, pipe: runtime.Pipeline, bgr, depth_m, instances: int) -> dict:
+    """Seconds spent in the network's modules on one frame: ``total`` and its parts ``trunk``,
+    ``grasp_head`` (RoIAlign and the head) and ``instance`` (every mask's instance head)."""
     blob, depth = pipe.preprocess(bgr, depth_m)
     h, w = pipe.size
     image = torch.from_numpy(blob)
     t0 = time.perf_counter()
     out = net.trunk(image)
-    spent = time.perf_counter() - t0
+    spent = {"trunk": time.perf_counter() - t0, "grasp_head": 0.0, "instance": 0.0}
 
     levels = pipe.m["anchors"]["levels"]
     flat = [flatten_level(out[f"rpn_logits_p{k}"], out[f"rpn_deltas_p{k}"]) for k in levels]
     anchors = pipe.anchor_generator([tuple(out[f"rpn_logits_p{k}"].shape[2:]) for k in levels])
     boxes, _ = pipe.rpn.proposals([f[0] for f in flat], [f[1] for f in flat], anchors, (h, w), False)[0]
     if boxes.shape[0] == 0:
+        spent["total"] = spent["trunk"]
         return spent
     feats = {f"p{k}": out[f"p{k}"] for k in pipe.roi["levels"]}
     t0 = time.perf_counter()
     rois = multiscale_roi_align(feats, [boxes], pipe.roi)
     cls, deltas = net.grasp_head(rois)
-    spent += time.perf_counter() - t0
+    spent["grasp_head"] = time.perf_counter() - t0
 
     grasps, _ = postprocess(cls, deltas, boxes, (h, w), pipe.roi)
     grasps = grasps.numpy()
@@ -109,7 +111,8 @@ def timed_forward(net, pipe: runtime.Pipeline, bgr, depth_m, instances: int) -> 
         maps_t = torch.from_numpy(np.ascontiguousarray(maps[None], dtype=np.float32))
         t0 = time.perf_counter()
         net.instance_head(seg, maps_t, desc)
-        spent += time.perf_counter() - t0
+        spent["instance"] += time.perf_counter() - t0
+    spent["total"] = spent["trunk"] + spent["grasp_head"] + spent["instance"]
     return spent
 
 
@@ -127,6 +130,12 @@ def parse_frame_line(line: str, where: str):
     return words[0], words[1], instances
 
 
+def stage_figures(spent: dict) -> str:
+    """``forward_ms=T trunk_ms=T grasp_head_ms=T instance_ms=T`` of timed_forward's seconds."""
+    return (f"forward_ms={1000 * spent['total']:.1f} trunk_ms={1000 * spent['trunk']:.1f} "
+            f"grasp_head_ms={1000 * spent['grasp_head']:.1f} instance_ms={1000 * spent['instance']:.1f}")
+
+
 def serve(net, pipe: runtime.Pipeline) -> int:
     """Answers frame lines from stdin until its end (--serve)."""
     for number, line in enumerate(sys.stdin, 1):
@@ -136,8 +145,8 @@ def serve(net, pipe: runtime.Pipeline) -> int:
         except (FileNotFoundError, ValueError) as e:
             print(f"error: {e}", flush=True)
             continue
-        ms = 1000.0 * timed_forward(net, pipe, bgr, depth, instances)
-        print(f"forward_ms={ms:.1f} instances={instances}", flush=True)
+        print(f"{stage_figures(timed_forward(net, pipe, bgr, depth, instances))} instances={instances}",
+              flush=True)
     return 0
 
 
@@ -174,9 +183,9 @@ def main(argv=None) -> int:
     times_ms = []
     for i, (rgb_path, depth_path, instances) in enumerate(frames):
         bgr, depth = read_frame(rgb_path, depth_path)
-        ms = 1000.0 * timed_forward(net, pipe, bgr, depth, instances)
-        times_ms.append(ms)
-        print(f"frame {i}: forward_ms={ms:.1f} instances={instances}")
+        spent = timed_forward(net, pipe, bgr, depth, instances)
+        times_ms.append(1000.0 * spent["total"])
+        print(f"frame {i}: {stage_figures(spent)} instances={instances}")
     p50, p95 = np.percentile(times_ms, [50, 95])
     print(f"torch_forward: p50_ms={p50:.1f} p95_ms={p95:.1f} frames={len(times_ms)} threads={args.threads}")
     return 0

@@ -36,8 +36,12 @@ def test_serve_answers_each_line(trained_tiny, tmp_path):
         input="\n".join(lines) + "\n", capture_output=True, text=True, timeout=300, check=True)
     answers = done.stdout.splitlines()
     assert len(answers) == len(lines), done.stdout + done.stderr
-    assert answers[0].startswith("forward_ms=") and answers[0].endswith(" instances=2")
-    assert float(answers[0].split()[0].split("=")[1]) > 0.0
+    figures = dict(word.split("=") for word in answers[0].split())
+    assert list(figures) == ["forward_ms", "trunk_ms", "grasp_head_ms", "instance_ms", "instances"]
+    assert figures["instances"] == "2"
+    stages = [float(figures[k]) for k in ("trunk_ms", "grasp_head_ms", "instance_ms")]
+    assert stages[0] > 0.0
+    assert abs(float(figures["forward_ms"]) - sum(stages)) <= 0.15  # each printed to 0.1 ms
     assert answers[1] == f"error: stdin:2: expected '<rgb> <depth> <instances>', got '{rgb} {depth}'"
     assert answers[2] == "error: stdin:3: instances 'two' is not an integer"
     assert answers[3] == "error: stdin:4: instances -1 is negative"
