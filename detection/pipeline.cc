@@ -3,12 +3,16 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <limits>
 #include <map>
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
+#include <vector>
 
+#include <opencv2/core/utility.hpp>
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -131,6 +135,36 @@ struct InputGrasp {
   int label = 0;
 };
 
+/// The most masks computed side by side (one copy of the per-mask graph each).
+constexpr int kMaxMaskWorkers = 16;
+
+/// Runs work(0) … work(n − 1), side by side on OpenCV's threads when n > 1 (each one's own DNN
+/// layers then run on its thread alone: OpenCV runs a parallel_for_ inside another one
+/// serially), and rethrows the first exception after all have ended.
+template <typename Work>
+void SideBySide(std::size_t n, const Work& work) {
+  if (n == 1) {
+    work(0);  // one mask: its layers keep all of OpenCV's threads
+    return;
+  }
+  std::vector<std::exception_ptr> errors(n);
+  cv::parallel_for_(
+      cv::Range(0, static_cast<int>(n)),
+      [&](const cv::Range& range) {
+        for (int k = range.start; k < range.end; ++k) {
+          try {
+            work(static_cast<std::size_t>(k));
+          } catch (...) {
+            errors[static_cast<std::size_t>(k)] = std::current_exception();
+          }
+        }
+      },
+      static_cast<double>(n));
+  for (const std::exception_ptr& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
+}
+
 }  // namespace
 
 class Pipeline::Impl {
@@ -143,7 +177,13 @@ class Pipeline::Impl {
     trunk_ = LoadGraph(model_dir, m_.trunk_file);
     grasp_head_ = LoadGraph(model_dir, m_.grasp_head_file);
     if (m_.instance_split) instance_shared_ = LoadGraph(model_dir, m_.instance_shared_file);
-    instance_head_ = LoadGraph(model_dir, m_.instance_head_file);
+    // One per-mask graph per worker: a Net runs one forward at a time, and masks run side by
+    // side (Detect). The first worker's is the graph the checks of the model use.
+    const int workers = std::clamp(settings.threads > 0 ? settings.threads : cv::getNumThreads(), 1,
+                                   kMaxMaskWorkers);
+    for (int k = 0; k < workers; ++k) {
+      mask_heads_.push_back(LoadGraph(model_dir, m_.instance_head_file));
+    }
     coordconv_ = {m_.coordconv_variant, m_.coord_stride,  m_.coord_radius_px,
                   m_.coord_alpha,       m_.coord_beta,    m_.coord_depth_min_m,
                   m_.coord_depth_max_m, m_.coord_focal_px};
@@ -193,12 +233,15 @@ class Pipeline::Impl {
     return instance_shared_.forward("instance_shared").clone();
   }
 
-  /// One mask's logits from the frame's instance context (InstanceContext).
-  cv::Mat RunInstanceHead(const cv::Mat& context, const cv::Mat& maps, const cv::Mat& descriptor) {
-    instance_head_.setInput(context, m_.instance_context_input);
-    if (m_.coord_channels + m_.axis_channels > 0) instance_head_.setInput(maps, "coord_maps");
-    instance_head_.setInput(descriptor, "descriptor");
-    return instance_head_.forward("mask_logits").clone();
+  /// One mask's logits from the frame's instance context (InstanceContext), on worker
+  /// `worker`'s copy of the per-mask graph.
+  cv::Mat RunInstanceHead(std::size_t worker, const cv::Mat& context, const cv::Mat& maps,
+                          const cv::Mat& descriptor) {
+    cv::dnn::Net& net = mask_heads_[worker];
+    net.setInput(context, m_.instance_context_input);
+    if (m_.coord_channels + m_.axis_channels > 0) net.setInput(maps, "coord_maps");
+    net.setInput(descriptor, "descriptor");
+    return net.forward("mask_logits").clone();
   }
 
   /// One forward pass of each graph on zeros: the graphs run, and their shapes agree with the
@@ -268,16 +311,18 @@ class Pipeline::Impl {
                                   std::to_string(fh) + ", " + std::to_string(fw) + ")");
     }
     const std::string per_mask = m_.instance_split ? "instance_tail" : "instance_head";
-    try {
-      const cv::Mat logits =
-          RunInstanceHead(context, Blob({1, m_.coord_channels + m_.axis_channels, fh, fw}),
-                          Blob({1, m_.seg_channels, 1, 1}));
-      if (logits.total() != static_cast<std::size_t>(fh) * static_cast<std::size_t>(fw)) {
-        fail(per_mask, "mask_logits is " + ShapeText(logits) + ", expected " + std::to_string(fh) +
-                           "x" + std::to_string(fw));
+    for (std::size_t worker = 0; worker < mask_heads_.size(); ++worker) {
+      try {
+        const cv::Mat logits = RunInstanceHead(
+            worker, context, Blob({1, m_.coord_channels + m_.axis_channels, fh, fw}),
+            Blob({1, m_.seg_channels, 1, 1}));
+        if (logits.total() != static_cast<std::size_t>(fh) * static_cast<std::size_t>(fw)) {
+          fail(per_mask, "mask_logits is " + ShapeText(logits) + ", expected " +
+                             std::to_string(fh) + "x" + std::to_string(fw));
+        }
+      } catch (const cv::Exception& e) {
+        fail(per_mask, std::string("OpenCV DNN cannot run it: ") + e.what());
       }
-    } catch (const cv::Exception& e) {
-      fail(per_mask, std::string("OpenCV DNN cannot run it: ") + e.what());
     }
   }
 
@@ -448,8 +493,9 @@ class Pipeline::Impl {
   /// The instance mask (CV_8U 0/255, camera size) of the grasp centred at `p_input` (input pixels)
   /// whose jaws close along `theta` (rad; used by the axis maps); `context` is the frame's
   /// InstanceContext(seg).
-  cv::Mat Mask(const cv::Mat& seg, const cv::Mat& context, const cv::Mat& feature_depth,
-               cv::Point2d p_input, double theta, const cv::Size& camera) {
+  cv::Mat Mask(std::size_t worker, const cv::Mat& seg, const cv::Mat& context,
+               const cv::Mat& feature_depth, cv::Point2d p_input, double theta,
+               const cv::Size& camera) {
     const int c = seg.size[1];
     const int fh = seg.size[2];
     const int fw = seg.size[3];
@@ -467,7 +513,7 @@ class Pipeline::Impl {
       maps = ConcatChannels(
           maps, AxisMaps(feature_depth.size(), p_input, theta, m_.seg_stride, m_.axis_radius_px));
     }
-    const cv::Mat logits = RunInstanceHead(context, maps, descriptor);
+    const cv::Mat logits = RunInstanceHead(worker, context, maps, descriptor);
     const cv::Mat logits_2d(fh, fw, CV_32F, const_cast<float*>(logits.ptr<float>()));
     cv::Mat up;
     cv::resize(logits_2d, up, camera, 0, 0, cv::INTER_LINEAR);
@@ -479,7 +525,8 @@ class Pipeline::Impl {
   cv::dnn::Net trunk_;
   cv::dnn::Net grasp_head_;
   cv::dnn::Net instance_shared_;  ///< empty unless the manifest splits the instance head
-  cv::dnn::Net instance_head_;    ///< the per-mask graph: instance_head or instance_tail
+  /// The per-mask graph (instance_head or instance_tail), one copy per mask worker.
+  std::vector<cv::dnn::Net> mask_heads_;
   CoordConvParams coordconv_;
   std::map<std::tuple<std::size_t, int, int>, std::vector<Box>> anchors_;
 };
@@ -549,50 +596,71 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
   }
   result.timing.grasp_head_ms = MsSince(t);
 
-  const cv::Mat& seg = out.at("seg_features");
-  cv::Mat feature_depth;
-  cv::Mat instance_context;  // computed for the first mask of the frame
-  int passed = 0;
-  for (std::size_t i = 0; i < grasps.size() && passed < options.max_candidates &&
-                          static_cast<int>(i) < m_.max_masks_per_image;
-       ++i) {
+  // The candidates whose masks may be computed: score order, centre inside the region of
+  // interest, among the first max_masks_per_image grasps.
+  std::vector<std::pair<std::size_t, Candidate>> todo;
+  for (std::size_t i = 0; i < grasps.size() && static_cast<int>(i) < m_.max_masks_per_image; ++i) {
     const InputGrasp& g = grasps[i];
-    const double theta_deg = m_.ClassToThetaDeg(g.label);
     Candidate candidate;
-    candidate.rect = ToCamera(g.box, theta_deg, camera);
+    candidate.rect = ToCamera(g.box, m_.ClassToThetaDeg(g.label), camera);
     if (!roi.contains(cv::Point(static_cast<int>(std::floor(candidate.rect.x)),
                                 static_cast<int>(std::floor(candidate.rect.y))))) {
       continue;
     }
     candidate.score = g.score;
     candidate.angle_bin = g.label - 1;
+    todo.emplace_back(i, std::move(candidate));
+  }
 
+  // Masks and checks, as many side by side as there are mask workers, until max_candidates
+  // have passed. The candidates are the same, in the same order, as one at a time: a batch's
+  // candidates after the last one needed are computed and dropped.
+  const cv::Mat& seg = out.at("seg_features");
+  cv::Mat feature_depth;
+  cv::Mat instance_context;
+  int passed = 0;
+  for (std::size_t next = 0; next < todo.size() && passed < options.max_candidates;) {
+    const std::size_t n = std::min(mask_heads_.size(), todo.size() - next);
+    std::vector<cv::Mat> masks(n);
+    std::vector<GraspAnalysis> analyses(n);
     t = Clock::now();
     if (feature_depth.empty()) {
       feature_depth =
           FeatureDepth(depth_input, m_.seg_stride, m_.coord_depth_min_m, m_.coord_depth_max_m);
       instance_context = InstanceContext(seg);
     }
-    const cv::Point2d p_input((static_cast<double>(g.box.x1) + g.box.x2) / 2.0,
-                              (static_cast<double>(g.box.y1) + g.box.y2) / 2.0);
-    cv::Mat mask =
-        Mask(seg, instance_context, feature_depth, p_input, theta_deg * CV_PI / 180.0, camera);
+    SideBySide(n, [&](std::size_t k) {
+      const InputGrasp& g = grasps[todo[next + k].first];
+      const cv::Point2d p_input((static_cast<double>(g.box.x1) + g.box.x2) / 2.0,
+                                (static_cast<double>(g.box.y1) + g.box.y2) / 2.0);
+      masks[k] = Mask(k, seg, instance_context, feature_depth, p_input,
+                      m_.ClassToThetaDeg(g.label) * CV_PI / 180.0, camera);
+    });
     result.timing.instance_ms += MsSince(t);
 
     t = Clock::now();
-    GraspAnalysis a = AnalyseGrasp(frame, candidate.rect, mask, settings_, options.sanity_checks);
+    SideBySide(n, [&](std::size_t k) {
+      analyses[k] = AnalyseGrasp(frame, todo[next + k].second.rect, masks[k], settings_,
+                                 options.sanity_checks);
+    });
     result.timing.checks_ms += MsSince(t);
-    candidate.checks = a.checks;
-    candidate.passed = a.passed;
-    candidate.rejection = std::move(a.rejection);
-    candidate.p_WG = a.p_WG;
-    candidate.yaw_W = a.yaw_W;
-    candidate.diameter_m = a.diameter_m;
-    candidate.opening_m = a.opening_m;
-    candidate.p_W_centroid = a.p_W_centroid;
-    if (options.return_masks) candidate.mask = std::move(mask);
-    if (candidate.passed) ++passed;
-    result.candidates.push_back(std::move(candidate));
+
+    for (std::size_t k = 0; k < n && passed < options.max_candidates; ++k) {
+      Candidate& candidate = todo[next + k].second;
+      GraspAnalysis& a = analyses[k];
+      candidate.checks = a.checks;
+      candidate.passed = a.passed;
+      candidate.rejection = std::move(a.rejection);
+      candidate.p_WG = a.p_WG;
+      candidate.yaw_W = a.yaw_W;
+      candidate.diameter_m = a.diameter_m;
+      candidate.opening_m = a.opening_m;
+      candidate.p_W_centroid = a.p_W_centroid;
+      if (options.return_masks) candidate.mask = std::move(masks[k]);
+      if (candidate.passed) ++passed;
+      result.candidates.push_back(std::move(candidate));
+    }
+    next += n;
   }
   result.timing.total_ms = MsSince(start);
   return result;

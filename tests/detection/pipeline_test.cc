@@ -243,6 +243,37 @@ TEST(PipelineModel, BothInstanceHeadLayoutsGiveTheSameCandidates) {
   }
 }
 
+TEST(PipelineModel, MasksSideBySideGiveTheSameCandidatesAsOneAtATime) {
+  // threads 3: three masks at a time on three copies of the per-mask graph; threads 1: one.
+  // With the checks on, Detect stops after max_candidates have passed: a batch's later masks
+  // are computed and dropped, so the lists must still agree candidate for candidate.
+  PipelineSettings one_setting;
+  one_setting.threads = 1;
+  PipelineSettings three_setting;
+  three_setting.threads = 3;
+  Pipeline one(DefaultModel(), one_setting);
+  Pipeline three(DefaultModel(), three_setting);  // OpenCV's threads are now 3, for both
+  for (const int max_candidates : {1, 2, 100}) {
+    DetectOptions options;
+    options.max_candidates = max_candidates;
+    options.return_masks = true;
+    const DetectionResult a = one.Detect(Scene(), options);
+    const DetectionResult b = three.Detect(Scene(), options);
+    ASSERT_EQ(a.candidates.size(), b.candidates.size()) << "max_candidates " << max_candidates;
+    ASSERT_FALSE(a.candidates.empty());
+    for (std::size_t i = 0; i < a.candidates.size(); ++i) {
+      const Candidate& x = a.candidates[i];
+      const Candidate& y = b.candidates[i];
+      EXPECT_EQ(x.score, y.score) << i;
+      EXPECT_EQ(x.passed, y.passed) << i;
+      EXPECT_EQ(x.rejection, y.rejection) << i;
+      EXPECT_EQ(x.p_WG, y.p_WG) << i;
+      EXPECT_EQ(cv::countNonZero(x.mask != y.mask), 0) << "candidate " << i;
+    }
+  }
+  cv::setNumThreads(-1);  // OpenCV's default again for the tests after this one
+}
+
 TEST(PipelineModel, RefusesSettingsOutOfRange) {
   PipelineSettings s;
   s.max_blocked_fraction = 1.5;
