@@ -9,7 +9,7 @@ dds:
 
 model:
   dir: ../../model/weights/default   # manifest.json + the ONNX graphs it names (docs/model.md)
-  threads: 0                 # OpenCV threads; 0 keeps OpenCV's default (all cores)
+  threads: 0                 # OpenCV threads and masks computed side by side; 0 keeps OpenCV's default (all cores)
 
 frames:
   source: dds                # dds | files | inline; --source overrides
