@@ -35,10 +35,12 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <exception>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <optional>
 #include <stdexcept>
@@ -110,6 +112,12 @@ struct Judged {
   std::string reason;  // GraspReasonName, or "invalid" when the world refused the grasp
   std::string detail;
   std::optional<sim::GraspReason> verdict;
+  /// The log the jaws close on (none: NaN): its length, and how far along its axis the detected
+  /// middle (p_W_centroid, which the sequencer centres over the container) lies from its real
+  /// one, m. A released log misses the container's floor when this exceeds half of what the
+  /// container is longer than the log.
+  double log_length_m = std::numeric_limits<double>::quiet_NaN();
+  double middle_error_m = std::numeric_limits<double>::quiet_NaN();
 };
 
 sim::CommandedGrasp ToWorld(const kinematics::GraspInW& commanded, int attempt) {
@@ -184,6 +192,9 @@ struct Totals {
   ReasonCounts passed_candidates;  // of every candidate that passed the checks
   ReasonCounts rejected_candidates;
   std::map<std::string, int> ends;
+  /// Chosen grasps that hold their log whose detected middle lies farther from the log's real
+  /// one than the container leaves to spare: released centred on it, the log lands on a rim.
+  int release_off = 0;
 };
 
 class Grader final {
@@ -227,7 +238,15 @@ class Grader final {
       for (const sequencer::DetectedGrasp& candidate : detection.candidates) {
         commanded.push_back(sequencer::CommandedGrasp(setup_.model, config.grip, candidate));
         try {
-          judged.push_back(Judge(world.JudgeIdeal(ToWorld(commanded.back(), attempts + 1))));
+          const sim::GraspOutcome outcome =
+              world.JudgeIdeal(ToWorld(commanded.back(), attempts + 1));
+          judged.push_back(Judge(outcome));
+          if (outcome.log_id >= 1) {  // ids are 1…N, in the order of World::logs()
+            const sim::Log& log = world.logs()[static_cast<std::size_t>(outcome.log_id - 1)];
+            judged.back().log_length_m = log.length;
+            judged.back().middle_error_m =
+                std::abs((candidate.grasp.p_W_centroid - log.p_W()).dot(log.axis_W()));
+          }
         } catch (const std::invalid_argument& e) {
           judged.push_back(Judged{"invalid", e.what(), std::nullopt});
         }
@@ -268,6 +287,11 @@ class Grader final {
       tried.push_back(detection.candidates[chosen]);
       const Judged& outcome = judged[chosen];
       totals.chosen.Add(outcome);
+      if (outcome.reason == "held" && outcome.middle_error_m > 0.5 * container_.length -
+                                                                   container_.wall -
+                                                                   0.5 * outcome.log_length_m) {
+        ++totals.release_off;
+      }
       if (!options_.overlays.empty() && outcome.reason != "held")
         WriteOverlay(pile, attempts, chosen);
       if (outcome.verdict) {
@@ -359,7 +383,9 @@ class Grader final {
       } else {
         *csv_ << ",,,";
       }
-      *csv_ << '\n';
+      const auto figure = [](double v) { return std::isnan(v) ? std::string() : Fixed(v, 4); };
+      *csv_ << ',' << figure(judged[i].log_length_m) << ',' << figure(judged[i].middle_error_m)
+            << '\n';
     }
   }
 
@@ -391,7 +417,7 @@ int Run(const Options& options) {
     if (!*csv) throw std::runtime_error(options.csv + ": cannot write");
     *csv << "pile,attempt,detection,candidate,score,passed,rejection,chosen,centroid_offset_m,"
             "diameter_m,opening_m,commanded_z_m,ideal_reason,ideal_detail,skipped,covered_fraction,"
-            "traced_length_px,axis_angle_deg\n";
+            "traced_length_px,axis_angle_deg,log_length_m,middle_error_m\n";
   }
   Grader grader(options, setup, csv ? &*csv : nullptr);
   const std::vector<int> sizes = sim::PileSizes(options.experiment);
@@ -426,6 +452,10 @@ int Run(const Options& options) {
   std::printf("grade-bench: candidates that failed the checks: %s\n",
               FractionLine(totals.rejected_candidates).c_str());
   std::printf("grade-bench: pile ends: %s\n", ends.c_str());
+  std::printf(
+      "grade-bench: held grasps whose detected log middle is off by more than the container's "
+      "spare length: release_off=%d\n",
+      totals.release_off);
   std::printf("grade-bench: piles=%d attempts=%d held=%d success_rate=%.4f logs_left=%d\n",
               options.experiment.runs, totals.attempts, held, rate, totals.logs_left);
   std::printf("grade-bench: seconds=%.1f detections=%d render_ms_mean=%.1f detect_ms_mean=%.1f\n",

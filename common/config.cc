@@ -127,6 +127,16 @@ std::string ConfigNode::String(std::string_view key) const {
   return value.as<std::string>();
 }
 
+bool ConfigNode::Boolean(std::string_view key) const {
+  const YAML::Node value = Required(key);
+  // A quoted 'true' is a string (yaml-cpp tags quoted scalars "!").
+  if (value.IsScalar() && value.Tag() != "!") {
+    if (value.Scalar() == "true") return true;
+    if (value.Scalar() == "false") return false;
+  }
+  Fail(key, "must be true or false");
+}
+
 std::vector<double> ConfigNode::Numbers(std::string_view key, std::size_t n) const {
   const YAML::Node value = Required(key);
   if (!value.IsSequence() || value.size() != n) {

@@ -56,6 +56,8 @@ class ConfigNode {
   /// An integer at `key` in [lo, hi].
   int Integer(std::string_view key, int lo, int hi) const;
   std::string String(std::string_view key) const;
+  /// `true` or `false` at `key` (YAML 1.2's spelling only: not yes/no/on/off, not 0/1).
+  bool Boolean(std::string_view key) const;
   /// A sequence of exactly `n` finite numbers.
   std::vector<double> Numbers(std::string_view key, std::size_t n) const;
 

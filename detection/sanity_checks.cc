@@ -357,6 +357,7 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
   // (check 3, the release offset) and check 5's ring goes around the traced log.
   cv::Mat traced_mask = mask;
   cv::Point2d middle_px = a.checks.centroid_px;
+  std::string untraced = "no width across the mask's axis";  // why the trace is not used
   if (settings.trace_tolerance_m > 0.0 && !widths.empty()) {
     const double max_extension_px = kMaxTraceM / along_m_per_px;
     const auto [lowest, highest] = std::minmax_element(heights.begin(), heights.end());
@@ -366,9 +367,16 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
     // mask saw has followed something else (an extrapolated slope across a pile): not used.
     // Nor one longer than any log the crane takes (it ran on along the floor or another log).
     const double traced_m = trace ? (trace->hi_px - trace->lo_px) * along_m_per_px : 0.0;
-    if (trace && trace->middle_height_W_m <= *highest + a.diameter_m &&
-        trace->middle_height_W_m >= *lowest - a.diameter_m &&
-        (settings.max_log_length_m <= 0.0 || traced_m <= settings.max_log_length_m)) {
+    if (!trace) {
+      untraced = "too few points on the mask's top";
+    } else if (trace->middle_height_W_m > *highest + a.diameter_m ||
+               trace->middle_height_W_m < *lowest - a.diameter_m) {
+      untraced = "the traced line's middle lies more than a diameter off the mask's heights";
+    } else if (settings.max_log_length_m > 0.0 && traced_m > settings.max_log_length_m) {
+      untraced = "traced " + Metres(traced_m) + ", longer than any log (" +
+                 Metres(settings.max_log_length_m) + ")";
+    } else {
+      untraced.clear();
       middle_px = trace->middle_px;
       a.checks.traced_length_px = trace->hi_px - trace->lo_px;
       if (const auto p = RayOnHorizontalPlane(frame.intrinsics, frame.X_WC, middle_px,
@@ -479,6 +487,12 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
     a.rejection = a.checks.single_piece
                       ? "grasp centre off its mask"
                       : "mask in " + std::to_string(pieces) + " pieces: log occluded";
+  }
+
+  // The log's middle must be known where the release is centred on it.
+  if (enforce && a.rejection.empty() && settings.require_trace &&
+      settings.trace_tolerance_m > 0.0 && a.checks.traced_length_px <= 0.0) {
+    a.rejection = "log not traced beyond its mask (" + untraced + "): its middle is unknown";
   }
 
   // Check 3: the centroid's distance, in metres at the grasp depth, and the moment it gives the

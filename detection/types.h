@@ -91,6 +91,11 @@ struct PipelineSettings {
   double trace_tolerance_m = 0.0;
   /// ...and a trace longer than this (m; 0 = no limit) is not used: no log the crane takes is.
   double max_log_length_m = 0.0;
+  /// ...and with this, a candidate whose log could not be traced (too few points on its top, or
+  /// a trace refused by the guards above) is rejected: the log's middle, over which the
+  /// sequencer releases it, is then the mask's centroid, which is far off where the mask spans
+  /// more than one log (docs/benchmarks.md, "release_off").
+  bool require_trace = false;
   /// Check 7: the closing direction may be this far off the normal of the mask's principal axis
   /// in the image (deg; 0 = off): farther, and the grasp was meant for another log.
   double max_axis_angle_deg = 0.0;

@@ -74,13 +74,26 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   }
 
   const ConfigNode checks = root.Child("checks");
-  checks.ExpectOnlyKeys({"safety_margin_m", "landing_zone_depth_m", "landing_zone_width_m",
-                         "height_tolerance_m", "max_blocked_fraction", "grapple_max_opening_m",
-                         "max_centroid_offset_m", "landing_limit_below_top_diameters",
-                         "covered_ring_m", "covered_tolerance_m", "max_covered_fraction",
-                         "covered_band_diameters", "max_centroid_moment_m3", "trace_tolerance_m",
-                         "covered_free_near_grasp_m", "max_log_length_m", "min_piece_fraction",
-                         "landing_zone_gap_m", "max_axis_angle_deg"});
+  checks.ExpectOnlyKeys({"safety_margin_m",
+                         "landing_zone_depth_m",
+                         "landing_zone_width_m",
+                         "height_tolerance_m",
+                         "max_blocked_fraction",
+                         "grapple_max_opening_m",
+                         "max_centroid_offset_m",
+                         "landing_limit_below_top_diameters",
+                         "covered_ring_m",
+                         "covered_tolerance_m",
+                         "max_covered_fraction",
+                         "covered_band_diameters",
+                         "max_centroid_moment_m3",
+                         "trace_tolerance_m",
+                         "covered_free_near_grasp_m",
+                         "max_log_length_m",
+                         "min_piece_fraction",
+                         "landing_zone_gap_m",
+                         "max_axis_angle_deg",
+                         "require_trace"});
   detection::PipelineSettings& p = config.pipeline;
   p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
   p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
@@ -105,6 +118,7 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   optional("covered_free_near_grasp_m", p.covered_free_near_grasp_m, 0.0, 1.0);
   optional("max_log_length_m", p.max_log_length_m, 0.0, 20.0);
   optional("max_axis_angle_deg", p.max_axis_angle_deg, 0.0, 90.0);
+  if (checks.Has("require_trace")) p.require_trace = checks.Boolean("require_trace");
 
   const ConfigNode watchdog = root.Child("watchdog");
   watchdog.ExpectOnlyKeys({"stuck_after_s"});

@@ -54,6 +54,18 @@ TEST(ConfigNode, ErrorsNameFileKeyAndProblem) {
               AllOf(HasSubstr("joints.boom.n"), HasSubstr("not a known key")));
 }
 
+TEST(ConfigNode, ReadsBooleansSpelledTrueOrFalse) {
+  const ConfigNode root =
+      ConfigNode::Parse("a: true\nb: false\nc: yes\nd: 1\ne: [true]\nf: 'true'", "f.yaml");
+  EXPECT_TRUE(root.Boolean("a"));
+  EXPECT_FALSE(root.Boolean("b"));
+  for (const char* key : {"c", "d", "e", "f"}) {
+    EXPECT_EQ(ErrorOf([&] { root.Boolean(key); }),
+              std::string("f.yaml: ") + key + ": must be true or false");
+  }
+  EXPECT_EQ(ErrorOf([&] { root.Boolean("g"); }), "f.yaml: g: is missing");
+}
+
 TEST(ConfigNode, RejectsNonFiniteNumbers) {
   const ConfigNode root = ConfigNode::Parse("x: .nan\ny: .inf", "f.yaml");
   EXPECT_EQ(ErrorOf([&] { root.Number("x"); }), "f.yaml: x: must be finite");
