@@ -385,6 +385,7 @@ class Grader final {
       }
       const auto figure = [](double v) { return std::isnan(v) ? std::string() : Fixed(v, 4); };
       *csv_ << ',' << figure(judged[i].log_length_m) << ',' << figure(judged[i].middle_error_m)
+            << ',' << (i < last_checks_.size() ? Fixed(last_checks_[i].traced_length_m, 4) : "")
             << '\n';
     }
   }
@@ -417,7 +418,7 @@ int Run(const Options& options) {
     if (!*csv) throw std::runtime_error(options.csv + ": cannot write");
     *csv << "pile,attempt,detection,candidate,score,passed,rejection,chosen,centroid_offset_m,"
             "diameter_m,opening_m,commanded_z_m,ideal_reason,ideal_detail,skipped,covered_fraction,"
-            "traced_length_px,axis_angle_deg,log_length_m,middle_error_m\n";
+            "traced_length_px,axis_angle_deg,log_length_m,middle_error_m,traced_length_m\n";
   }
   Grader grader(options, setup, csv ? &*csv : nullptr);
   const std::vector<int> sizes = sim::PileSizes(options.experiment);

@@ -379,6 +379,7 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
       untraced.clear();
       middle_px = trace->middle_px;
       a.checks.traced_length_px = trace->hi_px - trace->lo_px;
+      a.checks.traced_length_m = traced_m;
       if (const auto p = RayOnHorizontalPlane(frame.intrinsics, frame.X_WC, middle_px,
                                               trace->middle_height_W_m)) {
         a.p_W_centroid = *p;

@@ -118,6 +118,7 @@ struct SanityChecks {
   /// The log's middle: the traced log's (trace_tolerance_m > 0), else the mask centroid, px.
   cv::Point2d log_middle_px;
   double traced_length_px = 0.0;  ///< the traced log's length along the mask axis (0: not traced)
+  double traced_length_m = 0.0;   ///< the same in metres at the log's axis depth
 };
 
 /// One grasp candidate.

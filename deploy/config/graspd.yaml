@@ -45,6 +45,8 @@ checks:
   # the mask's: its middle for check 3 and the release, check 5's ring around all of it
   trace_tolerance_m: 0.02
   max_log_length_m: 0.95     # ...but a trace longer than this is not used (crane-sim's logs: <= 0.90 m)
+  require_trace: true        # ...and a log that cannot be traced is rejected: its middle, where the
+                             # release is centred, is unknown (the mask's centroid was 0.35 m off)
 
 watchdog:
   stuck_after_s: 60          # no systemd watchdog pings while one request runs longer than this

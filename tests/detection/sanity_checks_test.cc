@@ -461,6 +461,37 @@ TEST(SanityChecks, TracedMiddleMovesTheCentroidAndCheckFiveSeesWhatLiesOverTheEn
               2.0);
 }
 
+TEST(SanityChecks, RequireTraceRejectsALogWhoseMiddleIsUnknown) {
+  // The short mask of the tests above on a plain log (columns 200..440): traced, it passes and
+  // its traced length is recorded in metres; a length limit below it leaves the log untraced,
+  // which require_trace rejects, naming why; without require_trace the mask centroid is used.
+  LogScene s = MakeLogScene(0.04, 239.5, 200, 440);
+  s.mask(cv::Rect(321, 0, s.mask.cols - 321, s.mask.rows)).setTo(0);
+  const GraspRect grasp = AcrossTheLog(300.0, 239.5);
+  PipelineSettings settings;
+  settings.trace_tolerance_m = 0.02;
+  settings.require_trace = true;
+  const GraspAnalysis traced = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
+  EXPECT_TRUE(traced.passed) << traced.rejection;
+  EXPECT_NEAR(traced.checks.traced_length_px, 240.0, 3.0);
+  // 240 px at the axis (camera height − a radius) with f = 530 px.
+  EXPECT_NEAR(traced.checks.traced_length_m, 240.0 / 530.0 * (kCameraHeightM - 0.02), 0.01);
+
+  settings.max_log_length_m = 0.5;
+  const GraspAnalysis refused = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
+  EXPECT_FALSE(refused.passed);
+  EXPECT_EQ(refused.checks.traced_length_m, 0.0);
+  EXPECT_NE(refused.rejection.find("log not traced beyond its mask (traced "), std::string::npos)
+      << refused.rejection;
+  EXPECT_NE(refused.rejection.find("longer than any log (0.5 m)): its middle is unknown"),
+            std::string::npos)
+      << refused.rejection;
+  // Only enforced checks reject.
+  EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, settings, false).rejection.empty());
+  settings.require_trace = false;
+  EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, settings, true).passed);
+}
+
 TEST(SanityChecks, ATraceThatClimbsFarAboveTheMaskIsNotUsed) {
   // A surface rising 1 mm a pixel along the log from column 200, its mask only 200..240 (top at
   // most 0.12 m): the trace follows the slope 300 px and more, so its middle would lie over 0.2 m
