@@ -287,13 +287,13 @@ class Grader final {
       tried.push_back(detection.candidates[chosen]);
       const Judged& outcome = judged[chosen];
       totals.chosen.Add(outcome);
-      if (outcome.reason == "held" && outcome.middle_error_m > 0.5 * container_.length -
-                                                                   container_.wall -
-                                                                   0.5 * outcome.log_length_m) {
-        ++totals.release_off;
+      const bool release_off = outcome.reason == "held" &&
+                               outcome.middle_error_m > 0.5 * container_.length - container_.wall -
+                                                            0.5 * outcome.log_length_m;
+      if (release_off) ++totals.release_off;
+      if (!options_.overlays.empty() && (outcome.reason != "held" || release_off)) {
+        WriteOverlay(pile, attempts, chosen, release_off ? "-release-off" : "");
       }
-      if (!options_.overlays.empty() && outcome.reason != "held")
-        WriteOverlay(pile, attempts, chosen);
       if (outcome.verdict) {
         const sim::GraspOutcome picked = world.PickIdeal(ToWorld(commanded[chosen], attempts));
         held += picked.held() ? 1 : 0;
@@ -311,12 +311,12 @@ class Grader final {
 
  private:
   /// The last detection's picture with the chosen candidate first (drawn as the selected one).
-  void WriteOverlay(int pile, int attempt, int chosen) {
+  void WriteOverlay(int pile, int attempt, int chosen, const std::string& suffix) {
     service::DetectReply reply = last_reply_;
     std::rotate(reply.candidates.begin(), reply.candidates.begin() + chosen,
                 reply.candidates.begin() + chosen + 1);
     const std::string file = options_.overlays + "/pile-" + std::to_string(pile + 1) + "-attempt-" +
-                             std::to_string(attempt) + ".png";
+                             std::to_string(attempt) + suffix + ".png";
     if (!cv::imwrite(file, service::DrawDetections(last_bgr_, reply))) {
       throw std::runtime_error(file + ": cannot write the overlay");
     }
@@ -386,6 +386,8 @@ class Grader final {
       const auto figure = [](double v) { return std::isnan(v) ? std::string() : Fixed(v, 4); };
       *csv_ << ',' << figure(judged[i].log_length_m) << ',' << figure(judged[i].middle_error_m)
             << ',' << (i < last_checks_.size() ? Fixed(last_checks_[i].traced_length_m, 4) : "")
+            << ','
+            << (i < last_checks_.size() ? Fixed(last_checks_[i].traced_beyond_mask_m, 4) : "")
             << '\n';
     }
   }
@@ -418,7 +420,8 @@ int Run(const Options& options) {
     if (!*csv) throw std::runtime_error(options.csv + ": cannot write");
     *csv << "pile,attempt,detection,candidate,score,passed,rejection,chosen,centroid_offset_m,"
             "diameter_m,opening_m,commanded_z_m,ideal_reason,ideal_detail,skipped,covered_fraction,"
-            "traced_length_px,axis_angle_deg,log_length_m,middle_error_m,traced_length_m\n";
+            "traced_length_px,axis_angle_deg,log_length_m,middle_error_m,traced_length_m,"
+            "traced_beyond_mask_m\n";
   }
   Grader grader(options, setup, csv ? &*csv : nullptr);
   const std::vector<int> sizes = sim::PileSizes(options.experiment);

@@ -380,6 +380,9 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
       middle_px = trace->middle_px;
       a.checks.traced_length_px = trace->hi_px - trace->lo_px;
       a.checks.traced_length_m = traced_m;
+      a.checks.traced_beyond_mask_m =
+          std::max(trace->mask_lo_px - trace->lo_px, trace->hi_px - trace->mask_hi_px) *
+          along_m_per_px;
       if (const auto p = RayOnHorizontalPlane(frame.intrinsics, frame.X_WC, middle_px,
                                               trace->middle_height_W_m)) {
         a.p_W_centroid = *p;

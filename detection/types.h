@@ -119,6 +119,7 @@ struct SanityChecks {
   cv::Point2d log_middle_px;
   double traced_length_px = 0.0;  ///< the traced log's length along the mask axis (0: not traced)
   double traced_length_m = 0.0;   ///< the same in metres at the log's axis depth
+  double traced_beyond_mask_m = 0.0;  ///< how far the trace ran past the mask, at its farther end
 };
 
 /// One grasp candidate.

@@ -476,6 +476,8 @@ TEST(SanityChecks, RequireTraceRejectsALogWhoseMiddleIsUnknown) {
   EXPECT_NEAR(traced.checks.traced_length_px, 240.0, 3.0);
   // 240 px at the axis (camera height − a radius) with f = 530 px.
   EXPECT_NEAR(traced.checks.traced_length_m, 240.0 / 530.0 * (kCameraHeightM - 0.02), 0.01);
+  // The mask ends at column 320, the log at 439: the trace ran 120 px past it.
+  EXPECT_NEAR(traced.checks.traced_beyond_mask_m, 120.0 / 530.0 * (kCameraHeightM - 0.02), 0.01);
 
   settings.max_log_length_m = 0.5;
   const GraspAnalysis refused = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
