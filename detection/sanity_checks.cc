@@ -13,6 +13,9 @@ namespace cranepick::detection {
 namespace {
 
 constexpr double kChordStepPx = 0.25;
+/// Following a log through its mask (trace_from_grasp), a gap ends it where the surface lies
+/// this many diameters below its top: the floor or a log beneath showing between two objects.
+constexpr double kTraceGapDiameters = 0.75;
 /// Chords across the log axis for the diameter: at these many offsets each side of the centre,
 /// kDiameterChordSpacingPx apart along the axis, and the median of those that hit the mask.
 constexpr int kDiameterChordsPerSide = 4;
@@ -162,7 +165,8 @@ CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double
 
 std::optional<LogTrace> TraceLog(const RgbdFrame& frame, const cv::Mat& mask,
                                  cv::Point2d centroid_px, cv::Point2d axis, double width_px,
-                                 double tolerance_m, double max_extension_px) {
+                                 double tolerance_m, double max_extension_px,
+                                 const std::optional<cv::Point2d>& from_px, double gap_depth_m) {
   const cv::Point2d a = axis * (1.0 / std::hypot(axis.x, axis.y));
   const cv::Point2d n(-a.y, a.x);
   const double band = std::max(1.0, 0.25 * width_px);
@@ -213,6 +217,57 @@ std::optional<LogTrace> TraceLog(const RgbdFrame& frame, const cv::Mat& mask,
     alpha = (sh - beta * ss) / n_used;
   }
 
+  // The band's median height across the axis at s_px, off the line; nullopt without depth.
+  const auto band_off = [&](double s_px) -> std::optional<double> {
+    const cv::Point2d on_axis = centroid_px + a * s_px;
+    std::vector<double> heights;
+    const int half = static_cast<int>(std::floor(band));
+    for (int t = -half; t <= half; ++t) {
+      const cv::Point2d p = on_axis + n * static_cast<double>(t);
+      if (const auto h =
+              height_at(static_cast<int>(std::lround(p.x)), static_cast<int>(std::lround(p.y)))) {
+        heights.push_back(*h);
+      }
+    }
+    if (heights.empty()) return std::nullopt;
+    return Median(heights) - (alpha + beta * s_px);
+  };
+
+  // Through the mask from the grasp outwards (from_px): a stretch lower than the line, wider than
+  // a half diameter, ends the log there (the mask took in something else beyond a gap, the floor
+  // showing through it); a higher stretch (a log lying across this one) does not.
+  bool lo_inside = false;
+  bool hi_inside = false;
+  double lo_inner = trace.mask_lo_px;
+  double hi_inner = trace.mask_hi_px;
+  if (from_px) {
+    const double s0 =
+        std::clamp((*from_px - centroid_px).dot(a), trace.mask_lo_px, trace.mask_hi_px);
+    const int gap_px = std::max(4, static_cast<int>(std::lround(0.5 * width_px)));
+    const auto inner = [&](double sign, double end, bool& ended) {
+      double last = s0;
+      int lower = 0;
+      const int steps = static_cast<int>(std::floor(std::abs(end - s0)));
+      for (int k = 1; k <= steps; ++k) {
+        const double s_px = s0 + sign * k;
+        const auto off = band_off(s_px);
+        if (!off) continue;  // no depth: neither on the log nor off it
+        if (*off < -std::max(tolerance_m, gap_depth_m)) {
+          if (++lower >= gap_px) {
+            ended = true;
+            return last;
+          }
+          continue;
+        }
+        lower = 0;
+        if (*off <= tolerance_m) last = s_px;
+      }
+      return end;
+    };
+    lo_inner = inner(-1.0, trace.mask_lo_px, lo_inside);
+    hi_inner = inner(1.0, trace.mask_hi_px, hi_inside);
+  }
+
   // Walk on from each end while the band's median height stays on the line.
   constexpr int kMaxMisses = 3;
   const auto walk = [&](double edge, double sign, bool& under_higher) {
@@ -225,21 +280,13 @@ std::optional<LogTrace> TraceLog(const RgbdFrame& frame, const cv::Mat& mask,
           on_axis.y > frame.depth.rows - 1.0) {
         break;
       }
-      std::vector<double> heights;
-      const int half = static_cast<int>(std::floor(band));
-      for (int t = -half; t <= half; ++t) {
-        const cv::Point2d p = on_axis + n * static_cast<double>(t);
-        if (const auto h =
-                height_at(static_cast<int>(std::lround(p.x)), static_cast<int>(std::lround(p.y)))) {
-          heights.push_back(*h);
-        }
-      }
-      if (heights.empty()) {
+      const auto band_offset = band_off(s_px);
+      if (!band_offset) {
         ++misses;
         continue;
       }
       const double line = alpha + beta * s_px;
-      const double off = Median(heights) - line;
+      const double off = *band_offset;
       // A log seen from above drops off beside its silhouette: just beyond its edge at least one
       // side lies lower than its top (or has no depth, as log edges often do). Where neither does,
       // the trace has run onto something as high as the log across its path (a log crossing it).
@@ -260,8 +307,8 @@ std::optional<LogTrace> TraceLog(const RgbdFrame& frame, const cv::Mat& mask,
     }
     return last;
   };
-  trace.lo_px = walk(trace.mask_lo_px, -1.0, trace.lo_under_higher);
-  trace.hi_px = walk(trace.mask_hi_px, 1.0, trace.hi_under_higher);
+  trace.lo_px = lo_inside ? lo_inner : walk(trace.mask_lo_px, -1.0, trace.lo_under_higher);
+  trace.hi_px = hi_inside ? hi_inner : walk(trace.mask_hi_px, 1.0, trace.hi_under_higher);
   const double mid = (trace.lo_px + trace.hi_px) / 2.0;
   trace.middle_px = centroid_px + a * mid;
   trace.middle_height_W_m = alpha + beta * mid;
@@ -361,8 +408,11 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
   if (settings.trace_tolerance_m > 0.0 && !widths.empty()) {
     const double max_extension_px = kMaxTraceM / along_m_per_px;
     const auto [lowest, highest] = std::minmax_element(heights.begin(), heights.end());
-    const auto trace = TraceLog(frame, mask, a.checks.centroid_px, axis, width_px,
-                                settings.trace_tolerance_m, max_extension_px);
+    const auto trace =
+        TraceLog(frame, mask, a.checks.centroid_px, axis, width_px, settings.trace_tolerance_m,
+                 max_extension_px,
+                 settings.trace_from_grasp ? std::optional<cv::Point2d>(centre) : std::nullopt,
+                 kTraceGapDiameters * a.diameter_m);
     // A trace whose line puts the log's middle more than a diameter above or below anything the
     // mask saw has followed something else (an extrapolated slope across a pile): not used.
     // Nor one longer than any log the crane takes (it ran on along the floor or another log).
@@ -381,7 +431,7 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
       a.checks.traced_length_px = trace->hi_px - trace->lo_px;
       a.checks.traced_length_m = traced_m;
       a.checks.traced_beyond_mask_m =
-          std::max(trace->mask_lo_px - trace->lo_px, trace->hi_px - trace->mask_hi_px) *
+          std::max({0.0, trace->mask_lo_px - trace->lo_px, trace->hi_px - trace->mask_hi_px}) *
           along_m_per_px;
       if (const auto p = RayOnHorizontalPlane(frame.intrinsics, frame.X_WC, middle_px,
                                               trace->middle_height_W_m)) {

@@ -120,7 +120,7 @@ CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double
 struct LogTrace {
   double mask_lo_px = 0.0;  ///< the mask's own extent (near its axis)
   double mask_hi_px = 0.0;
-  double lo_px = 0.0;  ///< the traced extent, never inside the mask's
+  double lo_px = 0.0;  ///< the traced extent; inside the mask's only where the log ended inside it
   double hi_px = 0.0;
   bool lo_under_higher = false;  ///< the trace stopped at something higher than the log (that end)
   bool hi_under_higher = false;
@@ -132,10 +132,16 @@ struct LogTrace {
 /// of `width_px` of it), then walks on from each end of the mask along the axis, one pixel at a
 /// time, while the median height across that band stays within `tolerance_m` of the line (up to
 /// 3 samples off the line or without depth are passed over; at most `max_extension_px` each
-/// way). Nullopt when fewer than 10 such mask points have depth.
+/// way). Nullopt when fewer than 10 such mask points have depth. With `from_px` (the grasp
+/// centre) the log is first followed through the mask from there: where a stretch lower than the
+/// line by more than `gap_depth_m` (and `tolerance_m`), wider than half the width, lies between,
+/// the log ends before the mask does (the traced extent then lies inside the mask's on that
+/// side, and is not walked on beyond it).
 std::optional<LogTrace> TraceLog(const RgbdFrame& frame, const cv::Mat& mask,
                                  cv::Point2d centroid_px, cv::Point2d axis, double width_px,
-                                 double tolerance_m, double max_extension_px);
+                                 double tolerance_m, double max_extension_px,
+                                 const std::optional<cv::Point2d>& from_px = std::nullopt,
+                                 double gap_depth_m = 0.0);
 
 /// Everything the checks and the 3-D step find for one candidate.
 struct GraspAnalysis {

@@ -96,6 +96,10 @@ struct PipelineSettings {
   /// sequencer releases it, is then the mask's centroid, which is far off where the mask spans
   /// more than one log (docs/benchmarks.md, "release_off").
   bool require_trace = false;
+  /// ...and the log is followed through its mask from the grasp centre first: a gap showing the
+  /// floor (a stretch lower than the log's top) ends it there, as when the mask takes in a far
+  /// piece of another log in line with it (TraceLog's from_px).
+  bool trace_from_grasp = false;
   /// Check 7: the closing direction may be this far off the normal of the mask's principal axis
   /// in the image (deg; 0 = off): farther, and the grasp was meant for another log.
   double max_axis_angle_deg = 0.0;

@@ -93,7 +93,8 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
                          "min_piece_fraction",
                          "landing_zone_gap_m",
                          "max_axis_angle_deg",
-                         "require_trace"});
+                         "require_trace",
+                         "trace_from_grasp"});
   detection::PipelineSettings& p = config.pipeline;
   p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
   p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
@@ -119,6 +120,7 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   optional("max_log_length_m", p.max_log_length_m, 0.0, 20.0);
   optional("max_axis_angle_deg", p.max_axis_angle_deg, 0.0, 90.0);
   if (checks.Has("require_trace")) p.require_trace = checks.Boolean("require_trace");
+  if (checks.Has("trace_from_grasp")) p.trace_from_grasp = checks.Boolean("trace_from_grasp");
 
   const ConfigNode watchdog = root.Child("watchdog");
   watchdog.ExpectOnlyKeys({"stuck_after_s"});

@@ -494,6 +494,37 @@ TEST(SanityChecks, RequireTraceRejectsALogWhoseMiddleIsUnknown) {
   EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, settings, true).passed);
 }
 
+TEST(SanityChecks, TraceFromTheGraspEndsTheLogAtAGapInsideItsMask) {
+  // A 6 cm log at columns 200..320 and its mask, which also took in another log in line with it
+  // at 380..440, beyond 59 px of floor. From the mask's ends the trace spans both (middle 320);
+  // from the grasp (column 260) the floor in between ends the log at 320 (middle 260).
+  LogScene s = MakeLogScene(0.03, 239.5, 200, 320);
+  const LogScene other = MakeLogScene(0.03, 239.5, 380, 440);
+  const cv::Rect far(380, 0, 61, 480);
+  other.frame.depth(far).copyTo(s.frame.depth(far));
+  other.mask(far).copyTo(s.mask(far));
+  const GraspRect grasp = AcrossTheLog(260.0, 239.5);
+  PipelineSettings settings;
+  settings.trace_tolerance_m = 0.02;
+  const GraspAnalysis ends = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
+  EXPECT_NEAR(ends.checks.log_middle_px.x, 320.0, 2.0);
+  EXPECT_NEAR(ends.checks.traced_length_px, 240.0, 3.0);
+  settings.trace_from_grasp = true;
+  const GraspAnalysis from_grasp = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
+  EXPECT_NEAR(from_grasp.checks.log_middle_px.x, 260.0, 2.0);
+  EXPECT_NEAR(from_grasp.checks.traced_length_px, 120.0, 3.0);
+  EXPECT_EQ(from_grasp.checks.traced_beyond_mask_m, 0.0);
+
+  // A log lying across (14 cm high at columns 300..330) splits the mask of a log at 200..440 in
+  // two: from the grasp the trace passes under it to the far end, as from the mask's ends.
+  LogScene crossed = MakeLogScene(0.03, 239.5, 200, 440);
+  crossed.frame.depth(cv::Rect(300, 0, 31, 480)).setTo(kCameraHeightM - 0.14);
+  crossed.mask(cv::Rect(300, 0, 31, 480)).setTo(0);
+  const GraspAnalysis under = AnalyseGrasp(crossed.frame, grasp, crossed.mask, settings, true);
+  EXPECT_NEAR(under.checks.log_middle_px.x, 320.0, 2.0);
+  EXPECT_NEAR(under.checks.traced_length_px, 240.0, 3.0);
+}
+
 TEST(SanityChecks, ATraceThatClimbsFarAboveTheMaskIsNotUsed) {
   // A surface rising 1 mm a pixel along the log from column 200, its mask only 200..240 (top at
   // most 0.12 m): the trace follows the slope 300 px and more, so its middle would lie over 0.2 m

@@ -44,6 +44,7 @@ TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
   EXPECT_DOUBLE_EQ(config.pipeline.trace_tolerance_m, 0.02);
   EXPECT_DOUBLE_EQ(config.pipeline.max_log_length_m, 0.95);
   EXPECT_TRUE(config.pipeline.require_trace);
+  EXPECT_FALSE(config.pipeline.trace_from_grasp);  // not shipped: see docs/benchmarks.md
   EXPECT_TRUE(std::filesystem::exists(config.model_dir / "manifest.json"));
 }
 
@@ -84,6 +85,10 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
               HasSubstr("checks.covered_band_diameters:"));
   EXPECT_THAT(error("require_trace: true", "require_trace: yes"),
               HasSubstr("graspd.yaml: checks.require_trace: must be true or false"));
+  EXPECT_THAT(error("require_trace: true", "require_trace: true\n  trace_from_grasp: 1"),
+              HasSubstr("graspd.yaml: checks.trace_from_grasp: must be true or false"));
+  EXPECT_EQ(error("require_trace: true", "require_trace: true\n  trace_from_grasp: true"),
+            "no error");
   // The keys added with check 5 are optional: a config without them keeps the defaults.
   std::string older = text;
   for (const char* key :
