@@ -16,6 +16,9 @@ constexpr double kChordStepPx = 0.25;
 /// Following a log through its mask (trace_from_grasp), a gap ends it where the surface lies
 /// this many diameters below its top: the floor or a log beneath showing between two objects.
 constexpr double kTraceGapDiameters = 0.75;
+/// ...along the principal axis of the mask's points within this of the grasp centre (m): what
+/// else the mask took in farther off cannot tilt it.
+constexpr double kTraceAxisRadiusM = 0.15;
 /// Chords across the log axis for the diameter: at these many offsets each side of the centre,
 /// kDiameterChordSpacingPx apart along the axis, and the median of those that hit the mask.
 constexpr int kDiameterChordsPerSide = 4;
@@ -408,8 +411,23 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
   if (settings.trace_tolerance_m > 0.0 && !widths.empty()) {
     const double max_extension_px = kMaxTraceM / along_m_per_px;
     const auto [lowest, highest] = std::minmax_element(heights.begin(), heights.end());
+    cv::Point2d trace_origin = a.checks.centroid_px;
+    cv::Point2d trace_axis = axis;
+    if (settings.trace_from_grasp) {
+      const double radius_px = kTraceAxisRadiusM / along_m_per_px;
+      cv::Mat near_grasp = cv::Mat::zeros(mask.size(), CV_8U);
+      cv::circle(near_grasp,
+                 cv::Point(static_cast<int>(std::lround(centre.x)),
+                           static_cast<int>(std::lround(centre.y))),
+                 static_cast<int>(std::lround(radius_px)), 255, cv::FILLED);
+      near_grasp &= mask;
+      if (const auto c = MaskCentroid(near_grasp); c && cv::countNonZero(near_grasp) >= 10) {
+        trace_origin = *c;
+        trace_axis = MaskAxis(near_grasp);
+      }
+    }
     const auto trace =
-        TraceLog(frame, mask, a.checks.centroid_px, axis, width_px, settings.trace_tolerance_m,
+        TraceLog(frame, mask, trace_origin, trace_axis, width_px, settings.trace_tolerance_m,
                  max_extension_px,
                  settings.trace_from_grasp ? std::optional<cv::Point2d>(centre) : std::nullopt,
                  kTraceGapDiameters * a.diameter_m);
@@ -439,9 +457,10 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
       }
       traced_mask = mask.clone();
       const int thickness = std::max(1, static_cast<int>(std::lround(width_px)));
-      const cv::Point2d c = a.checks.centroid_px;
-      cv::line(traced_mask, c + axis * trace->mask_hi_px, c + axis * trace->hi_px, 255, thickness);
-      cv::line(traced_mask, c + axis * trace->mask_lo_px, c + axis * trace->lo_px, 255, thickness);
+      const cv::Point2d c = trace_origin;
+      const cv::Point2d t = trace_axis;
+      cv::line(traced_mask, c + t * trace->mask_hi_px, c + t * trace->hi_px, 255, thickness);
+      cv::line(traced_mask, c + t * trace->mask_lo_px, c + t * trace->lo_px, 255, thickness);
     }
   }
   a.checks.log_middle_px = middle_px;

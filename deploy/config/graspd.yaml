@@ -47,6 +47,8 @@ checks:
   max_log_length_m: 0.95     # ...but a trace longer than this is not used (crane-sim's logs: <= 0.90 m)
   require_trace: true        # ...and a log that cannot be traced is rejected: its middle, where the
                              # release is centred, is unknown (the mask's centroid was 0.35 m off)
+  trace_from_grasp: true     # ...the log followed through its mask from the grasp first: the floor
+                             # showing in a gap ends it (a mask that took in another log beyond)
 
 watchdog:
   stuck_after_s: 60          # no systemd watchdog pings while one request runs longer than this

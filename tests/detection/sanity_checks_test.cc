@@ -515,6 +515,17 @@ TEST(SanityChecks, TraceFromTheGraspEndsTheLogAtAGapInsideItsMask) {
   EXPECT_NEAR(from_grasp.checks.traced_length_px, 120.0, 3.0);
   EXPECT_EQ(from_grasp.checks.traced_beyond_mask_m, 0.0);
 
+  // The far log lying off the line (its axis 50 px lower) tilts the whole mask's principal
+  // axis; the trace follows the axis of the mask near the grasp and still finds 200..320.
+  LogScene tilted = MakeLogScene(0.03, 239.5, 200, 320);
+  const LogScene lower = MakeLogScene(0.03, 289.5, 380, 440);
+  lower.frame.depth(far).copyTo(tilted.frame.depth(far));
+  lower.mask(far).copyTo(tilted.mask(far));
+  const GraspAnalysis near_axis = AnalyseGrasp(tilted.frame, grasp, tilted.mask, settings, true);
+  EXPECT_NEAR(near_axis.checks.log_middle_px.x, 260.0, 2.0);
+  EXPECT_NEAR(near_axis.checks.log_middle_px.y, 239.5, 1.0);
+  EXPECT_NEAR(near_axis.checks.traced_length_px, 120.0, 3.0);
+
   // A log lying across (14 cm high at columns 300..330) splits the mask of a log at 200..440 in
   // two: from the grasp the trace passes under it to the far end, as from the mask's ends.
   LogScene crossed = MakeLogScene(0.03, 239.5, 200, 440);
