@@ -44,7 +44,7 @@ TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
   EXPECT_DOUBLE_EQ(config.pipeline.trace_tolerance_m, 0.02);
   EXPECT_DOUBLE_EQ(config.pipeline.max_log_length_m, 0.95);
   EXPECT_TRUE(config.pipeline.require_trace);
-  EXPECT_FALSE(config.pipeline.trace_from_grasp);  // not shipped: see docs/benchmarks.md
+  EXPECT_TRUE(config.pipeline.trace_from_grasp);
   EXPECT_TRUE(std::filesystem::exists(config.model_dir / "manifest.json"));
 }
 
@@ -85,16 +85,14 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
               HasSubstr("checks.covered_band_diameters:"));
   EXPECT_THAT(error("require_trace: true", "require_trace: yes"),
               HasSubstr("graspd.yaml: checks.require_trace: must be true or false"));
-  EXPECT_THAT(error("require_trace: true", "require_trace: true\n  trace_from_grasp: 1"),
+  EXPECT_THAT(error("trace_from_grasp: true", "trace_from_grasp: 1"),
               HasSubstr("graspd.yaml: checks.trace_from_grasp: must be true or false"));
-  EXPECT_EQ(error("require_trace: true", "require_trace: true\n  trace_from_grasp: true"),
-            "no error");
   // The keys added with check 5 are optional: a config without them keeps the defaults.
   std::string older = text;
   for (const char* key :
        {"  covered_ring_m: 0.02", "  landing_zone_gap_m: 0.01", "  trace_tolerance_m: 0.02",
         "  max_centroid_moment_m3: 0.0007", "  covered_band_diameters: 0.5",
-        "  covered_free_near_grasp_m: 0.20", "  require_trace: true"}) {
+        "  covered_free_near_grasp_m: 0.20", "  require_trace: true", "  trace_from_grasp: true"}) {
     const std::size_t at = older.find(key);
     ASSERT_NE(at, std::string::npos) << key;
     older.erase(at, older.find('\n', at) + 1 - at);
@@ -108,6 +106,7 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_DOUBLE_EQ(defaults.pipeline.covered_band_diameters, 0.0);
   EXPECT_DOUBLE_EQ(defaults.pipeline.covered_free_near_grasp_m, 0.0);
   EXPECT_FALSE(defaults.pipeline.require_trace);
+  EXPECT_FALSE(defaults.pipeline.trace_from_grasp);
   EXPECT_EQ(ParseFrameSourceKind("inline"), FrameSourceKind::kInline);
   EXPECT_THROW(ParseFrameSourceKind("dds "), std::invalid_argument);
 }
