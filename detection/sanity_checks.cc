@@ -414,16 +414,21 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
     cv::Point2d trace_origin = a.checks.centroid_px;
     cv::Point2d trace_axis = axis;
     if (settings.trace_from_grasp) {
-      const double radius_px = kTraceAxisRadiusM / along_m_per_px;
-      cv::Mat near_grasp = cv::Mat::zeros(mask.size(), CV_8U);
-      cv::circle(near_grasp,
-                 cv::Point(static_cast<int>(std::lround(centre.x)),
-                           static_cast<int>(std::lround(centre.y))),
-                 static_cast<int>(std::lround(radius_px)), 255, cv::FILLED);
-      near_grasp &= mask;
-      if (const auto c = MaskCentroid(near_grasp); c && cv::countNonZero(near_grasp) >= 10) {
-        trace_origin = *c;
-        trace_axis = MaskAxis(near_grasp);
+      // The mask within the radius, on the circle's bounding box only.
+      const int radius_px = static_cast<int>(std::lround(kTraceAxisRadiusM / along_m_per_px));
+      const cv::Point c_px(static_cast<int>(std::lround(centre.x)),
+                           static_cast<int>(std::lround(centre.y)));
+      const cv::Rect box =
+          cv::Rect(c_px.x - radius_px, c_px.y - radius_px, 2 * radius_px + 1, 2 * radius_px + 1) &
+          cv::Rect(0, 0, mask.cols, mask.rows);
+      if (!box.empty()) {
+        cv::Mat near_grasp = cv::Mat::zeros(box.size(), CV_8U);
+        cv::circle(near_grasp, c_px - box.tl(), radius_px, 255, cv::FILLED);
+        near_grasp &= mask(box);
+        if (const auto c = MaskCentroid(near_grasp); c && cv::countNonZero(near_grasp) >= 10) {
+          trace_origin = *c + cv::Point2d(box.x, box.y);
+          trace_axis = MaskAxis(near_grasp);  // central moments: the same for the box
+        }
       }
     }
     const auto trace =
