@@ -58,22 +58,36 @@ using Clock = std::chrono::steady_clock;
 
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
 
+/// Spawns `argv` with `actions` (posix_spawnp, this process's environment); throws naming the
+/// program when it cannot.
+pid_t Spawn(const std::vector<std::string>& argv, const posix_spawn_file_actions_t& actions) {
+  std::vector<std::string> storage = argv;
+  std::vector<char*> args;
+  args.reserve(storage.size() + 1);
+  for (std::string& s : storage) args.push_back(s.data());
+  args.push_back(nullptr);
+  pid_t pid = -1;
+  if (posix_spawnp(&pid, args[0], &actions, nullptr, args.data(), environ) != 0) {
+    throw std::runtime_error("cannot start " + argv[0]);
+  }
+  return pid;
+}
+
 /// A child process with stdout and stderr in a file; SIGKILL on destruction if still running.
 class Child {
  public:
   Child(const std::vector<std::string>& argv, const fs::path& log) {
-    std::vector<std::string> storage = argv;
-    std::vector<char*> args;
-    args.reserve(storage.size() + 1);
-    for (std::string& s : storage) args.push_back(s.data());
-    args.push_back(nullptr);
     posix_spawn_file_actions_t actions;
     posix_spawn_file_actions_init(&actions);
     posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     posix_spawn_file_actions_adddup2(&actions, 1, 2);
-    const int rc = posix_spawnp(&pid_, args[0], &actions, nullptr, args.data(), environ);
+    try {
+      pid_ = Spawn(argv, actions);
+    } catch (...) {
+      posix_spawn_file_actions_destroy(&actions);
+      throw;
+    }
     posix_spawn_file_actions_destroy(&actions);
-    if (rc != 0) throw std::runtime_error("cannot start " + argv[0]);
   }
   ~Child() {
     if (!exited_) {
@@ -115,25 +129,21 @@ class LineChild {
     if (pipe2(to_child, O_CLOEXEC) != 0 || pipe2(from_child, O_CLOEXEC) != 0) {
       throw std::runtime_error("cannot create pipes for " + argv[0]);
     }
-    std::vector<std::string> storage = argv;
-    std::vector<char*> args;
-    args.reserve(storage.size() + 1);
-    for (std::string& s : storage) args.push_back(s.data());
-    args.push_back(nullptr);
     posix_spawn_file_actions_t actions;
     posix_spawn_file_actions_init(&actions);
     posix_spawn_file_actions_adddup2(&actions, to_child[0], 0);
     posix_spawn_file_actions_adddup2(&actions, from_child[1], 1);
     posix_spawn_file_actions_addopen(&actions, 2, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    const int rc = posix_spawnp(&pid_, args[0], &actions, nullptr, args.data(), environ);
+    try {
+      pid_ = Spawn(argv, actions);
+    } catch (...) {
+      posix_spawn_file_actions_destroy(&actions);
+      for (const int fd : {to_child[0], to_child[1], from_child[0], from_child[1]}) close(fd);
+      throw;
+    }
     posix_spawn_file_actions_destroy(&actions);
     close(to_child[0]);
     close(from_child[1]);
-    if (rc != 0) {
-      close(to_child[1]);
-      close(from_child[0]);
-      throw std::runtime_error("cannot start " + argv[0]);
-    }
     in_ = fdopen(to_child[1], "w");
     out_ = fdopen(from_child[0], "r");
   }

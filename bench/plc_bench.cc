@@ -110,11 +110,13 @@ struct TimerAlone {
   double max_late_us = 0.0;
 };
 
+Clock::duration Seconds(double s) {
+  return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
+}
+
 void RunTimerAlone(double rate, double seconds, TimerAlone& result) {
-  const auto period =
-      std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / rate));
-  const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                      std::chrono::duration<double>(seconds));
+  const auto period = Seconds(1.0 / rate);
+  const auto end = Clock::now() + Seconds(seconds);
   auto next = Clock::now() + period;
   while (next < end) {
     std::this_thread::sleep_until(next);
@@ -136,10 +138,8 @@ struct BusyAlone {
 };
 
 void RunBusyAlone(double rate, double seconds, BusyAlone& result) {
-  const auto period =
-      std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / rate));
-  const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                      std::chrono::duration<double>(seconds));
+  const auto period = Seconds(1.0 / rate);
+  const auto end = Clock::now() + Seconds(seconds);
   auto previous = Clock::now();
   while (previous < end) {
     const auto now = Clock::now();
