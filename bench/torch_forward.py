@@ -39,8 +39,8 @@ def _threads_argument(argv) -> str:
 
 # torch.set_num_threads() bounds ATen's and oneDNN's threads, not OpenBLAS's (Debian's torch does
 # its BLAS calls through OpenBLAS, which starts a thread a core and spins them): unbounded, the
-# "one thread" forward ran on both cores, 2-5 times slower (the instance head 29 ms instead of
-# 5.2, the trunk 80 ms instead of 39). OpenBLAS reads this when it is loaded, by numpy below.
+# "one thread" forward ran on both cores and slowed itself irregularly (detect-bench: single
+# frames of 1.5 s, docs/benchmarks.md). OpenBLAS reads this when it is loaded, by numpy below.
 if __name__ == "__main__":
     os.environ["OPENBLAS_NUM_THREADS"] = _threads_argument(sys.argv[1:])
     os.environ["OMP_NUM_THREADS"] = os.environ["OPENBLAS_NUM_THREADS"]
