@@ -25,6 +25,10 @@ namespace {
 using namespace cranepick::plc;  // NOLINT(google-build-using-namespace)
 using Clock = std::chrono::steady_clock;
 
+Clock::duration Seconds(double s) {
+  return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
+}
+
 double Percentile(std::vector<double> values, double p) {
   if (values.empty()) return 0.0;
   std::sort(values.begin(), values.end());
@@ -79,10 +83,8 @@ std::vector<double> RunLibmodbus(const PlcCore& core, std::uint16_t port, double
   command.control = control::kEnable;
   std::vector<std::uint16_t> feedback(reg::kFeedbackCount);
   std::vector<double> rtt_us;
-  const auto period =
-      std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / rate));
-  const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                      std::chrono::duration<double>(seconds));
+  const auto period = Seconds(1.0 / rate);
+  const auto end = Clock::now() + Seconds(seconds);
   auto next = Clock::now();
   while (next < end) {
     ++command.heartbeat;
@@ -109,10 +111,6 @@ struct TimerAlone {
   std::uint64_t late = 0;
   double max_late_us = 0.0;
 };
-
-Clock::duration Seconds(double s) {
-  return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
-}
 
 void RunTimerAlone(double rate, double seconds, TimerAlone& result) {
   const auto period = Seconds(1.0 / rate);

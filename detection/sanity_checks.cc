@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include <opencv2/imgproc.hpp>
@@ -63,6 +65,29 @@ double Median(std::vector<double> values) {
   return 0.5 * (lower + upper);
 }
 
+/// The principal axis (unit, image frame) of the shape with these moments.
+cv::Point2d AxisOf(const cv::Moments& m) {
+  const double angle = 0.5 * std::atan2(2.0 * m.mu11, m.mu20 - m.mu02);
+  return {std::cos(angle), std::sin(angle)};
+}
+
+/// The centroid and principal axis of the mask's points within `radius_px` of `p` (on the
+/// circle's bounding box only); nullopt when fewer than 10 points lie there.
+std::optional<std::pair<cv::Point2d, cv::Point2d>> AxisNear(const cv::Mat& mask, cv::Point2d p,
+                                                            double radius_px) {
+  const int r = static_cast<int>(std::lround(radius_px));
+  const cv::Point c(static_cast<int>(std::lround(p.x)), static_cast<int>(std::lround(p.y)));
+  const cv::Rect box =
+      cv::Rect(c.x - r, c.y - r, 2 * r + 1, 2 * r + 1) & cv::Rect(0, 0, mask.cols, mask.rows);
+  if (box.empty()) return std::nullopt;
+  cv::Mat near = cv::Mat::zeros(box.size(), CV_8U);
+  cv::circle(near, c - box.tl(), r, 255, cv::FILLED);
+  near &= mask(box);
+  const cv::Moments m = cv::moments(near, true);
+  if (m.m00 < 10.0) return std::nullopt;
+  return std::make_pair(cv::Point2d(box.x + m.m10 / m.m00, box.y + m.m01 / m.m00), AxisOf(m));
+}
+
 std::string Metres(double m) {
   std::ostringstream os;
   os.precision(3);
@@ -104,11 +129,7 @@ std::optional<cv::Point2d> MaskCentroid(const cv::Mat& mask) {
   return cv::Point2d(m.m10 / m.m00, m.m01 / m.m00);
 }
 
-cv::Point2d MaskAxis(const cv::Mat& mask) {
-  const cv::Moments m = cv::moments(mask != 0, true);
-  const double angle = 0.5 * std::atan2(2.0 * m.mu11, m.mu20 - m.mu02);
-  return {std::cos(angle), std::sin(angle)};
-}
+cv::Point2d MaskAxis(const cv::Mat& mask) { return AxisOf(cv::moments(mask != 0, true)); }
 
 LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Point2d dir,
                              double length_px, double width_px, double limit_height_W_m,
@@ -414,21 +435,8 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
     cv::Point2d trace_origin = a.checks.centroid_px;
     cv::Point2d trace_axis = axis;
     if (settings.trace_from_grasp) {
-      // The mask within the radius, on the circle's bounding box only.
-      const int radius_px = static_cast<int>(std::lround(kTraceAxisRadiusM / along_m_per_px));
-      const cv::Point c_px(static_cast<int>(std::lround(centre.x)),
-                           static_cast<int>(std::lround(centre.y)));
-      const cv::Rect box =
-          cv::Rect(c_px.x - radius_px, c_px.y - radius_px, 2 * radius_px + 1, 2 * radius_px + 1) &
-          cv::Rect(0, 0, mask.cols, mask.rows);
-      if (!box.empty()) {
-        cv::Mat near_grasp = cv::Mat::zeros(box.size(), CV_8U);
-        cv::circle(near_grasp, c_px - box.tl(), radius_px, 255, cv::FILLED);
-        near_grasp &= mask(box);
-        if (const auto c = MaskCentroid(near_grasp); c && cv::countNonZero(near_grasp) >= 10) {
-          trace_origin = *c + cv::Point2d(box.x, box.y);
-          trace_axis = MaskAxis(near_grasp);  // central moments: the same for the box
-        }
+      if (const auto near = AxisNear(mask, centre, kTraceAxisRadiusM / along_m_per_px)) {
+        std::tie(trace_origin, trace_axis) = *near;
       }
     }
     const auto trace =
