@@ -4,7 +4,9 @@ add_library(cranepick_detection
   anchors.cc
   boxes.cc
   camera_geometry.cc
+  conv_kernel.cc
   coordconv.cc
+  fast_convolution.cc
   manifest.cc
   pipeline.cc
   roi_align.cc

@@ -19,6 +19,7 @@
 #include "detection/anchors.h"
 #include "detection/boxes.h"
 #include "detection/coordconv.h"
+#include "detection/fast_convolution.h"
 #include "detection/manifest.h"
 #include "detection/roi_align.h"
 #include "detection/sanity_checks.h"
@@ -165,6 +166,24 @@ void SideBySide(std::size_t n, const Work& work) {
   }
 }
 
+/// Whether `choice` means our convolution on this CPU; std::invalid_argument for kFast where the
+/// CPU lacks AVX-512F.
+bool UseFastConvolution(Convolution choice) {
+  switch (choice) {
+    case Convolution::kOpenCV:
+      return false;
+    case Convolution::kAuto:
+      return FastConvolutionAvailable();
+    case Convolution::kFast:
+      if (!FastConvolutionAvailable()) {
+        throw std::invalid_argument(
+            "convolution 'fast' needs AVX-512F, which this CPU lacks (use auto or opencv)");
+      }
+      return true;
+  }
+  throw std::invalid_argument("convolution: unknown choice");
+}
+
 }  // namespace
 
 class Pipeline::Impl {
@@ -174,6 +193,10 @@ class Pipeline::Impl {
     CheckSettings(settings);
     if (settings.threads > 0) cv::setNumThreads(settings.threads);
     m_ = LoadManifest(model_dir / "manifest.json");
+    fast_convolution_ = UseFastConvolution(settings.convolution);
+    // OpenCV DNN builds a net's layers while it reads the graph: the scope decides whose
+    // convolution they get.
+    const ConvolutionScope convolution(fast_convolution_);
     trunk_ = LoadGraph(model_dir, m_.trunk_file);
     grasp_head_ = LoadGraph(model_dir, m_.grasp_head_file);
     if (m_.instance_split) instance_shared_ = LoadGraph(model_dir, m_.instance_shared_file);
@@ -192,6 +215,7 @@ class Pipeline::Impl {
 
   DetectionResult Detect(const RgbdFrame& frame, const DetectOptions& options);
   const std::string& name() const { return m_.name; }
+  bool fast_convolution() const { return fast_convolution_; }
 
  private:
   static cv::dnn::Net LoadGraph(const std::filesystem::path& dir, const std::string& file) {
@@ -522,6 +546,7 @@ class Pipeline::Impl {
 
   PipelineSettings settings_;
   ModelManifest m_;
+  bool fast_convolution_ = false;
   cv::dnn::Net trunk_;
   cv::dnn::Net grasp_head_;
   cv::dnn::Net instance_shared_;  ///< empty unless the manifest splits the instance head
@@ -676,5 +701,7 @@ DetectionResult Pipeline::Detect(const RgbdFrame& frame, const DetectOptions& op
 }
 
 const std::string& Pipeline::model_id() const { return impl_->name(); }
+
+bool Pipeline::fast_convolution() const { return impl_->fast_convolution(); }
 
 }  // namespace cranepick::detection

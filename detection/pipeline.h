@@ -42,6 +42,9 @@ class Pipeline final {
   /// The model's name from the manifest.
   const std::string& model_id() const;
 
+  /// True when the graphs' convolutions are ours (fast_convolution.h), false when OpenCV's.
+  bool fast_convolution() const;
+
  private:
   class Impl;
   std::unique_ptr<Impl> impl_;

@@ -54,6 +54,13 @@ struct DetectOptions {
 
 /// The sanity-check parameters (graspd reads them from its YAML). Lengths in metres in the scene,
 /// converted to pixels at the log's depth.
+/// Whose convolution runs the graphs' Convolution layers.
+enum class Convolution {
+  kAuto,    ///< ours where the CPU has AVX-512F, else OpenCV's
+  kOpenCV,  ///< always OpenCV's
+  kFast,    ///< always ours; a CPU without AVX-512F is an error
+};
+
 struct PipelineSettings {
   double safety_margin_m = 0.02;       ///< added on each side of the mask's extent (check 2)
   double landing_zone_depth_m = 0.04;  ///< each jaw's landing zone reaches this beyond the opening
@@ -104,6 +111,8 @@ struct PipelineSettings {
   /// in the image (deg; 0 = off): farther, and the grasp was meant for another log.
   double max_axis_angle_deg = 0.0;
   int threads = 0;  ///< OpenCV threads; 0 leaves OpenCV's setting alone
+  /// Whose convolution runs the graphs' Convolution layers (fast_convolution.h).
+  Convolution convolution = Convolution::kAuto;
 };
 
 /// The sanity checks of one candidate (paper §5, supplement).

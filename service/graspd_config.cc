@@ -53,9 +53,21 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   config.reply_match_timeout = Milliseconds(dds, "reply_match_timeout_s", 0.0, 60.0);
 
   const ConfigNode model = root.Child("model");
-  model.ExpectOnlyKeys({"dir", "threads"});
+  model.ExpectOnlyKeys({"dir", "threads", "convolution"});
   config.model_dir = PathAt(model, "dir", base_dir);
   config.pipeline.threads = model.Integer("threads", 0, 256);
+  if (model.Has("convolution")) {  // optional: older configs get auto
+    const std::string convolution = model.String("convolution");
+    if (convolution == "auto") {
+      config.pipeline.convolution = detection::Convolution::kAuto;
+    } else if (convolution == "opencv") {
+      config.pipeline.convolution = detection::Convolution::kOpenCV;
+    } else if (convolution == "fast") {
+      config.pipeline.convolution = detection::Convolution::kFast;
+    } else {
+      model.Fail("convolution", "'" + convolution + "' is not one of auto, opencv, fast");
+    }
+  }
 
   const ConfigNode frames = root.Child("frames");
   frames.ExpectOnlyKeys({"source", "max_age_s", "wait_s", "directory", "camera"});

@@ -33,7 +33,8 @@ int Serve(const cranepick::service::GraspdConfig& config, const sigset_t& signal
   server.Start();
   const std::string ready = "model " + pipeline.model_id() + ", frame source " +
                             cranepick::service::ToString(config.source) + ", DDS domain " +
-                            std::to_string(config.domain);
+                            std::to_string(config.domain) + ", convolution " +
+                            (pipeline.fast_convolution() ? "cranepick AVX-512F" : "OpenCV");
   cranepick::service::Notify("READY=1\nSTATUS=serving: " + ready);
   Log(LogPriority::kNotice, "ready: " + ready);
 

@@ -10,6 +10,7 @@ dds:
 model:
   dir: ../../model/weights/default   # manifest.json + the ONNX graphs it names (docs/model.md)
   threads: 0                 # OpenCV threads and masks computed side by side; 0 keeps OpenCV's default (all cores)
+  convolution: auto          # auto: cranepick's AVX-512F convolution where the CPU has it, else OpenCV's | opencv | fast
 
 frames:
   source: dds                # dds | files | inline; --source overrides

@@ -5,6 +5,7 @@ cranepick_gtest(detection_test
   SOURCES
     camera_geometry_test.cc
     coordconv_test.cc
+    fast_convolution_test.cc
     geometry_vectors_test.cc
     parity_test.cc
     pipeline_test.cc

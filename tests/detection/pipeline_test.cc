@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 
+#include "detection/fast_convolution.h"
 #include "detection/manifest.h"
 #include "tests/detection/detection_test_support.h"
 
@@ -272,6 +273,45 @@ TEST(PipelineModel, MasksSideBySideGiveTheSameCandidatesAsOneAtATime) {
     }
   }
   cv::setNumThreads(-1);  // OpenCV's default again for the tests after this one
+}
+
+TEST(PipelineModel, OurConvolutionGivesOpenCVsCandidates) {
+  PipelineSettings opencv_setting;
+  opencv_setting.convolution = Convolution::kOpenCV;
+  PipelineSettings fast_setting;
+  fast_setting.convolution = Convolution::kFast;
+  if (!FastConvolutionAvailable()) {
+    try {
+      Pipeline refused(DefaultModel(), fast_setting);
+      ADD_FAILURE() << "convolution kFast was accepted on a CPU without AVX-512F";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("AVX-512F"), std::string::npos) << e.what();
+    }
+    GTEST_SKIP() << "this CPU lacks AVX-512F: our convolution cannot run";
+  }
+  Pipeline opencv(DefaultModel(), opencv_setting);
+  Pipeline fast(DefaultModel(), fast_setting);
+  EXPECT_FALSE(opencv.fast_convolution());
+  EXPECT_TRUE(fast.fast_convolution());
+  DetectOptions options;
+  options.max_candidates = 100;
+  options.return_masks = true;
+  const DetectionResult a = opencv.Detect(Scene(), options);
+  const DetectionResult b = fast.Detect(Scene(), options);
+  ASSERT_EQ(a.candidates.size(), b.candidates.size());
+  ASSERT_FALSE(a.candidates.empty());
+  for (std::size_t i = 0; i < a.candidates.size(); ++i) {
+    const Candidate& x = a.candidates[i];
+    const Candidate& y = b.candidates[i];
+    EXPECT_NEAR(x.score, y.score, 1e-4) << i;
+    EXPECT_NEAR(x.rect.x, y.rect.x, 1e-2) << i;
+    EXPECT_NEAR(x.rect.y, y.rect.y, 1e-2) << i;
+    EXPECT_EQ(x.angle_bin, y.angle_bin) << i;
+    EXPECT_EQ(x.passed, y.passed) << i;
+    // Sums in another order: a mask pixel whose logit is within rounding of the threshold may
+    // flip, no more.
+    EXPECT_LE(cv::countNonZero(x.mask != y.mask), 2) << "candidate " << i;
+  }
 }
 
 TEST(PipelineModel, RefusesSettingsOutOfRange) {

@@ -45,6 +45,7 @@ TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
   EXPECT_DOUBLE_EQ(config.pipeline.max_log_length_m, 0.95);
   EXPECT_TRUE(config.pipeline.require_trace);
   EXPECT_TRUE(config.pipeline.trace_from_grasp);
+  EXPECT_EQ(config.pipeline.convolution, detection::Convolution::kAuto);
   EXPECT_TRUE(std::filesystem::exists(config.model_dir / "manifest.json"));
 }
 
@@ -87,12 +88,24 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
               HasSubstr("graspd.yaml: checks.require_trace: must be true or false"));
   EXPECT_THAT(error("trace_from_grasp: true", "trace_from_grasp: 1"),
               HasSubstr("graspd.yaml: checks.trace_from_grasp: must be true or false"));
+  EXPECT_THAT(
+      error("convolution: auto", "convolution: avx512"),
+      HasSubstr("graspd.yaml: model.convolution: 'avx512' is not one of auto, opencv, fast"));
+  const auto convolution = [&](const std::string& value) {
+    std::string changed = text;
+    changed.replace(changed.find("convolution: auto"), 17, "convolution: " + value);
+    return ParseGraspdConfig(ConfigNode::Parse(changed, "graspd.yaml"), "/etc/cranepick")
+        .pipeline.convolution;
+  };
+  EXPECT_EQ(convolution("opencv"), detection::Convolution::kOpenCV);
+  EXPECT_EQ(convolution("fast"), detection::Convolution::kFast);
   // The keys added with check 5 are optional: a config without them keeps the defaults.
   std::string older = text;
   for (const char* key :
        {"  covered_ring_m: 0.02", "  landing_zone_gap_m: 0.01", "  trace_tolerance_m: 0.02",
         "  max_centroid_moment_m3: 0.0007", "  covered_band_diameters: 0.5",
-        "  covered_free_near_grasp_m: 0.20", "  require_trace: true", "  trace_from_grasp: true"}) {
+        "  covered_free_near_grasp_m: 0.20", "  require_trace: true", "  trace_from_grasp: true",
+        "  convolution: auto"}) {
     const std::size_t at = older.find(key);
     ASSERT_NE(at, std::string::npos) << key;
     older.erase(at, older.find('\n', at) + 1 - at);
@@ -107,6 +120,7 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_DOUBLE_EQ(defaults.pipeline.covered_free_near_grasp_m, 0.0);
   EXPECT_FALSE(defaults.pipeline.require_trace);
   EXPECT_FALSE(defaults.pipeline.trace_from_grasp);
+  EXPECT_EQ(defaults.pipeline.convolution, detection::Convolution::kAuto);
   EXPECT_EQ(ParseFrameSourceKind("inline"), FrameSourceKind::kInline);
   EXPECT_THROW(ParseFrameSourceKind("dds "), std::invalid_argument);
 }
