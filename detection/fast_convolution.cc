@@ -126,17 +126,25 @@ class FastConvolutionLayer final : public cv::dnn::Layer {
     const std::size_t in_plane = static_cast<std::size_t>(in_h) * in_w;
     const std::size_t padded_plane = static_cast<std::size_t>(padded_h) * padded_w;
     const std::size_t out_image = static_cast<std::size_t>(g_.cout) * out_h * out_w;
-    std::vector<float> padded(static_cast<std::size_t>(g_.cin) * padded_plane, 0.0f);
+    const bool unpadded =
+        g_.pad_top == 0 && g_.pad_left == 0 && g_.pad_bottom == 0 && g_.pad_right == 0;
+    // The padded copy of an image is kept between forwards: its border stays zero, and only the
+    // inside is written each time.
+    const std::size_t padded_size = static_cast<std::size_t>(g_.cin) * padded_plane;
+    if (!unpadded && padded_.size() != padded_size) padded_.assign(padded_size, 0.0f);
     for (int n = 0; n < x.size[0]; ++n) {
       const float* image = x.ptr<float>(n);
-      for (int c = 0; c < g_.cin; ++c) {
-        for (int r = 0; r < in_h; ++r) {
-          std::memcpy(&padded[c * padded_plane +
-                              static_cast<std::size_t>(r + g_.pad_top) * padded_w + g_.pad_left],
-                      image + c * in_plane + static_cast<std::size_t>(r) * in_w,
-                      sizeof(float) * static_cast<std::size_t>(in_w));
+      if (!unpadded) {
+        for (int c = 0; c < g_.cin; ++c) {
+          for (int r = 0; r < in_h; ++r) {
+            std::memcpy(&padded_[c * padded_plane +
+                                 static_cast<std::size_t>(r + g_.pad_top) * padded_w + g_.pad_left],
+                        image + c * in_plane + static_cast<std::size_t>(r) * in_w,
+                        sizeof(float) * static_cast<std::size_t>(in_w));
+          }
         }
       }
+      const float* padded = unpadded ? image : padded_.data();
       float* out = y.ptr<float>() + n * out_image;
       // Work items: (channel block, output row); OpenCV's threads take stripes of them.
       const int items = w_.blocks * out_h;
@@ -147,8 +155,8 @@ class FastConvolutionLayer final : public cv::dnn::Layer {
               const int block = k / out_h;
               const int row = k % out_h;
               const int rows = std::min(out_h - row, range.end - k);
-              conv::ConvolveRows(g_, w_, padded.data(), padded_h, padded_w, block, row, row + rows,
-                                 out_h, out_w, out);
+              conv::ConvolveRows(g_, w_, padded, padded_h, padded_w, block, row, row + rows, out_h,
+                                 out_w, out);
               k += rows;
             }
           },
@@ -159,6 +167,7 @@ class FastConvolutionLayer final : public cv::dnn::Layer {
  private:
   conv::Geometry g_;
   conv::PackedWeights w_;
+  std::vector<float> padded_;
 };
 
 std::mutex& RegistryMutex() {
