@@ -95,6 +95,25 @@ std::string Metres(double m) {
   return os.str();
 }
 
+/// The height in W (m) of the point a pixel sees at a depth: BackProject and X_WC folded into one
+/// linear function of depth per pixel, for the checks' loops over every point of a mask.
+class HeightInW {
+ public:
+  explicit HeightInW(const RgbdFrame& frame)
+      : k_(frame.intrinsics),
+        r_(frame.X_WC.linear().row(2)),
+        z_WCo_(frame.X_WC.translation().z()) {}
+  double operator()(int col, int row, double depth_m) const {
+    return depth_m * (r_.x() * (col - k_.cx) / k_.fx + r_.y() * (row - k_.cy) / k_.fy + r_.z()) +
+           z_WCo_;
+  }
+
+ private:
+  CameraIntrinsics k_;
+  Eigen::RowVector3d r_;  ///< the last row of R_WC
+  double z_WCo_;
+};
+
 }  // namespace
 
 int CountPieces(const cv::Mat& mask, double min_piece_fraction) {
@@ -143,6 +162,7 @@ LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Poi
   LandingZone result;
   result.inside_image = (bounds & cv::Rect(0, 0, frame.depth.cols, frame.depth.rows)) == bounds;
   const cv::Rect clipped = bounds & cv::Rect(0, 0, frame.depth.cols, frame.depth.rows);
+  const HeightInW height_W(frame);
   for (int row = clipped.y; row < clipped.y + clipped.height; ++row) {
     for (int col = clipped.x; col < clipped.x + clipped.width; ++col) {
       const cv::Point2d d = cv::Point2d(col, row) - centre;
@@ -150,9 +170,7 @@ LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Poi
       const float z = frame.depth.at<float>(row, col);
       if (!ValidDepth(z)) continue;
       ++result.valid_px;
-      const Eigen::Vector3d p_W =
-          frame.X_WC * BackProject(frame.intrinsics, {double(col), double(row)}, z);
-      if (p_W.z() > limit_height_W_m + tolerance_m) ++result.blocked_px;
+      if (height_W(col, row, z) > limit_height_W_m + tolerance_m) ++result.blocked_px;
     }
   }
   return result;
@@ -163,10 +181,11 @@ CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double
   CoveredRing result;
   const int r = std::max(1, static_cast<int>(std::lround(ring_px)));
   const cv::Rect image(0, 0, mask.cols, mask.rows);
-  const cv::Rect on = cv::boundingRect(mask != 0);
+  const cv::Rect on = cv::boundingRect(mask);  // of its non-zero pixels
   if (on.area() == 0) return result;
   const cv::Rect window = cv::Rect(on.x - r, on.y - r, on.width + 2 * r, on.height + 2 * r) & image;
   const cv::Mat in = mask(window) != 0;
+  const HeightInW height_W(frame);
   cv::Mat grown;
   cv::dilate(in, grown,
              cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1)));
@@ -178,10 +197,9 @@ CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double
       if (g[col] == 0 || m[col] != 0 || !ValidDepth(z[col])) continue;
       if (!band.Contains({double(window.x + col), double(window.y + row)})) continue;
       ++result.valid_px;
-      const Eigen::Vector3d p_W =
-          frame.X_WC *
-          BackProject(frame.intrinsics, {double(window.x + col), double(window.y + row)}, z[col]);
-      if (p_W.z() > limit_height_W_m + tolerance_m) ++result.higher_px;
+      if (height_W(window.x + col, window.y + row, z[col]) > limit_height_W_m + tolerance_m) {
+        ++result.higher_px;
+      }
     }
   }
   return result;
@@ -195,13 +213,14 @@ std::optional<LogTrace> TraceLog(const RgbdFrame& frame, const cv::Mat& mask,
   const cv::Point2d n(-a.y, a.x);
   const double band = std::max(1.0, 0.25 * width_px);
   const double side = 0.75 * width_px;  // beside the silhouette, a quarter diameter off its edge
-  const auto height_at = [&frame](int col, int row) -> std::optional<double> {
+  const HeightInW height_W(frame);
+  const auto height_at = [&frame, &height_W](int col, int row) -> std::optional<double> {
     if (col < 0 || row < 0 || col >= frame.depth.cols || row >= frame.depth.rows) {
       return std::nullopt;
     }
     const float z = frame.depth.at<float>(row, col);
     if (!ValidDepth(z)) return std::nullopt;
-    return (frame.X_WC * BackProject(frame.intrinsics, {double(col), double(row)}, z)).z();
+    return height_W(col, row, z);
   };
 
   // The mask's top along its axis, and a line h = alpha + beta·s through it.
@@ -349,21 +368,27 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
   std::vector<double> depths;
   std::vector<double> heights;
   std::vector<cv::Point> pixels;
-  Eigen::Vector3d sum_W = Eigen::Vector3d::Zero();
   // Everything below looks at the mask's bounding box only (a log covers a few % of the image).
   const cv::Rect on = cv::boundingRect(mask);
   const cv::Mat on_mask = on.area() > 0 ? mask(on) : mask;
+  const auto capacity = static_cast<std::size_t>(cv::countNonZero(on_mask));
+  depths.reserve(capacity);
+  heights.reserve(capacity);
+  pixels.reserve(capacity);
+  // The points' mean in W is X_WC applied to their mean in C (an affine map keeps means).
+  Eigen::Vector3d sum_C = Eigen::Vector3d::Zero();
+  const HeightInW height_W(frame);
+  const CameraIntrinsics& k = frame.intrinsics;
   for (int row = on.y; row < on.y + on.height; ++row) {
     const auto* m = mask.ptr<unsigned char>(row);
     const auto* z = frame.depth.ptr<float>(row);
+    const double y_per_depth = (row - k.cy) / k.fy;
     for (int col = on.x; col < on.x + on.width; ++col) {
       if (m[col] == 0 || !ValidDepth(z[col])) continue;
-      const Eigen::Vector3d p_W =
-          frame.X_WC * BackProject(frame.intrinsics, {double(col), double(row)}, z[col]);
       depths.push_back(z[col]);
-      heights.push_back(p_W.z());
+      heights.push_back(height_W(col, row, z[col]));
       pixels.emplace_back(col, row);
-      sum_W += p_W;
+      sum_C += Eigen::Vector3d((col - k.cx) / k.fx * z[col], y_per_depth * z[col], z[col]);
     }
   }
 
@@ -400,7 +425,7 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
   const double depth_G = Median(local_depths);
   a.p_WG = frame.X_WC * BackProject(frame.intrinsics, centre, depth_G);
   a.yaw_W = ImageDirectionYawInW(frame.intrinsics, frame.X_WC, centre, u, a.p_WG);
-  a.p_W_centroid = sum_W / static_cast<double>(depths.size());
+  a.p_W_centroid = frame.X_WC * (sum_C / static_cast<double>(depths.size()));
   const double top_depth = Quantile(local_depths, kTopDepthQuantile);
   const double top_height = Quantile(local_heights, kTopHeightQuantile);
   const double whole_top_height = Quantile(heights, kTopHeightQuantile);
