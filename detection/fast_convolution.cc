@@ -109,6 +109,24 @@ class FastConvolutionLayer final : public cv::dnn::Layer {
     return false;
   }
 
+  /// `image` (cin planes of in_h × in_w) into `padded` (cin planes of padded_w columns) with the
+  /// geometry's zero border around each plane.
+  void Pad(const float* image, int in_h, int in_w, int padded_w, float* padded) const {
+    const auto w = static_cast<std::size_t>(padded_w);
+    for (int c = 0; c < g_.cin; ++c) {
+      const float* src = image + static_cast<std::size_t>(c) * in_h * in_w;
+      float* dst = padded + static_cast<std::size_t>(c) * (in_h + g_.pad_top + g_.pad_bottom) * w;
+      std::fill_n(dst, g_.pad_top * w, 0.0f);
+      dst += g_.pad_top * w;
+      for (int r = 0; r < in_h; ++r, dst += w, src += in_w) {
+        std::fill_n(dst, g_.pad_left, 0.0f);
+        std::memcpy(dst + g_.pad_left, src, sizeof(float) * static_cast<std::size_t>(in_w));
+        std::fill_n(dst + g_.pad_left + in_w, g_.pad_right, 0.0f);
+      }
+      std::fill_n(dst, g_.pad_bottom * w, 0.0f);
+    }
+  }
+
   void forward(cv::InputArrayOfArrays inputs_arr, cv::OutputArrayOfArrays outputs_arr,
                cv::OutputArrayOfArrays /*internals*/) override {
     std::vector<cv::Mat> inputs;
@@ -123,28 +141,19 @@ class FastConvolutionLayer final : public cv::dnn::Layer {
     const int out_w = y.size[3];
     const int padded_h = in_h + g_.pad_top + g_.pad_bottom;
     const int padded_w = in_w + g_.pad_left + g_.pad_right;
-    const std::size_t in_plane = static_cast<std::size_t>(in_h) * in_w;
     const std::size_t padded_plane = static_cast<std::size_t>(padded_h) * padded_w;
     const std::size_t out_image = static_cast<std::size_t>(g_.cout) * out_h * out_w;
     const bool unpadded =
         g_.pad_top == 0 && g_.pad_left == 0 && g_.pad_bottom == 0 && g_.pad_right == 0;
-    // The padded copy of an image is kept between forwards: its border stays zero, and only the
-    // inside is written each time.
+    // One padded copy of the image per thread, shared by every layer that thread runs (it stays
+    // in cache from one layer to the next), written whole each time: border zeros and inside.
+    thread_local std::vector<float> scratch;
     const std::size_t padded_size = static_cast<std::size_t>(g_.cin) * padded_plane;
-    if (!unpadded && padded_.size() != padded_size) padded_.assign(padded_size, 0.0f);
+    if (!unpadded && scratch.size() < padded_size) scratch.resize(padded_size);
     for (int n = 0; n < x.size[0]; ++n) {
       const float* image = x.ptr<float>(n);
-      if (!unpadded) {
-        for (int c = 0; c < g_.cin; ++c) {
-          for (int r = 0; r < in_h; ++r) {
-            std::memcpy(&padded_[c * padded_plane +
-                                 static_cast<std::size_t>(r + g_.pad_top) * padded_w + g_.pad_left],
-                        image + c * in_plane + static_cast<std::size_t>(r) * in_w,
-                        sizeof(float) * static_cast<std::size_t>(in_w));
-          }
-        }
-      }
-      const float* padded = unpadded ? image : padded_.data();
+      if (!unpadded) Pad(image, in_h, in_w, padded_w, scratch.data());
+      const float* padded = unpadded ? image : scratch.data();
       float* out = y.ptr<float>() + n * out_image;
       // Work items: (channel block, output row); OpenCV's threads take stripes of them.
       const int items = w_.blocks * out_h;
@@ -167,7 +176,6 @@ class FastConvolutionLayer final : public cv::dnn::Layer {
  private:
   conv::Geometry g_;
   conv::PackedWeights w_;
-  std::vector<float> padded_;
 };
 
 std::mutex& RegistryMutex() {
