@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cstddef>
 #include <utility>
 
 #include <immintrin.h>
@@ -48,10 +49,10 @@ CRANEPICK_AVX512 void Block(const Geometry& g, const float* block_weights, const
       for (int j = 0; j < g.kernel_w; ++j, w += kChannelBlock) {
         const __m512 w_lo = _mm512_loadu_ps(w);
         const __m512 w_hi = _mm512_loadu_ps(w + 16);
-        const float* px = row + j * g.dilation_w;
+        const float* px = row + static_cast<std::ptrdiff_t>(j * g.dilation_w);
 #pragma GCC unroll 16
         for (int t = 0; t < N; ++t) {
-          const __m512 v = _mm512_set1_ps(px[t * g.stride_w]);
+          const __m512 v = _mm512_set1_ps(px[static_cast<std::ptrdiff_t>(t * g.stride_w)]);
           lo[t] = _mm512_fmadd_ps(w_lo, v, lo[t]);
           hi[t] = _mm512_fmadd_ps(w_hi, v, hi[t]);
         }
@@ -60,8 +61,9 @@ CRANEPICK_AVX512 void Block(const Geometry& g, const float* block_weights, const
   }
 #pragma GCC unroll 16
   for (int t = 0; t < N; ++t) {
-    _mm512_storeu_ps(tile + t * kChannelBlock, lo[t]);
-    _mm512_storeu_ps(tile + t * kChannelBlock + 16, hi[t]);
+    float* lanes = tile + static_cast<std::ptrdiff_t>(t) * kChannelBlock;
+    _mm512_storeu_ps(lanes, lo[t]);
+    _mm512_storeu_ps(lanes + 16, hi[t]);
   }
 }
 

@@ -65,8 +65,9 @@ cv::Mat Forward(const cv::Ptr<cv::dnn::Layer>& layer, const cv::Mat& x) {
   std::vector<cv::Mat> inputs{x};
   std::vector<cv::Mat> outputs{cv::Mat(out_shapes[0], CV_32F)};
   std::vector<cv::Mat> internals;
+  internals.reserve(internal_shapes.size());
   for (const cv::dnn::MatShape& s : internal_shapes) internals.emplace_back(s, CV_32F);
-  layer->finalize(inputs, outputs);
+  layer->finalize(cv::InputArrayOfArrays(inputs), cv::OutputArrayOfArrays(outputs));
   layer->forward(inputs, outputs, internals);
   return outputs[0];
 }
@@ -93,9 +94,7 @@ INSTANTIATE_TEST_SUITE_P(Geometries, FastConvolutionLayerTest,
                                            LayerCase{"stride2", 16, 40, 3, 2, 1, 1, 19, 26, true},
                                            LayerCase{"pointwise", 64, 3, 1, 1, 1, 0, 9, 13, true},
                                            LayerCase{"narrow", 5, 70, 3, 1, 2, 2, 7, 1, true}),
-                         [](const ::testing::TestParamInfo<LayerCase>& info) {
-                           return info.param.name;
-                         });
+                         [](const ::testing::TestParamInfo<LayerCase>& p) { return p.param.name; });
 
 TEST(FastConvolution, TakesOnlyWhatItComputes) {
   cv::RNG rng(3);
@@ -168,9 +167,8 @@ INSTANTIATE_TEST_SUITE_P(Shipped, FastConvolutionGraphTest,
                                                      {{"instance_shared", {1, 32, 72, 96}},
                                                       {"coord_maps", {1, 6, 72, 96}},
                                                       {"descriptor", {1, 128, 1, 1}}}}),
-                         [](const ::testing::TestParamInfo<GraphCase>& info) {
-                           std::string name = info.param.file.substr(0, info.param.file.find('.'));
-                           return name;
+                         [](const ::testing::TestParamInfo<GraphCase>& p) {
+                           return p.param.file.substr(0, p.param.file.find('.'));
                          });
 
 }  // namespace
