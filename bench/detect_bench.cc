@@ -2,10 +2,12 @@
 // model on the same frames, in one run (issue 6, acceptance 4). Prints figures; never passes or
 // fails on them.
 //
-//   detect-bench --model DIR [--frames N] [--threads T] [--inline] [--domain D] [--seed S]
+//   detect-bench --model DIR [--frames N] [--threads T] [--convolution C] [--inline] [--domain D]
+//                [--seed S]
 //
 // 1. Renders N crane-sim scenes (5…10 logs, 640x480) into a scratch directory.
-// 2. Starts graspd (--model DIR, --threads T) over loopback DDS in domain D; with the default dds
+// 2. Starts graspd (--model DIR, --threads T, and --convolution C where given) over loopback DDS
+//    in domain D, and prints graspd's ready line (it names the convolution); with the default dds
 //    frame source each frame is published on camera/rgbd before its request, as the camera does;
 //    with --inline it travels in the request.
 // 3. e2e: request written to reply taken, measured by the client (DetectClient::Detect), after two
@@ -244,6 +246,7 @@ int main(int argc, char** argv) {
   int frames = 20;
   int threads = 1;
   bool inline_frames = false;
+  std::string convolution;
   std::uint32_t domain = 225;
   std::uint64_t seed = 2024;
   app.add_option("--model", model, "model directory (manifest.json, three graphs, model.pt)")
@@ -254,6 +257,9 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "threads of OpenCV in graspd and of torch")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
+  app.add_option("--convolution", convolution,
+                 "graspd's convolution auto|opencv|fast (default: graspd.yaml's)")
+      ->check(CLI::IsMember({"auto", "opencv", "fast"}));
   app.add_flag("--inline", inline_frames, "send the frames in the requests (default: camera/rgbd)");
   app.add_option("--domain", domain, "DDS domain (ddsperf uses the next one)")
       ->check(CLI::Range(0, 231))
@@ -311,11 +317,21 @@ int main(int argc, char** argv) {
   }
 
   // 2. graspd.
-  Child graspd(
-      {(bin / "graspd").string(), "--config", (source / "deploy/config/graspd.yaml").string(),
-       "--domain", std::to_string(domain), "--model", model_dir.string(), "--source",
-       inline_frames ? "inline" : "dds", "--threads", std::to_string(threads)},
-      scratch / "graspd.log");
+  std::vector<std::string> graspd_command = {(bin / "graspd").string(),
+                                             "--config",
+                                             (source / "deploy/config/graspd.yaml").string(),
+                                             "--domain",
+                                             std::to_string(domain),
+                                             "--model",
+                                             model_dir.string(),
+                                             "--source",
+                                             inline_frames ? "inline" : "dds",
+                                             "--threads",
+                                             std::to_string(threads)};
+  if (!convolution.empty()) {
+    graspd_command.insert(graspd_command.end(), {"--convolution", convolution});
+  }
+  Child graspd(graspd_command, scratch / "graspd.log");
   const auto start = Clock::now();
   while (ReadText(scratch / "graspd.log").find("ready:") == std::string::npos) {
     if (!graspd.Running() || Clock::now() - start > 120s) {
@@ -324,6 +340,11 @@ int main(int argc, char** argv) {
       return 1;
     }
     std::this_thread::sleep_for(20ms);
+  }
+  {
+    const std::string log = ReadText(scratch / "graspd.log");
+    const std::size_t at = log.find("ready:");
+    std::printf("graspd %s\n", log.substr(at, log.find('\n', at) - at).c_str());
   }
 
   // The PyTorch side: bench/torch_forward.py --serve, loaded once, asked frame by frame.

@@ -41,6 +41,13 @@ FrameSourceKind ParseFrameSourceKind(const std::string& name) {
   throw std::invalid_argument("frame source '" + name + "' is not one of dds, files, inline");
 }
 
+detection::Convolution ParseConvolution(const std::string& name) {
+  if (name == "auto") return detection::Convolution::kAuto;
+  if (name == "opencv") return detection::Convolution::kOpenCV;
+  if (name == "fast") return detection::Convolution::kFast;
+  throw std::invalid_argument("convolution '" + name + "' is not one of auto, opencv, fast");
+}
+
 GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::path& base_dir) {
   root.ExpectOnlyKeys({"dds", "model", "frames", "checks", "watchdog"});
   GraspdConfig config;
@@ -58,13 +65,9 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   config.pipeline.threads = model.Integer("threads", 0, 256);
   if (model.Has("convolution")) {  // optional: older configs get auto
     const std::string convolution = model.String("convolution");
-    if (convolution == "auto") {
-      config.pipeline.convolution = detection::Convolution::kAuto;
-    } else if (convolution == "opencv") {
-      config.pipeline.convolution = detection::Convolution::kOpenCV;
-    } else if (convolution == "fast") {
-      config.pipeline.convolution = detection::Convolution::kFast;
-    } else {
+    try {
+      config.pipeline.convolution = ParseConvolution(convolution);
+    } catch (const std::invalid_argument&) {
       model.Fail("convolution", "'" + convolution + "' is not one of auto, opencv, fast");
     }
   }

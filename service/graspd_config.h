@@ -56,4 +56,8 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
 /// `name` as a source kind; throws std::invalid_argument naming it otherwise.
 FrameSourceKind ParseFrameSourceKind(const std::string& name);
 
+/// "auto", "opencv" or "fast" as the pipeline's convolution (model.convolution, graspd
+/// --convolution); std::invalid_argument naming the word for anything else.
+detection::Convolution ParseConvolution(const std::string& name);
+
 }  // namespace cranepick::service

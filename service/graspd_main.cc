@@ -71,6 +71,7 @@ int main(int argc, char** argv) {
   std::string source;
   std::string frames_dir;
   std::optional<int> threads;
+  std::string convolution;
   std::string record_dir;
   app.add_option("--config", config_file, "graspd.yaml")->required();
   app.add_option("--record", record_dir,
@@ -83,6 +84,9 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads,
                  "OpenCV threads, 0 = OpenCV's default (overrides model.threads)")
       ->check(CLI::Range(0, 256));
+  app.add_option(
+      "--convolution", convolution,
+      "auto|opencv|fast: whose convolution runs the graphs (overrides model.convolution)");
   CLI11_PARSE(app, argc, argv);
 
   cranepick::service::GraspdConfig config;
@@ -93,6 +97,9 @@ int main(int argc, char** argv) {
     if (!source.empty()) config.source = cranepick::service::ParseFrameSourceKind(source);
     if (!frames_dir.empty()) config.frames_dir = frames_dir;
     if (threads) config.pipeline.threads = *threads;
+    if (!convolution.empty()) {
+      config.pipeline.convolution = cranepick::service::ParseConvolution(convolution);
+    }
     if (!record_dir.empty()) {
       std::filesystem::create_directories(record_dir);
       config.record_dir = record_dir;
