@@ -6,6 +6,12 @@ add_executable(plc-bench plc_bench.cc)
 cranepick_target(plc-bench)
 target_link_libraries(plc-bench PRIVATE cranepick_plc_emulator PkgConfig::MODBUS CLI11::CLI11)
 
+# Our convolution against OpenCV DNN's, layer by layer and graph by graph.
+add_executable(conv-bench conv_bench.cc)
+cranepick_target(conv-bench)
+target_link_libraries(conv-bench PRIVATE cranepick_detection opencv_dnn CLI11::CLI11)
+target_compile_definitions(conv-bench PRIVATE CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+
 # graspd end to end over loopback DDS against the PyTorch forward (bench/torch_forward.py).
 if(TARGET cranepick_graspd)
   add_executable(detect-bench detect_bench.cc)
