@@ -88,17 +88,8 @@ double BestMs(int repeats, F&& run) {
 
 /// The best forward time of `layer` on `x`, ms.
 double LayerMs(const cv::Ptr<cv::dnn::Layer>& layer, const cv::Mat& x, int repeats) {
-  std::vector<cv::dnn::MatShape> out_shapes;
-  std::vector<cv::dnn::MatShape> internal_shapes;
-  layer->getMemoryShapes({cv::dnn::MatShape(x.size.p, x.size.p + x.dims)}, 1, out_shapes,
-                         internal_shapes);
-  std::vector<cv::Mat> inputs{x};
-  std::vector<cv::Mat> outputs{cv::Mat(out_shapes[0], CV_32F)};
-  std::vector<cv::Mat> internals;
-  internals.reserve(internal_shapes.size());
-  for (const cv::dnn::MatShape& s : internal_shapes) internals.emplace_back(s, CV_32F);
-  layer->finalize(cv::InputArrayOfArrays(inputs), cv::OutputArrayOfArrays(outputs));
-  return BestMs(repeats, [&] { layer->forward(inputs, outputs, internals); });
+  cranepick::detection::LayerRunner runner(layer, x);
+  return BestMs(repeats, [&] { runner.Forward(); });
 }
 
 struct Graph {

@@ -6,6 +6,7 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core/utility.hpp>
@@ -196,6 +197,24 @@ cv::Ptr<cv::dnn::Layer> CreateFastConvolution(LayerParams& params) {
     return cv::makePtr<FastConvolutionLayer>(params, *g);
   }
   return cv::dnn::ConvolutionLayer::create(params);
+}
+
+LayerRunner::LayerRunner(cv::Ptr<cv::dnn::Layer> layer, const cv::Mat& input)
+    : layer_(std::move(layer)), inputs_{input} {
+  std::vector<MatShape> out_shapes;
+  std::vector<MatShape> internal_shapes;
+  layer_->getMemoryShapes({MatShape(input.size.p, input.size.p + input.dims)}, 1, out_shapes,
+                          internal_shapes);
+  outputs_.reserve(out_shapes.size());
+  for (const MatShape& s : out_shapes) outputs_.emplace_back(s, CV_32F);
+  internals_.reserve(internal_shapes.size());
+  for (const MatShape& s : internal_shapes) internals_.emplace_back(s, CV_32F);
+  layer_->finalize(cv::InputArrayOfArrays(inputs_), cv::OutputArrayOfArrays(outputs_));
+}
+
+const cv::Mat& LayerRunner::Forward() {
+  layer_->forward(inputs_, outputs_, internals_);
+  return outputs_.at(0);
 }
 
 ConvolutionScope::ConvolutionScope(bool fast) : lock_(RegistryMutex()), fast_(fast) {

@@ -8,6 +8,7 @@
 // constant weights and explicit padding, and OpenCV's own for anything else.
 
 #include <mutex>
+#include <vector>
 
 #include <opencv2/dnn.hpp>
 
@@ -23,6 +24,22 @@ cv::Ptr<cv::dnn::Layer> CreateFastConvolution(cv::dnn::LayerParams& params);
 
 /// True when `layer` is one of ours (CreateFastConvolution), false for OpenCV's and others.
 bool IsFastConvolution(const cv::Ptr<cv::dnn::Layer>& layer);
+
+/// One layer run outside a net on an input of one shape (tests, conv-bench): its output and
+/// internal blobs allocated and `finalize` called once, at construction.
+class LayerRunner final {
+ public:
+  /// Throws cv::Exception where the layer refuses `input`'s shape.
+  LayerRunner(cv::Ptr<cv::dnn::Layer> layer, const cv::Mat& input);
+  /// One forward pass; the output, owned by the runner (overwritten by the next pass).
+  const cv::Mat& Forward();
+
+ private:
+  cv::Ptr<cv::dnn::Layer> layer_;
+  std::vector<cv::Mat> inputs_;
+  std::vector<cv::Mat> outputs_;
+  std::vector<cv::Mat> internals_;
+};
 
 /// While alive, nets that OpenCV DNN reads (readNetFromONNX, …; it builds their layers then) get
 /// CreateFastConvolution's layers when `fast`, and OpenCV's own when not. OpenCV's layer registry

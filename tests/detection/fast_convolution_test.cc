@@ -59,17 +59,8 @@ cv::dnn::LayerParams ConvParams(const LayerCase& c, cv::RNG& rng) {
 cv::dnn::MatShape ShapeOf(const cv::Mat& m) { return {m.size.p, m.size.p + m.dims}; }
 
 cv::Mat Forward(const cv::Ptr<cv::dnn::Layer>& layer, const cv::Mat& x) {
-  std::vector<cv::dnn::MatShape> out_shapes;
-  std::vector<cv::dnn::MatShape> internal_shapes;
-  layer->getMemoryShapes({ShapeOf(x)}, 1, out_shapes, internal_shapes);
-  std::vector<cv::Mat> inputs{x};
-  std::vector<cv::Mat> outputs{cv::Mat(out_shapes[0], CV_32F)};
-  std::vector<cv::Mat> internals;
-  internals.reserve(internal_shapes.size());
-  for (const cv::dnn::MatShape& s : internal_shapes) internals.emplace_back(s, CV_32F);
-  layer->finalize(cv::InputArrayOfArrays(inputs), cv::OutputArrayOfArrays(outputs));
-  layer->forward(inputs, outputs, internals);
-  return outputs[0];
+  LayerRunner runner(layer, x);
+  return runner.Forward().clone();
 }
 
 TEST_P(FastConvolutionLayerTest, MatchesOpenCVsConvolution) {
