@@ -139,8 +139,9 @@ int main(int argc, char** argv) {
   for (const Shape& s : kShapes) {
     cv::dnn::LayerParams params = Params(s, rng);
     const cv::Mat x = Random({1, s.cin, s.h, s.w}, rng);
-    const double out_px =
-        static_cast<double>((s.h - 1) / s.stride + 1) * ((s.w - 1) / s.stride + 1);
+    const int out_h = (s.h - 1) / s.stride + 1;  // "same" padding
+    const int out_w = (s.w - 1) / s.stride + 1;
+    const double out_px = static_cast<double>(out_h) * out_w;
     const double gflop = 2.0 * out_px * s.cout * s.cin * s.kernel * s.kernel / 1e9;
     const double theirs = LayerMs(cv::dnn::ConvolutionLayer::create(params), x, repeats);
     if (ours) {
