@@ -388,6 +388,8 @@ class Grader final {
             << ',' << (i < last_checks_.size() ? Fixed(last_checks_[i].traced_length_m, 4) : "")
             << ','
             << (i < last_checks_.size() ? Fixed(last_checks_[i].traced_beyond_mask_m, 4) : "")
+            << ','
+            << (i < last_checks_.size() ? (last_checks_[i].traced_under_higher ? "1" : "0") : "")
             << '\n';
     }
   }
@@ -421,7 +423,7 @@ int Run(const Options& options) {
     *csv << "pile,attempt,detection,candidate,score,passed,rejection,chosen,centroid_offset_m,"
             "diameter_m,opening_m,commanded_z_m,ideal_reason,ideal_detail,skipped,covered_fraction,"
             "traced_length_px,axis_angle_deg,log_length_m,middle_error_m,traced_length_m,"
-            "traced_beyond_mask_m\n";
+            "traced_beyond_mask_m,traced_under_higher\n";
   }
   Grader grader(options, setup, csv ? &*csv : nullptr);
   const std::vector<int> sizes = sim::PileSizes(options.experiment);

@@ -485,6 +485,7 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
       untraced.clear();
       middle_px = trace->middle_px;
       a.checks.traced_length_px = trace->hi_px - trace->lo_px;
+      a.checks.traced_under_higher = trace->lo_under_higher || trace->hi_under_higher;
       a.checks.traced_length_m = traced_m;
       a.checks.traced_beyond_mask_m =
           std::max({0.0, trace->mask_lo_px - trace->lo_px, trace->hi_px - trace->mask_hi_px}) *

@@ -133,6 +133,9 @@ struct SanityChecks {
   double traced_length_px = 0.0;  ///< the traced log's length along the mask axis (0: not traced)
   double traced_length_m = 0.0;   ///< the same in metres at the log's axis depth
   double traced_beyond_mask_m = 0.0;  ///< how far the trace ran past the mask, at its farther end
+  /// The trace stopped at one of its ends (or both) where something higher than the log lay on
+  /// its line: the log may go on under it, so its real end (and middle) is not known there.
+  bool traced_under_higher = false;
 };
 
 /// One grasp candidate.
