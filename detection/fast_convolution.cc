@@ -143,7 +143,16 @@ class FastConvolutionLayer final : public cv::dnn::Layer {
     const int padded_h = in_h + g_.pad_top + g_.pad_bottom;
     const int padded_w = in_w + g_.pad_left + g_.pad_right;
     const std::size_t padded_plane = static_cast<std::size_t>(padded_h) * padded_w;
-    const std::size_t out_image = static_cast<std::size_t>(g_.cout) * out_h * out_w;
+    // Each image's planes must lie back to back (they do in OpenCV's blobs; an output that is a
+    // channel slice of a concatenation's blob still has its images' planes contiguous).
+    const auto dense = [](const cv::Mat& m) {
+      return m.dims == 4 && m.step[3] == sizeof(float) &&
+             m.step[2] == m.step[3] * static_cast<std::size_t>(m.size[3]) &&
+             m.step[1] == m.step[2] * static_cast<std::size_t>(m.size[2]);
+    };
+    if (!dense(x) || !dense(y)) {
+      CV_Error(cv::Error::StsBadArg, "convolution " + name + ": an image's planes are not dense");
+    }
     const bool unpadded =
         g_.pad_top == 0 && g_.pad_left == 0 && g_.pad_bottom == 0 && g_.pad_right == 0;
     // One padded copy of the image per thread, shared by every layer that thread runs (it stays
@@ -155,7 +164,7 @@ class FastConvolutionLayer final : public cv::dnn::Layer {
       const float* image = x.ptr<float>(n);
       if (!unpadded) Pad(image, in_h, in_w, padded_w, scratch.data());
       const float* padded = unpadded ? image : scratch.data();
-      float* out = y.ptr<float>() + n * out_image;
+      float* out = y.ptr<float>(n);
       // Work items: (channel block, output row); OpenCV's threads take stripes of them.
       const int items = w_.blocks * out_h;
       cv::parallel_for_(
