@@ -105,9 +105,12 @@ TEST_F(LibmodbusClientTest, WritesCommandsAndMovesTheCrane) {
   std::uint16_t heartbeat = 0;
   const auto deadline = std::chrono::steady_clock::now() + 5s;
   bool reached = false;
+  // This loop writes every 10 ms; a loaded machine (ctest -j2 on 2 cores) can stall it past the
+  // PLC's 200 ms watchdog, whose trip is latched: the next write then resets it, as a client must.
+  bool reset = false;
   while (!reached && std::chrono::steady_clock::now() < deadline) {
     std::vector<std::uint16_t> command(reg::kCommandCount);
-    command[reg::kControl] = control::kEnable;
+    command[reg::kControl] = reset ? (control::kEnable | control::kReset) : control::kEnable;
     command[reg::kHeartbeat] = ++heartbeat;
     for (int i = 0; i < kNumAxes; ++i) {
       SetFloatAbcd(static_cast<float>(target[i]), &command[reg::kSetpoints + 2 * i]);
@@ -118,8 +121,9 @@ TEST_F(LibmodbusClientTest, WritesCommandsAndMovesTheCrane) {
                                               reg::kFeedbackCount, feedback.data()),
               reg::kFeedbackCount)
         << modbus_strerror(errno);
-    reached = (DecodeFeedback(feedback).status & status::kAllInPosition) != 0 &&
-              (DecodeFeedback(feedback).status & status::kEnabled) != 0;
+    const std::uint16_t state = DecodeFeedback(feedback).status;
+    reached = (state & status::kAllInPosition) != 0 && (state & status::kEnabled) != 0;
+    reset = (state & status::kWatchdogTripped) != 0;
     std::this_thread::sleep_for(10ms);
   }
   EXPECT_TRUE(reached);
