@@ -3,8 +3,11 @@
 
 #include "detection/fast_convolution.h"
 
+#include <chrono>
 #include <filesystem>
+#include <future>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -106,6 +109,35 @@ TEST(FastConvolution, ScopeRefusesACpuWithoutAvx512) {
     EXPECT_THROW(ConvolutionScope{true}, std::logic_error);
   }
   EXPECT_NO_THROW(ConvolutionScope{false});
+}
+
+TEST(FastConvolution, ScopesTakeTurns) {
+  // A net read while another thread's fast scope is alive must still get OpenCV's convolution:
+  // the registry is one for the process, so the second scope waits for the first to end.
+  if (!FastConvolutionAvailable()) GTEST_SKIP() << "this CPU lacks AVX-512F: ours cannot run";
+  const std::string file = (kModel / "instance_shared.onnx").string();
+  const auto ours_in = [](const cv::dnn::Net& net) {
+    int n = 0;
+    for (const std::string& name : net.getLayerNames()) n += IsFastConvolution(net.getLayer(name));
+    return n;
+  };
+  std::promise<void> fast_open;
+  int fast_count = -1;
+  std::thread fast([&] {
+    const ConvolutionScope scope(true);
+    fast_open.set_value();
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the other thread tries now
+    fast_count = ours_in(cv::dnn::readNetFromONNX(file));
+  });
+  fast_open.get_future().wait();
+  int opencv_count = -1;
+  {
+    const ConvolutionScope scope(false);
+    opencv_count = ours_in(cv::dnn::readNetFromONNX(file));
+  }
+  fast.join();
+  EXPECT_GT(fast_count, 0);
+  EXPECT_EQ(opencv_count, 0);
 }
 
 struct GraphCase {
