@@ -1,4 +1,4 @@
-// The AVX-512F kernel of conv_kernel.h. Only the functions marked kAvx512 are compiled for
+// The AVX-512F kernel of conv_kernel.h. Only the functions marked CRANEPICK_AVX512 are compiled for
 // AVX-512F (a function attribute, not a flag for the whole file: inline functions of the standard
 // library instantiated here stay plain x86-64, so the linker cannot hand an AVX-512 copy of them
 // to the rest of the program); none of them may run before ConvKernelAvailable() said yes.

@@ -38,7 +38,7 @@ struct PackedWeights {
 };
 
 /// `weights` (cout · cin · kernel_h · kernel_w floats, row-major) and `bias` (cout floats, or
-/// null for none) packed for Convolve.
+/// null for none) packed for ConvolveRows.
 PackedWeights Pack(const Geometry& g, const float* weights, const float* bias);
 
 /// True when this CPU runs the kernels (AVX-512F).

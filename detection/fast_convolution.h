@@ -2,7 +2,7 @@
 // Our convolution behind OpenCV DNN's "Convolution" layers.
 //
 // OpenCV 4.6's convolution has AVX2 kernels at most; on a CPU with AVX-512F ours (conv_kernel.h)
-// runs the same layers two to three times faster (docs/benchmarks.md, "Detection service"). The
+// runs the shipped graphs 1.7–2.6 times faster (conv-bench, docs/benchmarks.md). The
 // graphs stay OpenCV DNN's: it imports them, fuses, plans memory and runs every other layer; a
 // net read inside a ConvolutionScope(true) gets our layer for each 2-D, group-1 convolution with
 // constant weights and explicit padding, and OpenCV's own for anything else.

@@ -378,17 +378,18 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRect& rect, const 
   // The points' mean in W is X_WC applied to their mean in C (an affine map keeps means).
   Eigen::Vector3d sum_C = Eigen::Vector3d::Zero();
   const HeightInW height_W(frame);
-  const CameraIntrinsics& k = frame.intrinsics;
+  const CameraIntrinsics& camera = frame.intrinsics;
   for (int row = on.y; row < on.y + on.height; ++row) {
     const auto* m = mask.ptr<unsigned char>(row);
     const auto* z = frame.depth.ptr<float>(row);
-    const double y_per_depth = (row - k.cy) / k.fy;
+    const double y_per_depth = (row - camera.cy) / camera.fy;
     for (int col = on.x; col < on.x + on.width; ++col) {
       if (m[col] == 0 || !ValidDepth(z[col])) continue;
       depths.push_back(z[col]);
       heights.push_back(height_W(col, row, z[col]));
       pixels.emplace_back(col, row);
-      sum_C += Eigen::Vector3d((col - k.cx) / k.fx * z[col], y_per_depth * z[col], z[col]);
+      sum_C +=
+          Eigen::Vector3d((col - camera.cx) / camera.fx * z[col], y_per_depth * z[col], z[col]);
     }
   }
 

@@ -52,8 +52,6 @@ struct DetectOptions {
   bool sanity_checks = true;  ///< false: report the checks' figures but pass every candidate
 };
 
-/// The sanity-check parameters (graspd reads them from its YAML). Lengths in metres in the scene,
-/// converted to pixels at the log's depth.
 /// Whose convolution runs the graphs' Convolution layers.
 enum class Convolution {
   kAuto,    ///< ours where the CPU has AVX-512F, else OpenCV's
@@ -61,6 +59,8 @@ enum class Convolution {
   kFast,    ///< always ours; a CPU without AVX-512F is an error
 };
 
+/// The sanity-check parameters (graspd reads them from its YAML). Lengths in metres in the scene,
+/// converted to pixels at the log's depth.
 struct PipelineSettings {
   double safety_margin_m = 0.02;       ///< added on each side of the mask's extent (check 2)
   double landing_zone_depth_m = 0.04;  ///< each jaw's landing zone reaches this beyond the opening
