@@ -7,6 +7,7 @@
 #include <map>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 #include "common/format.h"
 
@@ -40,11 +41,68 @@ void WriteAtomically(const std::filesystem::path& path, const std::string& conte
                              ": cannot rename the report file into place: " + error.message());
 }
 
+/// Whether the world's camera kept its rate in every run: a camera slower than asked gives graspd
+/// older frames (the closed loop is then not the one the figures claim).
+std::string CameraRateLine(const std::vector<RunRecord>& runs) {
+  double lowest = 0.0, sum = 0.0, asked = 0.0;
+  int told = 0;
+  for (const RunRecord& run : runs) {
+    asked = std::max(asked, run.camera_hz_asked);
+    if (!run.camera_hz) continue;
+    lowest = told == 0 ? *run.camera_hz : std::min(lowest, *run.camera_hz);
+    sum += *run.camera_hz;
+    ++told;
+  }
+  if (told == 0) return "Camera: the world reported no frame rate.";
+  return "Camera: " + Fixed(asked, 2) + " frames per simulated second asked; achieved " +
+         Fixed(sum / told, 2) + " on average, lowest " + Fixed(lowest, 2) + " (" +
+         std::to_string(told) + " of " + std::to_string(runs.size()) + " runs reported).";
+}
+
 void AppendRow(std::ostringstream& md, const std::string& label, const TableRow& row) {
   md << "| " << label << " | " << row.attempts << " | " << row.inaccurate_detection << " | "
      << row.physical_failure << " | " << Fixed(100.0 * row.success_rate(), 2) << " | "
      << row.logs_left << " |\n";
 }
+
+/// The key=value words of one log line; text() and number() throw std::invalid_argument naming
+/// the key and the line when a key is missing or its value is not a number.
+class LineFields {
+ public:
+  LineFields(const std::string& fields, std::string line, std::string what)
+      : line_(std::move(line)), what_(std::move(what)) {
+    std::istringstream in(fields);
+    for (std::string item; in >> item;) {
+      const std::size_t eq = item.find('=');
+      if (eq != std::string::npos) values_[item.substr(0, eq)] = item.substr(eq + 1);
+    }
+  }
+
+  const std::string& text(const std::string& key) const {
+    const auto it = values_.find(key);
+    if (it == values_.end()) throw std::invalid_argument(what_ + " without " + key + ": " + line_);
+    return it->second;
+  }
+
+  double number(const std::string& key) const {
+    const std::string& value = text(key);
+    std::size_t used = 0;
+    double result = 0.0;
+    try {
+      result = std::stod(value, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != value.size() || value.empty())
+      throw std::invalid_argument(what_ + " " + key + " is not a number: " + line_);
+    return result;
+  }
+
+ private:
+  std::map<std::string, std::string> values_;
+  std::string line_;
+  std::string what_;
+};
 
 }  // namespace
 
@@ -55,45 +113,34 @@ std::optional<WorldEventLine> ParseWorldEventLine(const std::string& line) {
   std::string fields = line.substr(start + std::string("world-event ").size());
   const std::size_t detail = fields.find(" detail=");
   if (detail != std::string::npos) fields.resize(detail);
-  std::istringstream in(fields);
-  std::map<std::string, std::string> values;
-  for (std::string item; in >> item;) {
-    const std::size_t eq = item.find('=');
-    if (eq != std::string::npos) values[item.substr(0, eq)] = item.substr(eq + 1);
-  }
-  const auto field = [&](const std::string& key) -> const std::string& {
-    const auto it = values.find(key);
-    if (it == values.end())
-      throw std::invalid_argument("world-event line without " + key + ": " + line);
-    return it->second;
-  };
-  const auto number = [&](const std::string& key) {
-    const std::string& text = field(key);
-    std::size_t used = 0;
-    double value = 0.0;
-    try {
-      value = std::stod(text, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used != text.size())
-      throw std::invalid_argument("world-event " + key + " is not a number: " + line);
-    return value;
-  };
+  const LineFields values(fields, line, "world-event");
   WorldEventLine event;
-  const std::string& kind = field("kind");
+  const std::string& kind = values.text("kind");
   if (kind != "grasp" && kind != "release") {
     throw std::invalid_argument("world-event kind must be grasp or release: " + line);
   }
   event.grasp = kind == "grasp";
-  event.t = number("t");
-  event.attempt = static_cast<int>(number("attempt"));
-  event.log = static_cast<int>(number("log"));
-  event.outcome = field("outcome");
-  event.ideal = field("ideal");
-  event.in_container = number("in_container") != 0.0;
-  event.logs_left = static_cast<int>(number("logs_left"));
+  event.t = values.number("t");
+  event.attempt = static_cast<int>(values.number("attempt"));
+  event.log = static_cast<int>(values.number("log"));
+  event.outcome = values.text("outcome");
+  event.ideal = values.text("ideal");
+  event.in_container = values.number("in_container") != 0.0;
+  event.logs_left = static_cast<int>(values.number("logs_left"));
   return event;
+}
+
+std::optional<WorldStopLine> ParseWorldStopLine(const std::string& line) {
+  const std::size_t start = line.find("crane-sim world: stopped");
+  if (start == std::string::npos) return std::nullopt;
+  const LineFields values(line.substr(start), line, "world stop line");
+  WorldStopLine stop;
+  stop.t = values.number("t");
+  const double frames = values.number("frames");
+  if (frames < 0.0) throw std::invalid_argument("world stop line frames is negative: " + line);
+  stop.frames = static_cast<unsigned long long>(frames);
+  stop.frame_rate_hz = values.number("frame_rate_hz");
+  return stop;
 }
 
 std::vector<AttemptRecord> AttemptsFromEvents(const std::vector<WorldEventLine>& events) {
@@ -278,11 +325,14 @@ void WriteReport(const std::filesystem::path& folder, const std::string& command
   md << "\nThe paper (12 runs, up to 7 logs): 58 attempts, 2 inaccurate detections, 1 physical "
         "failure, 94.82 %.\n\n"
      << SummaryLine(runs) << "\n\n"
+     << CameraRateLine(runs) << "\n\n"
      << "![outcomes and cycle times per run](outcomes.svg)\n\n"
      << "## Runs\n\n";
   for (const RunRecord& run : runs) {
     md << "### Run " << run.run + 1 << " (seed " << run.seed << ", " << run.logs << " logs): ended "
-       << run.end.reason << ", " << run.end.logs_left << " left\n\n"
+       << run.end.reason << ", " << run.end.logs_left << " left, camera "
+       << (run.camera_hz ? Fixed(*run.camera_hz, 2) : std::string("?")) << " of "
+       << Fixed(run.camera_hz_asked, 2) << " Hz\n\n"
        << "| attempt | class | executed grasp | commanded grasp | delivered | cycle time (s) | "
           "overlay |\n"
        << "|---|---|---|---|---|---|---|\n";

@@ -67,7 +67,22 @@ struct RunRecord {
   int logs = 0;  ///< logs in the pile at the start
   std::vector<AttemptRecord> attempts;
   RunEnd end;
+  double camera_hz_asked = 0.0;  ///< `--frame-rate` of the world, frames per simulated second
+  /// Frames per simulated second the world's camera achieved (its stop line); empty when the
+  /// world did not say (it died, or an older binary).
+  std::optional<double> camera_hz;
 };
+
+/// The stop line of `crane-sim world` (`stopped (SIGTERM) t=… frames=… frame_rate_hz=…`).
+struct WorldStopLine {
+  double t = 0.0;              ///< simulated s
+  unsigned long long frames = 0;
+  double frame_rate_hz = 0.0;  ///< frames / t
+};
+
+/// Parses a line that contains `crane-sim world: stopped`; nullopt for any other line. Throws
+/// std::invalid_argument naming the field when the stop line lacks one or has a bad value.
+std::optional<WorldStopLine> ParseWorldStopLine(const std::string& line);
 
 /// One `world-event` line of `crane-sim world` (sim/world.h FormatWorldEvent), as read back.
 struct WorldEventLine {

@@ -198,6 +198,7 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
     run.run = r;
     run.seed = static_cast<int>(PileSeed(options.seed, r));
     run.logs = sizes[static_cast<std::size_t>(r)];
+    run.camera_hz_asked = options.frame_rate_hz;
     const std::filesystem::path dir = options.out / ("run-" + std::to_string(r + 1));
     std::filesystem::create_directories(dir);
     const auto wall_start = std::chrono::steady_clock::now();
@@ -232,6 +233,10 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
     std::vector<WorldEventLine> events;
     const auto follow = [&] {
       for (const std::string& line : follower.NewLines()) {
+        if (const std::optional<WorldStopLine> stop = ParseWorldStopLine(line)) {
+          run.camera_hz = stop->frame_rate_hz;
+          continue;
+        }
         const std::optional<WorldEventLine> event = ParseWorldEventLine(line);
         if (!event) continue;
         events.push_back(*event);
@@ -279,7 +284,9 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
         std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
     progress("run " + std::to_string(r + 1) + " ended (" + run.end.reason + "): attempts=" +
              std::to_string(row.attempts) + " successes=" + std::to_string(row.successes) +
-             " logs_left=" + std::to_string(run.end.logs_left) + " in " + Fixed(wall_s, 0) + " s");
+             " logs_left=" + std::to_string(run.end.logs_left) + " camera_hz=" +
+             (run.camera_hz ? Fixed(*run.camera_hz, 2) : std::string("?")) + " in " +
+             Fixed(wall_s, 0) + " s");
     runs.push_back(std::move(run));
   }
   graspd.Stop();

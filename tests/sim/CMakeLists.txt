@@ -74,7 +74,7 @@ add_test(NAME crane_sim_run_one_pile
 set_tests_properties(crane_sim_run_one_pile PROPERTIES
   ENVIRONMENT "${CRANEPICK_TEST_ENV}"
   TIMEOUT 600
-  PASS_REGULAR_EXPRESSION "crane-sim: runs=1 attempts=[1-9][0-9]* inaccurate_detection=[0-9]+ physical_failure=[0-9]+ success_rate=[0-9.]+ logs_left=[0-2]\n.*outcomes.svg\nreport.md.*attempt-1.png.*sequencer.json.*world.log")
+  PASS_REGULAR_EXPRESSION "run 1 ended [^\n]* camera_hz=0\\.[0-9][0-9] [^\n]*\n.*crane-sim: runs=1 attempts=[1-9][0-9]* inaccurate_detection=[0-9]+ physical_failure=[0-9]+ success_rate=[0-9.]+ logs_left=[0-2]\n.*outcomes.svg\nreport.md.*attempt-1.png.*sequencer.json.*world.log")
 
 # graspd's depth consumers (checks, 3-D grasp, CoordConv depth) on stereo-rendered scenes.
 cranepick_sim_gtest(sim_depth_consumers_test sim_depth_consumers

@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -136,6 +137,39 @@ TEST(ExperimentTest, ReadsWorldEventLines) {
       ParseWorldEventLine("world-event kind=grasp t=soon attempt=1 log=2 outcome=held ideal=held "
                           "in_container=0 logs_left=1"),
       std::invalid_argument);
+}
+
+TEST(ExperimentTest, ReadsTheWorldsStopLine) {
+  const auto stop = ParseWorldStopLine(
+      "crane-sim world: stopped (SIGTERM) t=180.911 frames=90 frame_rate_hz=0.50 logs_left=1");
+  ASSERT_TRUE(stop);
+  EXPECT_DOUBLE_EQ(stop->t, 180.911);
+  EXPECT_EQ(stop->frames, 90u);
+  EXPECT_DOUBLE_EQ(stop->frame_rate_hz, 0.5);
+  EXPECT_FALSE(ParseWorldStopLine("crane-sim world: ready port=1502 domain=7 logs=5"));
+  try {
+    ParseWorldStopLine("crane-sim world: stopped (SIGTERM) t=1 frames=2 frame_rate_hz=fast");
+    FAIL() << "a rate that is no number was accepted";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find("frame_rate_hz"), std::string::npos) << error.what();
+  }
+  EXPECT_THROW(ParseWorldStopLine("crane-sim world: stopped (SIGTERM) t=1 logs_left=1"),
+               std::invalid_argument);
+}
+
+TEST(ExperimentTest, ReportSaysWhetherTheCameraKeptItsRate) {
+  const testing::TempDir scratch;
+  std::vector<RunRecord> runs = TwoRuns();
+  for (RunRecord& run : runs) run.camera_hz_asked = 0.5;
+  runs[0].camera_hz = 0.49;
+  runs[1].camera_hz = 0.31;
+  WriteReport(scratch.path(), "crane-sim run", runs);
+  std::ifstream in(scratch.path() / "report.md");
+  const std::string md((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(md.find("0.50 frames per simulated second asked; achieved 0.40 on average, lowest 0.31"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("camera 0.31 of 0.50 Hz"), std::string::npos) << md;
 }
 
 TEST(ExperimentTest, AttemptsPairGraspsWithTheirReleases) {
