@@ -1,5 +1,5 @@
 // detect-bench: the detection service end to end against the bare PyTorch forward of the same
-// model on the same frames, in one run (issue 6, acceptance 4). Prints figures; never passes or
+// model on the same frames, in one run. Prints figures; never passes or
 // fails on them.
 //
 //   detect-bench --model DIR [--frames N] [--threads T] [--convolution C] [--inline] [--domain D]

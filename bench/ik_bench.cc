@@ -32,7 +32,7 @@ namespace {
 using namespace cranepick::kinematics;  // NOLINT(google-build-using-namespace)
 using Clock = std::chrono::steady_clock;
 
-constexpr double kAcceptPosition = 1e-3;                // m, the acceptance figure
+constexpr double kAcceptPosition = 1e-3;                // m, what this bench counts as solved
 constexpr double kAcceptYaw = cranepick::Radians(0.1);  // rad
 constexpr int kKdlJoints = 6;  // slew, boom, jib, telescope, hinge, rotator
 

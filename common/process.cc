@@ -79,10 +79,22 @@ ChildProcess::ChildProcess(const std::filesystem::path& program,
     posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     posix_spawn_file_actions_adddup2(&actions, 1, 2);
   }
+  // The child starts with no signal blocked and every signal at its default action, whatever the
+  // parent does with them (a parent that takes SIGTERM with sigtimedwait blocks it, and a blocked
+  // mask survives exec: Stop() would then not stop the child).
+  posix_spawnattr_t attributes;
+  posix_spawnattr_init(&attributes);
+  sigset_t none, all;
+  sigemptyset(&none);
+  sigfillset(&all);
+  posix_spawnattr_setsigmask(&attributes, &none);
+  posix_spawnattr_setsigdefault(&attributes, &all);
+  posix_spawnattr_setflags(&attributes, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
   const int rc =
       options.search_path
-          ? posix_spawnp(&pid_, program.c_str(), &actions, nullptr, argv.data(), envp.data())
-          : posix_spawn(&pid_, program.c_str(), &actions, nullptr, argv.data(), envp.data());
+          ? posix_spawnp(&pid_, program.c_str(), &actions, &attributes, argv.data(), envp.data())
+          : posix_spawn(&pid_, program.c_str(), &actions, &attributes, argv.data(), envp.data());
+  posix_spawnattr_destroy(&attributes);
   posix_spawn_file_actions_destroy(&actions);
   if (rc != 0) {
     pid_ = -1;

@@ -1,25 +1,20 @@
 // plc-cli: a hand tool for the PLC link. Connects, enables, moves the crane to a configuration,
 // prints the feedback, and holds there until interrupted (or for --seconds).
 
-#include <atomic>
 #include <chrono>
-#include <csignal>
 #include <cstdio>
 #include <exception>
-#include <thread>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 
 #include "common/angles.h"
+#include "common/signals.h"
 #include "kinematics/crane_model.h"
 #include "plc/client.h"
 #include "plc/registers.h"
 
 namespace {
-
-std::atomic<bool> g_stop{false};
-void OnSignal(int /*signal*/) { g_stop = true; }
 
 void Print(const char* what, const cranepick::plc::Feedback& f) {
   std::printf("plc-cli: %s status=0x%04x joints(deg,m)= %.2f %.2f %.2f %.3f %.2f %.3f\n", what,
@@ -32,6 +27,8 @@ void Print(const char* what, const cranepick::plc::Feedback& f) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Before the client's I/O thread starts, so that only this thread takes SIGINT and SIGTERM.
+  const sigset_t signals = cranepick::BlockTerminationSignals();
   CLI::App app{"Move the crane through the PLC link and hold."};
   std::string config = "deploy/config/crane.yaml";
   cranepick::plc::ClientOptions options;
@@ -56,8 +53,6 @@ int main(int argc, char** argv) {
     const int grapple = static_cast<int>(cranepick::plc::Axis::kGrapple);
     options.min[grapple] = crane.grapple.min_opening;
     options.max[grapple] = crane.grapple.max_opening;
-    std::signal(SIGINT, OnSignal);
-    std::signal(SIGTERM, OnSignal);
     cranepick::plc::Client client(options);
     if (const std::string error = client.Configure(); !error.empty()) {
       std::fprintf(stderr, "plc-cli: %s\n", error.c_str());
@@ -76,11 +71,11 @@ int main(int argc, char** argv) {
       std::fflush(stdout);
     }
     const auto start = std::chrono::steady_clock::now();
-    while (!g_stop && (seconds <= 0.0 || std::chrono::steady_clock::now() - start <
-                                             std::chrono::duration<double>(seconds))) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    cranepick::WaitForTerminationSignal(signals, std::chrono::milliseconds(200), [&] {
       if (const auto sample = client.LatestFeedback()) Print("feedback", sample->feedback);
-    }
+      return seconds <= 0.0 ||
+             std::chrono::steady_clock::now() - start < std::chrono::duration<double>(seconds);
+    });
     client.Deactivate();
     client.Shutdown();
     return 0;

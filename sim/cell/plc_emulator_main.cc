@@ -1,26 +1,21 @@
 // plc-emulator: the crane's PLC and hydraulics, emulated, serving Modbus/TCP (plc/REGISTERS.md).
 
-#include <atomic>
 #include <chrono>
-#include <csignal>
 #include <cstdio>
 #include <exception>
-#include <thread>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 
 #include "common/angles.h"
+#include "common/signals.h"
 #include "plc/emulator/emulator_server.h"
 #include "plc/emulator/plc_core.h"
 #include "sim/cell/crane_plc.h"
 
-namespace {
-std::atomic<bool> g_stop{false};
-void OnSignal(int /*signal*/) { g_stop = true; }
-}  // namespace
-
 int main(int argc, char** argv) {
+  // Before the scan and server threads start, so that only this thread takes SIGINT and SIGTERM.
+  const sigset_t signals = cranepick::BlockTerminationSignals();
   CLI::App app{"Emulated crane PLC: hydraulic axes, P-loops with linear interpolation, watchdog."};
   std::string config = "deploy/config/crane.yaml";
   std::string listen = "127.0.0.1";
@@ -44,14 +39,12 @@ int main(int argc, char** argv) {
     cranepick::plc::PlcCore core(cranepick::sim::LoadCranePlcConfig(config), start);
     cranepick::plc::EmulatorServer server(core, listen, port);
     cranepick::plc::ScanRunner runner(core, speed);
-    std::signal(SIGINT, OnSignal);
-    std::signal(SIGTERM, OnSignal);
     runner.Start();
     server.Start();
     std::printf("plc-emulator: listening on %s:%u, scan %.0f Hz, speed %.2f\n", listen.c_str(),
                 server.port(), 1.0 / core.config().scan_period, speed);
     std::fflush(stdout);
-    while (!g_stop) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    cranepick::WaitForTerminationSignal(signals, std::chrono::milliseconds(200), [] { return true; });
     server.Stop();
     runner.Stop();
     std::printf("plc-emulator: stopped after %llu scans (%llu overruns)\n",

@@ -214,7 +214,7 @@ void World::Resettle(const Log& removed) {
   // A re-dropped log falls from above onto the logs left on the ground, so the logs that rest on
   // it (directly or further up its stack) must not count as ground: it would land on top of them,
   // they would then lie on its old pose and land on top of it, and so on, the two climbing for
-  // ever (issue 7: the world tick hung here with the world's lock held, and the camera with it).
+  // ever (the world tick would hang here with the world's lock held, and the camera with it).
   // And a log whose support goes never rises: a drop that would lift it leaves it where it lay.
   // Each log that moves moves down, and there are at most max_drops drops in all: this ends.
   constexpr double kMoved = 1e-6;  // m: a drop that moves a log less than this leaves it

@@ -1,4 +1,4 @@
-// Acceptance 1 of issue 6: on fixture scenes the C++ pipeline's grasps match the Python reference
+// On fixture scenes the C++ pipeline's grasps match the Python reference
 // inference (model/cranepick_model/infer.py on the same exported graphs through OpenCV DNN),
 // centre within 1 px, angle bin equal, score within 1e-3, masks with IoU >= 0.99. The reference
 // runs at test time, so it always sees the weights the runtime loads.

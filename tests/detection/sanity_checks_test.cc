@@ -260,7 +260,7 @@ TEST(SanityChecks, CheckFiveBandTellsALogOnItFromAHigherNeighbourBesideIt) {
 }
 
 TEST(SanityChecks, BandHoldsThePointsNearItsLine) {
-  const Band band{{10.0, 10.0}, {1.0, 0.0}, 3.0};
+  const Band band{{10.0, 10.0}, {1.0, 0.0}, 3.0, {}, 0.0};  // no gap
   EXPECT_TRUE(band.Contains({100.0, 12.9}));
   EXPECT_TRUE(band.Contains({-50.0, 7.1}));
   EXPECT_FALSE(band.Contains({10.0, 13.5}));

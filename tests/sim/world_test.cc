@@ -226,7 +226,7 @@ TEST(World, ASlippingLogIsClampedThenLostOnTheLift) {
   ASSERT_EQ(crane.events().size(), 1U);
   EXPECT_EQ(crane.events()[0].reason, GraspReason::kSlip) << crane.events()[0].detail;
   EXPECT_EQ(crane.events()[0].log_id, -1);
-  EXPECT_TRUE(world.jaw_obstacle().has_value());  // clamped for now
+  EXPECT_TRUE(world.jaw_obstacle().has_value());  // clamped until the jaws open
   EXPECT_NEAR(crane.opening(), 0.08, 0.0015);
   const Eigen::Vector3d before = world.logs()[0].p_W();
   crane.MoveTo({1.2, 0.25, 0.12}, 0.0);
@@ -377,7 +377,7 @@ TEST(WorldObstacle, TheGrappleAxisStopsOnTheLogAndNeverJumps) {
 }
 
 TEST(World, TakingALogUnderAStackLetsTheStackDownAndNeverHangs) {
-  // Issue 7: `across` lies on `taken`, `on_top` lies on `across` only. Taking `taken` used to drop
+  // `across` lies on `taken`, `on_top` lies on `across` only. Taking `taken` used to drop
   // `across` from above onto `on_top` (up, not down), then `on_top` onto `across`, the two
   // leapfrogging upwards for ever in World::Update with the world's lock held, so the world
   // process stopped ticking and its camera stopped publishing.
