@@ -1,22 +1,35 @@
 #pragma once
 
 /// @file
-/// The order of the crane's axes, defined once: the five actuated joints (kinematics::Joint,
-/// JointVector) and, after them, the grapple (plc::Axis, the PLC's registers). Both enums take
-/// their values from here, so that an index means the same axis on either side.
+/// The crane's axes, defined once: the five actuated joints (kinematics::Joint, JointVector) and,
+/// after them, the grapple (plc::Axis, the PLC's registers). Both names are this one enum, so an
+/// index means the same axis on either side, and each axis has one name in configs and logs.
 
-namespace cranepick::crane_axes {
+#include <array>
+#include <stdexcept>
+#include <string>
+#include <string_view>
 
-inline constexpr int kSlew = 0;
-inline constexpr int kBoom = 1;
-inline constexpr int kJib = 2;
-inline constexpr int kTelescope = 3;
-inline constexpr int kRotator = 4;
-inline constexpr int kGrapple = 5;
+namespace cranepick {
+
+enum class CraneAxis : int { kSlew, kBoom, kJib, kTelescope, kRotator, kGrapple };
 
 /// The actuated joints: kSlew ... kRotator.
-inline constexpr int kNumJoints = 5;
+inline constexpr int kNumCraneJoints = 5;
 /// The joints and the grapple.
-inline constexpr int kNumAxes = 6;
+inline constexpr int kNumCraneAxes = 6;
 
-}  // namespace cranepick::crane_axes
+/// Each axis's config key and display name, in CraneAxis order.
+inline constexpr std::array<std::string_view, kNumCraneAxes> kCraneAxisNames = {
+    "slew", "boom", "jib", "telescope", "rotator", "grapple"};
+
+/// The name of axis `index`; throws std::out_of_range naming the index when there is no such
+/// axis.
+inline std::string_view CraneAxisName(int index) {
+  if (index < 0 || index >= kNumCraneAxes) {
+    throw std::out_of_range("no crane axis " + std::to_string(index));
+  }
+  return kCraneAxisNames[static_cast<std::size_t>(index)];
+}
+
+}  // namespace cranepick

@@ -3,15 +3,13 @@
 #include <cmath>
 #include <numbers>
 #include <sstream>
+#include <stdexcept>
 
 #include "common/angles.h"
 
 namespace cranepick::kinematics {
 
 namespace {
-
-constexpr std::array<std::string_view, kNumJoints> kJointNames = {"slew", "boom", "jib",
-                                                                  "telescope", "rotator"};
 
 bool IsPrismatic(int joint) { return joint == static_cast<int>(Joint::kTelescope); }
 
@@ -103,18 +101,21 @@ IkSettings ParseIk(const ConfigNode& node, const std::array<JointLimits, kNumJoi
   ik.default_budget = node.NumberIn("default_budget_ms", 0.01, 60000.0) / 1000.0;
   const ConfigNode weights = node.Child("redundancy_weights");
   weights.ExpectOnlyKeys(
-      {kJointNames[0], kJointNames[1], kJointNames[2], kJointNames[3], kJointNames[4]});
+      {kCraneAxisNames[0], kCraneAxisNames[1], kCraneAxisNames[2], kCraneAxisNames[3], kCraneAxisNames[4]});
   for (int i = 0; i < kNumJoints; ++i) {
     // Relative weights; dividing by the range squared makes them independent of joint units.
     const double range = limits[i].max - limits[i].min;
-    ik.redundancy_weights[i] = weights.Positive(kJointNames[i]) / (range * range);
+    ik.redundancy_weights[i] = weights.Positive(kCraneAxisNames[i]) / (range * range);
   }
   return ik;
 }
 
 }  // namespace
 
-std::string_view JointName(Joint joint) { return kJointNames.at(static_cast<int>(joint)); }
+std::string_view JointName(Joint joint) {
+  if (joint == Joint::kGrapple) throw std::out_of_range("the grapple is no joint of the crane");
+  return CraneAxisName(static_cast<int>(joint));
+}
 
 JointVector CraneModel::LowerLimits() const {
   JointVector q;
@@ -161,9 +162,9 @@ CraneModel ParseCraneModel(const ConfigNode& root) {
 
   const ConfigNode joints = root.Child("joints");
   joints.ExpectOnlyKeys(
-      {kJointNames[0], kJointNames[1], kJointNames[2], kJointNames[3], kJointNames[4]});
+      {kCraneAxisNames[0], kCraneAxisNames[1], kCraneAxisNames[2], kCraneAxisNames[3], kCraneAxisNames[4]});
   for (int i = 0; i < kNumJoints; ++i) {
-    model.limits[i] = ParseJoint(joints.Child(kJointNames[i]), i);
+    model.limits[i] = ParseJoint(joints.Child(kCraneAxisNames[i]), i);
   }
   model.grapple = ParseGrapple(root.Child("grapple"));
 

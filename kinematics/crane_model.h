@@ -19,15 +19,10 @@
 
 namespace cranepick::kinematics {
 
-/// The five actuated joints, in the order of JointVector (common/crane_axes.h's).
-enum class Joint : int {
-  kSlew = crane_axes::kSlew,
-  kBoom = crane_axes::kBoom,
-  kJib = crane_axes::kJib,
-  kTelescope = crane_axes::kTelescope,
-  kRotator = crane_axes::kRotator
-};
-inline constexpr int kNumJoints = crane_axes::kNumJoints;
+/// The five actuated joints, in the order of JointVector: the crane's axes (common/crane_axes.h)
+/// before the grapple, which is no joint of the kinematic chain.
+using Joint = CraneAxis;
+inline constexpr int kNumJoints = kNumCraneJoints;
 
 /// Joint configuration q = (slew, boom, jib, telescope, rotator) in rad, rad, rad, m, rad.
 using JointVector = Eigen::Matrix<double, kNumJoints, 1>;

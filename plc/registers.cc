@@ -8,9 +8,6 @@ namespace cranepick::plc {
 
 namespace {
 
-constexpr std::array<std::string_view, kNumAxes> kAxisNames = {"slew",      "boom",    "jib",
-                                                               "telescope", "rotator", "grapple"};
-
 void PutAxes(std::span<std::uint16_t> registers, std::size_t at, const AxisValues& values) {
   for (std::size_t i = 0; i < kNumAxes; ++i) {
     PutFloat(registers, at + 2 * i, static_cast<float>(values[i]));
@@ -32,7 +29,6 @@ void CheckSize(std::span<const std::uint16_t> registers, std::size_t size, const
 
 }  // namespace
 
-std::string_view AxisName(int axis) { return kAxisNames.at(static_cast<std::size_t>(axis)); }
 
 void PutFloat(std::span<std::uint16_t> registers, std::size_t at, float value) {
   const auto bits = std::bit_cast<std::uint32_t>(value);

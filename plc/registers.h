@@ -16,17 +16,10 @@
 
 namespace cranepick::plc {
 
-/// The PLC's axes: the crane's five joints and the grapple, in common/crane_axes.h's order.
-enum class Axis : int {
-  kSlew = crane_axes::kSlew,
-  kBoom = crane_axes::kBoom,
-  kJib = crane_axes::kJib,
-  kTelescope = crane_axes::kTelescope,
-  kRotator = crane_axes::kRotator,
-  kGrapple = crane_axes::kGrapple
-};
-inline constexpr int kNumAxes = crane_axes::kNumAxes;
-std::string_view AxisName(int axis);
+/// The PLC's axes: the crane's five joints and the grapple (common/crane_axes.h).
+using Axis = CraneAxis;
+inline constexpr int kNumAxes = kNumCraneAxes;
+inline std::string_view AxisName(int axis) { return CraneAxisName(axis); }
 
 using AxisValues = std::array<double, kNumAxes>;
 
