@@ -160,6 +160,287 @@ std::vector<int> Shape(const Reader& r, const std::string& key) {
   return r.Integers(key, 4, -1, kMaxPixels);
 }
 
+/// The manifest's sections, read in order into one ModelManifest; each step checks its section
+/// against those read before it (strides against fpn.levels, shapes against the input size).
+class ManifestParser {
+ public:
+  ManifestParser(const Reader& r, ModelManifest& m) : r_(r), m_(m) {}
+
+  void Input() {
+    m_.name = r_.String("name");
+    m_.input_width = r_.Integer("input.width", 1, kMaxPixels);
+    m_.input_height = r_.Integer("input.height", 1, kMaxPixels);
+    const std::string order = r_.String("input.channel_order");
+    if (order != "BGR" && order != "RGB")
+      r_.Fail("input.channel_order", "must be BGR or RGB, got " + order);
+    m_.input_bgr = order == "BGR";
+    if (r_.String("input.layout") != "NCHW") r_.Fail("input.layout", "only NCHW is understood");
+    const std::vector<double> mean = r_.Numbers("input.mean", 3, -10.0, 10.0);
+    const std::vector<double> std = r_.Numbers("input.std", 3, 1e-6, 10.0);
+    for (std::size_t c = 0; c < 3; ++c) {
+      m_.mean[c] = static_cast<float>(mean[c]);
+      m_.std[c] = static_cast<float>(std[c]);
+    }
+  }
+
+  /// Which graphs there are (the instance head whole or split in two) and the trunk's input.
+  void Graphs() {
+    const json& graphs = r_.At("graphs");
+    if (!graphs.is_object()) r_.Fail("graphs", "must be an object of graphs");
+    for (const auto& [graph, entry] : graphs.items()) {
+      if (std::find(std::begin(kGraphs), std::end(kGraphs), graph) == std::end(kGraphs)) {
+        r_.Fail("graphs." + graph,
+                "unknown graph (this runtime runs trunk, grasp_head and either instance_head or "
+                "instance_shared with instance_tail)");
+      }
+    }
+    m_.instance_split = r_.Has("graphs.instance_shared") || r_.Has("graphs.instance_tail");
+    if (m_.instance_split) {
+      for (const char* part : {"instance_shared", "instance_tail"}) {
+        if (!r_.Has(std::string("graphs.") + part)) {
+          r_.Fail(std::string("graphs.") + part,
+                  "missing (the instance head split needs instance_shared and instance_tail)");
+        }
+      }
+    }
+    instance_graph_ = std::string("graphs.") + (m_.instance_split ? "instance_tail" : "instance_head");
+    m_.instance_context_input = m_.instance_split ? "instance_shared" : "seg_features";
+    m_.trunk_file = r_.String("graphs.trunk.file");
+    m_.grasp_head_file = r_.String("graphs.grasp_head.file");
+    m_.instance_head_file = r_.String(instance_graph_ + ".file");
+    if (m_.instance_split) m_.instance_shared_file = r_.String("graphs.instance_shared.file");
+    const json& trunk_inputs = r_.At("graphs.trunk.inputs");
+    if (!trunk_inputs.is_object() || trunk_inputs.size() != 1) {
+      r_.Fail("graphs.trunk.inputs", "must name exactly one input");
+    }
+    m_.trunk_input = trunk_inputs.begin().key();
+    const std::vector<int> image_shape = Shape(r_, "graphs.trunk.inputs." + m_.trunk_input);
+    if (image_shape[1] != 3 || image_shape[2] != m_.input_height ||
+        image_shape[3] != m_.input_width) {
+      r_.Fail("graphs.trunk.inputs." + m_.trunk_input,
+              "does not match input.width/height and 3 channels");
+    }
+    m_.trunk_outputs = r_.Strings("graphs.trunk.outputs");
+  }
+
+  void FpnAndAnchors() {
+    const std::vector<int> fpn_levels = r_.Integers("fpn.levels", 0, 0, 16);
+    const std::vector<int> fpn_strides = r_.Integers("fpn.strides", fpn_levels.size(), 1, 4096);
+    for (std::size_t i = 0; i < fpn_levels.size(); ++i) {
+      m_.fpn_stride[fpn_levels[i]] = fpn_strides[i];
+    }
+    m_.anchor_levels = r_.Integers("anchors.levels", 0, 0, 16);
+    m_.anchor_strides = r_.Integers("anchors.strides", m_.anchor_levels.size(), 1, 4096);
+    std::size_t anchors_per_cell = 0;
+    for (std::size_t i = 0; i < m_.anchor_levels.size(); ++i) {
+      const int level = m_.anchor_levels[i];
+      const std::string lv = "p" + std::to_string(level);
+      if (StrideOf("anchors.levels", level) != m_.anchor_strides[i]) {
+        r_.Fail("anchors.strides", "stride of " + lv + " differs from fpn.strides");
+      }
+      const std::string key = "anchors.cell_anchors." + lv;
+      std::vector<Box> cell = CellAnchors(key);
+      if (anchors_per_cell != 0 && cell.size() != anchors_per_cell) {
+        r_.Fail(key, "every level must have the same number of anchors per cell");
+      }
+      anchors_per_cell = cell.size();
+      m_.cell_anchors.push_back(std::move(cell));
+      NeedOutput("rpn_logits_" + lv);
+      NeedOutput("rpn_deltas_" + lv);
+    }
+  }
+
+  void Rpn() {
+    m_.rpn_coding = ReadCoding(r_, "rpn");
+    m_.rpn_pre_nms_top_n = r_.Integer("rpn.pre_nms_top_n", 1, 1 << 20);
+    m_.rpn_post_nms_top_n = r_.Integer("rpn.post_nms_top_n", 1, 1 << 20);
+    m_.rpn_nms_iou = static_cast<float>(r_.Number("rpn.nms_iou", 0.0, 1.0));
+    m_.rpn_min_size = static_cast<float>(r_.Number("rpn.min_size", 0.0, kMaxPixels));
+  }
+
+  /// The ROI head and its angle classes (one class per angle bin, plus the invalid class).
+  void RoiAndAngles() {
+    m_.roi_levels = r_.Integers("roi.levels", 0, 0, 16);
+    for (int level : m_.roi_levels) {
+      StrideOf("roi.levels", level);
+      NeedOutput("p" + std::to_string(level));
+    }
+    m_.roi_output_size = r_.Integer("roi.output_size", 1, 64);
+    m_.roi_sampling_ratio = r_.Integer("roi.sampling_ratio", 0, 64);
+    m_.roi_aligned = r_.Bool("roi.aligned");
+    m_.roi_canonical_scale = static_cast<float>(r_.Number("roi.canonical_scale", 1e-6));
+    m_.roi_canonical_level = r_.Integer("roi.canonical_level", 0, 16);
+    m_.roi_coding = ReadCoding(r_, "roi");
+    m_.num_classes = r_.Integer("roi.num_classes", 2, 1000);
+    m_.invalid_class = r_.Integer("roi.invalid_class", 0, 0);
+    m_.score_threshold = static_cast<float>(r_.Number("roi.score_threshold", 0.0, 1.0));
+    m_.roi_nms_iou = static_cast<float>(r_.Number("roi.nms_iou", 0.0, 1.0));
+    m_.detections_per_image = r_.Integer("roi.detections_per_image", 1, 1 << 20);
+    m_.roi_min_size = static_cast<float>(r_.Number("roi.min_size", 0.0, kMaxPixels));
+
+    m_.num_bins = r_.Integer("angles.num_bins", 1, 1000);
+    m_.bin_deg = r_.Number("angles.bin_deg", 1e-6, 180.0);
+    if (m_.num_bins != m_.num_classes - 1) {
+      r_.Fail("angles.num_bins",
+              "must be roi.num_classes - 1 (" + std::to_string(m_.num_classes - 1) + ")");
+    }
+    if (std::abs(m_.num_bins * m_.bin_deg - 180.0) > 1e-6) {
+      r_.Fail("angles.bin_deg", "num_bins * bin_deg must be 180");
+    }
+  }
+
+  /// The segmentation features and the grasp head's ROI input.
+  void SegmentationAndGraspHead() {
+    m_.seg_stride = r_.Integer("segmentation.stride", 1, 64);
+    m_.seg_channels = r_.Integer("segmentation.channels", 1, 1 << 16);
+    NeedOutput("seg_features");
+    NeedOutput("sem_logits");
+    NeedNames("graphs.grasp_head.outputs", {"class_logits", "box_deltas"});
+    NeedNames(instance_graph_ + ".outputs", {"mask_logits"});
+    const std::string roi_key = "graphs.grasp_head.inputs.roi_features";
+    const std::vector<int> roi_shape = Shape(r_, roi_key);
+    m_.roi_channels = roi_shape[1];
+    if (roi_shape[2] != m_.roi_output_size || roi_shape[3] != m_.roi_output_size) {
+      r_.Fail(roi_key, "spatial size differs from roi.output_size");
+    }
+    if (m_.roi_channels < 1) r_.Fail(roi_key, "needs a channel count");
+  }
+
+  /// The instance head's point-proposal maps: CoordConv (with its depth prior) and axis maps.
+  void InstanceMaps() {
+    m_.coordconv_variant = r_.String("instance.coordconv.variant");
+    const int known_channels = CoordConvChannels(m_.coordconv_variant);
+    if (known_channels < 0) {
+      r_.Fail("instance.coordconv.variant",
+              "unknown CoordConv variant '" + m_.coordconv_variant + "'");
+    }
+    m_.coord_channels = r_.Integer("instance.coordconv.channels", 0, 64);
+    if (m_.coord_channels != known_channels) {
+      r_.Fail("instance.coordconv.channels", "variant " + m_.coordconv_variant + " has " +
+                                                 std::to_string(known_channels) + " channels");
+    }
+    m_.coord_radius_px = r_.Number("instance.coordconv.radius_px", 1e-6);
+    m_.coord_alpha = r_.Number("instance.coordconv.alpha");
+    m_.coord_beta = r_.Number("instance.coordconv.beta");
+    m_.coord_depth_min_m = r_.Number("instance.coordconv.depth_min_m", 0.0);
+    m_.coord_depth_max_m = r_.Number("instance.coordconv.depth_max_m", 0.0);
+    if (!(m_.coord_depth_max_m > m_.coord_depth_min_m)) {
+      r_.Fail("instance.coordconv.depth_max_m", "must exceed depth_min_m");
+    }
+    m_.coord_focal_px = r_.Number("instance.coordconv.focal_px", 1e-6);
+    m_.coord_stride = r_.Integer("instance.coordconv.stride", 1, 64);
+    if (m_.coord_stride != m_.seg_stride) {
+      r_.Fail("instance.coordconv.stride", "must equal segmentation.stride");
+    }
+    if (m_.input_width % m_.seg_stride != 0 || m_.input_height % m_.seg_stride != 0) {
+      r_.Fail("segmentation.stride", "input size is not a multiple of it");
+    }
+    if (r_.Has("instance.axis_maps")) {
+      m_.axis_maps = r_.Bool("instance.axis_maps.enabled");
+      if (m_.axis_maps) {
+        m_.axis_channels = r_.Integer("instance.axis_maps.channels", kAxisChannels, kAxisChannels);
+        m_.axis_radius_px = r_.Number("instance.axis_maps.radius_px", 1e-6);
+        if (r_.Integer("instance.axis_maps.stride", 1, 64) != m_.seg_stride) {
+          r_.Fail("instance.axis_maps.stride", "must equal segmentation.stride");
+        }
+      }
+    }
+    m_.mask_threshold_logit = static_cast<float>(r_.Number("instance.mask_threshold_logit"));
+    m_.max_masks_per_image = r_.Integer("instance.max_masks_per_image", 1, 1 << 20);
+  }
+
+  /// The instance graphs' inputs: feature maps at the segmentation stride, the descriptor, and
+  /// the maps of InstanceMaps.
+  void InstanceGraphs() {
+    const std::string& ig = instance_graph_;
+    m_.instance_batch = r_.Integer(ig + ".batch", -1, 1 << 16);
+    if (m_.instance_batch == 0) r_.Fail(ig + ".batch", "must be -1 (any) or at least 1");
+    if (m_.instance_split) {
+      const std::string sg = "graphs.instance_shared";
+      NeedMap(sg + ".inputs.seg_features", m_.seg_channels, "segmentation.channels");
+      NeedNames(sg + ".outputs", {"instance_shared"});
+      const std::vector<int> shared_shape = Shape(r_, sg + ".output_shapes.instance_shared");
+      if (shared_shape[1] < 1) {
+        r_.Fail(sg + ".output_shapes.instance_shared", "needs a channel count");
+      }
+      m_.instance_shared_channels = shared_shape[1];
+      NeedMap(ig + ".inputs.instance_shared", m_.instance_shared_channels,
+              sg + ".output_shapes.instance_shared");
+    } else {
+      NeedMap(ig + ".inputs.seg_features", m_.seg_channels, "segmentation.channels");
+    }
+    const std::vector<int> desc_shape = Shape(r_, ig + ".inputs.descriptor");
+    if (desc_shape[1] != m_.seg_channels) {
+      r_.Fail(ig + ".inputs.descriptor", "channels differ from segmentation.channels");
+    }
+    if (m_.coord_channels + m_.axis_channels > 0) {
+      NeedMap(ig + ".inputs.coord_maps", m_.coord_channels + m_.axis_channels,
+              "instance.coordconv.channels plus instance.axis_maps.channels");
+    }
+  }
+
+ private:
+  int StrideOf(const std::string& key, int level) const {
+    const auto it = m_.fpn_stride.find(level);
+    if (it == m_.fpn_stride.end()) {
+      r_.Fail(key, "level " + std::to_string(level) + " is not in fpn.levels");
+    }
+    return it->second;
+  }
+
+  void NeedOutput(const std::string& name) const {
+    for (const std::string& o : m_.trunk_outputs) {
+      if (o == name) return;
+    }
+    r_.Fail("graphs.trunk.outputs", "lacks '" + name + "'");
+  }
+
+  void NeedNames(const std::string& key, std::initializer_list<const char*> names) const {
+    const std::vector<std::string> have = r_.Strings(key);
+    for (const char* name : names) {
+      if (std::find(have.begin(), have.end(), name) == have.end()) {
+        r_.Fail(key, std::string("lacks '") + name + "'");
+      }
+    }
+  }
+
+  /// A feature-map input of `channels` channels at the input size over segmentation.stride (or
+  /// of any size, -1).
+  void NeedMap(const std::string& key, int channels, const std::string& of) const {
+    const int fh = m_.input_height / m_.seg_stride;
+    const int fw = m_.input_width / m_.seg_stride;
+    const std::vector<int> shape = Shape(r_, key);
+    if (shape[1] != channels) r_.Fail(key, "channels differ from " + of);
+    if ((shape[2] != fh && shape[2] != -1) || (shape[3] != fw && shape[3] != -1)) {
+      r_.Fail(key, "is not " + std::to_string(fh) + "x" + std::to_string(fw) +
+                       " (the input size over segmentation.stride)");
+    }
+  }
+
+  std::vector<Box> CellAnchors(const std::string& key) const {
+    const json& rows = r_.At(key);
+    if (!rows.is_array() || rows.empty()) r_.Fail(key, "must be a non-empty list of boxes");
+    std::vector<Box> cell;
+    for (std::size_t a = 0; a < rows.size(); ++a) {
+      const json& row = rows[a];
+      const std::string row_key = key + "[" + std::to_string(a) + "]";
+      if (!row.is_array() || row.size() != 4) r_.Fail(row_key, "must be a box of 4 numbers");
+      std::array<float, 4> v{};
+      for (std::size_t k = 0; k < 4; ++k) {
+        if (!row[k].is_number()) r_.Fail(row_key, "must be a box of 4 numbers");
+        v[k] = row[k].get<float>();
+      }
+      if (!(v[2] > v[0] && v[3] > v[1])) r_.Fail(row_key, "is not a box with x2 > x1 and y2 > y1");
+      cell.push_back({v[0], v[1], v[2], v[3]});
+    }
+    return cell;
+  }
+
+  const Reader& r_;
+  ModelManifest& m_;
+  std::string instance_graph_;  ///< "graphs.instance_head", or "graphs.instance_tail" when split
+};
+
 }  // namespace
 
 ModelManifest ParseManifest(const std::string& text, const std::string& source) {
@@ -178,236 +459,15 @@ ModelManifest ParseManifest(const std::string& text, const std::string& source) 
   }
   ModelManifest m;
   m.file = source;
-  m.name = r.String("name");
-
-  m.input_width = r.Integer("input.width", 1, kMaxPixels);
-  m.input_height = r.Integer("input.height", 1, kMaxPixels);
-  const std::string order = r.String("input.channel_order");
-  if (order != "BGR" && order != "RGB")
-    r.Fail("input.channel_order", "must be BGR or RGB, got " + order);
-  m.input_bgr = order == "BGR";
-  if (r.String("input.layout") != "NCHW") r.Fail("input.layout", "only NCHW is understood");
-  const std::vector<double> mean = r.Numbers("input.mean", 3, -10.0, 10.0);
-  const std::vector<double> std = r.Numbers("input.std", 3, 1e-6, 10.0);
-  for (std::size_t c = 0; c < 3; ++c) {
-    m.mean[c] = static_cast<float>(mean[c]);
-    m.std[c] = static_cast<float>(std[c]);
-  }
-
-  const json& graphs = r.At("graphs");
-  if (!graphs.is_object()) r.Fail("graphs", "must be an object of graphs");
-  for (const auto& [graph, entry] : graphs.items()) {
-    if (std::find(std::begin(kGraphs), std::end(kGraphs), graph) == std::end(kGraphs)) {
-      r.Fail("graphs." + graph,
-             "unknown graph (this runtime runs trunk, grasp_head and either instance_head or "
-             "instance_shared with instance_tail)");
-    }
-  }
-  m.instance_split = r.Has("graphs.instance_shared") || r.Has("graphs.instance_tail");
-  if (m.instance_split) {
-    for (const char* part : {"instance_shared", "instance_tail"}) {
-      if (!r.Has(std::string("graphs.") + part)) {
-        r.Fail(std::string("graphs.") + part,
-               "missing (the instance head split needs instance_shared and instance_tail)");
-      }
-    }
-  }
-  const std::string instance_graph = m.instance_split ? "instance_tail" : "instance_head";
-  m.instance_context_input = m.instance_split ? "instance_shared" : "seg_features";
-  m.trunk_file = r.String("graphs.trunk.file");
-  m.grasp_head_file = r.String("graphs.grasp_head.file");
-  m.instance_head_file = r.String("graphs." + instance_graph + ".file");
-  if (m.instance_split) m.instance_shared_file = r.String("graphs.instance_shared.file");
-  const json& trunk_inputs = r.At("graphs.trunk.inputs");
-  if (!trunk_inputs.is_object() || trunk_inputs.size() != 1) {
-    r.Fail("graphs.trunk.inputs", "must name exactly one input");
-  }
-  m.trunk_input = trunk_inputs.begin().key();
-  const std::vector<int> image_shape = Shape(r, "graphs.trunk.inputs." + m.trunk_input);
-  if (image_shape[1] != 3 || image_shape[2] != m.input_height || image_shape[3] != m.input_width) {
-    r.Fail("graphs.trunk.inputs." + m.trunk_input,
-           "does not match input.width/height and 3 channels");
-  }
-  m.trunk_outputs = r.Strings("graphs.trunk.outputs");
-
-  const std::vector<int> fpn_levels = r.Integers("fpn.levels", 0, 0, 16);
-  const std::vector<int> fpn_strides = r.Integers("fpn.strides", fpn_levels.size(), 1, 4096);
-  for (std::size_t i = 0; i < fpn_levels.size(); ++i) m.fpn_stride[fpn_levels[i]] = fpn_strides[i];
-  auto stride_of = [&](const std::string& key, int level) {
-    const auto it = m.fpn_stride.find(level);
-    if (it == m.fpn_stride.end())
-      r.Fail(key, "level " + std::to_string(level) + " is not in fpn.levels");
-    return it->second;
-  };
-  auto need_output = [&](const std::string& name) {
-    for (const std::string& o : m.trunk_outputs) {
-      if (o == name) return;
-    }
-    r.Fail("graphs.trunk.outputs", "lacks '" + name + "'");
-  };
-
-  m.anchor_levels = r.Integers("anchors.levels", 0, 0, 16);
-  m.anchor_strides = r.Integers("anchors.strides", m.anchor_levels.size(), 1, 4096);
-  std::size_t anchors_per_cell = 0;
-  for (std::size_t i = 0; i < m.anchor_levels.size(); ++i) {
-    const int level = m.anchor_levels[i];
-    const std::string lv = "p" + std::to_string(level);
-    if (stride_of("anchors.levels", level) != m.anchor_strides[i]) {
-      r.Fail("anchors.strides", "stride of " + lv + " differs from fpn.strides");
-    }
-    const std::string key = "anchors.cell_anchors." + lv;
-    const json& rows = r.At(key);
-    if (!rows.is_array() || rows.empty()) r.Fail(key, "must be a non-empty list of boxes");
-    if (anchors_per_cell != 0 && rows.size() != anchors_per_cell) {
-      r.Fail(key, "every level must have the same number of anchors per cell");
-    }
-    anchors_per_cell = rows.size();
-    std::vector<Box> cell;
-    for (std::size_t a = 0; a < rows.size(); ++a) {
-      const json& row = rows[a];
-      const std::string row_key = key + "[" + std::to_string(a) + "]";
-      if (!row.is_array() || row.size() != 4) r.Fail(row_key, "must be a box of 4 numbers");
-      std::array<float, 4> v{};
-      for (std::size_t k = 0; k < 4; ++k) {
-        if (!row[k].is_number()) r.Fail(row_key, "must be a box of 4 numbers");
-        v[k] = row[k].get<float>();
-      }
-      if (!(v[2] > v[0] && v[3] > v[1])) r.Fail(row_key, "is not a box with x2 > x1 and y2 > y1");
-      cell.push_back({v[0], v[1], v[2], v[3]});
-    }
-    m.cell_anchors.push_back(std::move(cell));
-    need_output("rpn_logits_" + lv);
-    need_output("rpn_deltas_" + lv);
-  }
-
-  m.rpn_coding = ReadCoding(r, "rpn");
-  m.rpn_pre_nms_top_n = r.Integer("rpn.pre_nms_top_n", 1, 1 << 20);
-  m.rpn_post_nms_top_n = r.Integer("rpn.post_nms_top_n", 1, 1 << 20);
-  m.rpn_nms_iou = static_cast<float>(r.Number("rpn.nms_iou", 0.0, 1.0));
-  m.rpn_min_size = static_cast<float>(r.Number("rpn.min_size", 0.0, kMaxPixels));
-
-  m.roi_levels = r.Integers("roi.levels", 0, 0, 16);
-  for (int level : m.roi_levels) {
-    stride_of("roi.levels", level);
-    need_output("p" + std::to_string(level));
-  }
-  m.roi_output_size = r.Integer("roi.output_size", 1, 64);
-  m.roi_sampling_ratio = r.Integer("roi.sampling_ratio", 0, 64);
-  m.roi_aligned = r.Bool("roi.aligned");
-  m.roi_canonical_scale = static_cast<float>(r.Number("roi.canonical_scale", 1e-6));
-  m.roi_canonical_level = r.Integer("roi.canonical_level", 0, 16);
-  m.roi_coding = ReadCoding(r, "roi");
-  m.num_classes = r.Integer("roi.num_classes", 2, 1000);
-  m.invalid_class = r.Integer("roi.invalid_class", 0, 0);
-  m.score_threshold = static_cast<float>(r.Number("roi.score_threshold", 0.0, 1.0));
-  m.roi_nms_iou = static_cast<float>(r.Number("roi.nms_iou", 0.0, 1.0));
-  m.detections_per_image = r.Integer("roi.detections_per_image", 1, 1 << 20);
-  m.roi_min_size = static_cast<float>(r.Number("roi.min_size", 0.0, kMaxPixels));
-
-  m.num_bins = r.Integer("angles.num_bins", 1, 1000);
-  m.bin_deg = r.Number("angles.bin_deg", 1e-6, 180.0);
-  if (m.num_bins != m.num_classes - 1) {
-    r.Fail("angles.num_bins",
-           "must be roi.num_classes - 1 (" + std::to_string(m.num_classes - 1) + ")");
-  }
-  if (std::abs(m.num_bins * m.bin_deg - 180.0) > 1e-6) {
-    r.Fail("angles.bin_deg", "num_bins * bin_deg must be 180");
-  }
-
-  m.seg_stride = r.Integer("segmentation.stride", 1, 64);
-  m.seg_channels = r.Integer("segmentation.channels", 1, 1 << 16);
-  need_output("seg_features");
-  need_output("sem_logits");
-
-  auto need_names = [&](const std::string& key, std::initializer_list<const char*> names) {
-    const std::vector<std::string> have = r.Strings(key);
-    for (const char* name : names) {
-      if (std::find(have.begin(), have.end(), name) == have.end()) {
-        r.Fail(key, std::string("lacks '") + name + "'");
-      }
-    }
-  };
-  need_names("graphs.grasp_head.outputs", {"class_logits", "box_deltas"});
-  need_names("graphs." + instance_graph + ".outputs", {"mask_logits"});
-  const std::vector<int> roi_shape = Shape(r, "graphs.grasp_head.inputs.roi_features");
-  m.roi_channels = roi_shape[1];
-  if (roi_shape[2] != m.roi_output_size || roi_shape[3] != m.roi_output_size) {
-    r.Fail("graphs.grasp_head.inputs.roi_features", "spatial size differs from roi.output_size");
-  }
-  if (m.roi_channels < 1) r.Fail("graphs.grasp_head.inputs.roi_features", "needs a channel count");
-
-  m.coordconv_variant = r.String("instance.coordconv.variant");
-  const int known_channels = CoordConvChannels(m.coordconv_variant);
-  if (known_channels < 0) {
-    r.Fail("instance.coordconv.variant", "unknown CoordConv variant '" + m.coordconv_variant + "'");
-  }
-  m.coord_channels = r.Integer("instance.coordconv.channels", 0, 64);
-  if (m.coord_channels != known_channels) {
-    r.Fail("instance.coordconv.channels", "variant " + m.coordconv_variant + " has " +
-                                              std::to_string(known_channels) + " channels");
-  }
-  m.coord_radius_px = r.Number("instance.coordconv.radius_px", 1e-6);
-  m.coord_alpha = r.Number("instance.coordconv.alpha");
-  m.coord_beta = r.Number("instance.coordconv.beta");
-  m.coord_depth_min_m = r.Number("instance.coordconv.depth_min_m", 0.0);
-  m.coord_depth_max_m = r.Number("instance.coordconv.depth_max_m", 0.0);
-  if (!(m.coord_depth_max_m > m.coord_depth_min_m)) {
-    r.Fail("instance.coordconv.depth_max_m", "must exceed depth_min_m");
-  }
-  m.coord_focal_px = r.Number("instance.coordconv.focal_px", 1e-6);
-  m.coord_stride = r.Integer("instance.coordconv.stride", 1, 64);
-  if (m.coord_stride != m.seg_stride) {
-    r.Fail("instance.coordconv.stride", "must equal segmentation.stride");
-  }
-  if (m.input_width % m.seg_stride != 0 || m.input_height % m.seg_stride != 0) {
-    r.Fail("segmentation.stride", "input size is not a multiple of it");
-  }
-  if (r.Has("instance.axis_maps")) {
-    m.axis_maps = r.Bool("instance.axis_maps.enabled");
-    if (m.axis_maps) {
-      m.axis_channels = r.Integer("instance.axis_maps.channels", kAxisChannels, kAxisChannels);
-      m.axis_radius_px = r.Number("instance.axis_maps.radius_px", 1e-6);
-      if (r.Integer("instance.axis_maps.stride", 1, 64) != m.seg_stride) {
-        r.Fail("instance.axis_maps.stride", "must equal segmentation.stride");
-      }
-    }
-  }
-  m.mask_threshold_logit = static_cast<float>(r.Number("instance.mask_threshold_logit"));
-  m.max_masks_per_image = r.Integer("instance.max_masks_per_image", 1, 1 << 20);
-
-  const std::string ig = "graphs." + instance_graph;
-  m.instance_batch = r.Integer(ig + ".batch", -1, 1 << 16);
-  if (m.instance_batch == 0) r.Fail(ig + ".batch", "must be -1 (any) or at least 1");
-  const int fh = m.input_height / m.seg_stride;
-  const int fw = m.input_width / m.seg_stride;
-  auto need_map = [&](const std::string& key, int channels, const std::string& of) {
-    const std::vector<int> shape = Shape(r, key);
-    if (shape[1] != channels) r.Fail(key, "channels differ from " + of);
-    if ((shape[2] != fh && shape[2] != -1) || (shape[3] != fw && shape[3] != -1)) {
-      r.Fail(key, "is not " + std::to_string(fh) + "x" + std::to_string(fw) +
-                      " (the input size over segmentation.stride)");
-    }
-  };
-  if (m.instance_split) {
-    const std::string sg = "graphs.instance_shared";
-    need_map(sg + ".inputs.seg_features", m.seg_channels, "segmentation.channels");
-    need_names(sg + ".outputs", {"instance_shared"});
-    const std::vector<int> shared_shape = Shape(r, sg + ".output_shapes.instance_shared");
-    if (shared_shape[1] < 1) r.Fail(sg + ".output_shapes.instance_shared", "needs a channel count");
-    m.instance_shared_channels = shared_shape[1];
-    need_map(ig + ".inputs.instance_shared", m.instance_shared_channels,
-             sg + ".output_shapes.instance_shared");
-  } else {
-    need_map(ig + ".inputs.seg_features", m.seg_channels, "segmentation.channels");
-  }
-  const std::vector<int> desc_shape = Shape(r, ig + ".inputs.descriptor");
-  if (desc_shape[1] != m.seg_channels) {
-    r.Fail(ig + ".inputs.descriptor", "channels differ from segmentation.channels");
-  }
-  if (m.coord_channels + m.axis_channels > 0) {
-    need_map(ig + ".inputs.coord_maps", m.coord_channels + m.axis_channels,
-             "instance.coordconv.channels plus instance.axis_maps.channels");
-  }
+  ManifestParser parse(r, m);
+  parse.Input();
+  parse.Graphs();
+  parse.FpnAndAnchors();
+  parse.Rpn();
+  parse.RoiAndAngles();
+  parse.SegmentationAndGraspHead();
+  parse.InstanceMaps();
+  parse.InstanceGraphs();
   return m;
 }
 
