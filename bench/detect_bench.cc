@@ -25,9 +25,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -172,10 +174,7 @@ double DdsperfRttMs(std::uint32_t domain, const fs::path& scratch) {
   return Percentile(medians_us, 50) / 1000.0;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"detect-bench: graspd over loopback DDS against the PyTorch forward"};
+struct BenchOptions {
   std::string model;
   int frames = 20;
   int threads = 1;
@@ -183,22 +182,262 @@ int main(int argc, char** argv) {
   std::string convolution;
   std::uint32_t domain = 225;
   std::uint64_t seed = 2024;
-  app.add_option("--model", model, "model directory (manifest.json, three graphs, model.pt)")
+};
+
+/// A fresh directory under the system's temporary one, removed with everything in it.
+class ScratchDir {
+ public:
+  ScratchDir() {
+    std::string pattern = (fs::temp_directory_path() / "detect-bench-XXXXXX").string();
+    if (mkdtemp(pattern.data()) == nullptr) {
+      throw std::runtime_error("cannot make a scratch directory: " +
+                               std::string(std::strerror(errno)));
+    }
+    path_ = pattern;
+  }
+  ~ScratchDir() {
+    std::error_code ignored;
+    fs::remove_all(path_, ignored);
+  }
+  ScratchDir(const ScratchDir&) = delete;
+  ScratchDir& operator=(const ScratchDir&) = delete;
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
+/// The rendered scenes: their file names under dataset/rgb (and depth, scenes) and the frames.
+struct BenchFrames {
+  fs::path dataset;
+  std::vector<fs::path> names;
+  std::vector<detection::RgbdFrame> rgbd;
+  fs::path rgb(std::size_t i) const { return dataset / "rgb" / names[i]; }
+  fs::path depth(std::size_t i) const { return dataset / "depth" / names[i]; }
+};
+
+/// Step 1: `frames` crane-sim scenes of 5…10 logs, read back as graspd's frames.
+BenchFrames RenderFrames(const BenchOptions& options, const fs::path& scratch) {
+  const fs::path bin = CRANEPICK_BIN_DIR;
+  const fs::path source = CRANEPICK_SOURCE_DIR;
+  BenchFrames frames{.dataset = scratch / "frames", .names = {}, .rgbd = {}};
+  const auto [code, output] =
+      Run({(bin / "crane-sim").string(), "dataset", "--out", frames.dataset.string(), "--scenes",
+           std::to_string(options.frames), "--seed", std::to_string(options.seed), "--min-logs",
+           "5", "--max-logs", "10", "--camera", (source / "deploy/config/camera.yaml").string(),
+           "--sequencer", (source / "deploy/config/sequencer.yaml").string(), "--threads", "1"},
+          scratch / "crane-sim.log");
+  if (code != 0) throw std::runtime_error("crane-sim dataset failed:\n" + output);
+  for (const fs::directory_entry& e : fs::directory_iterator(frames.dataset / "rgb")) {
+    frames.names.push_back(e.path().filename());
+  }
+  std::sort(frames.names.begin(), frames.names.end());
+  for (std::size_t i = 0; i < frames.names.size(); ++i) {
+    fs::path scene = frames.dataset / "scenes" / frames.names[i];
+    scene.replace_extension(".json");
+    frames.rgbd.push_back(service::ReadFramePair(frames.rgb(i), frames.depth(i), scene,
+                                                 frames.dataset / "camera.yaml"));
+  }
+  return frames;
+}
+
+/// Step 2's command line: graspd on the bench's model, domain, frame source and threads.
+std::vector<std::string> GraspdCommand(const BenchOptions& options, const fs::path& model_dir) {
+  const fs::path bin = CRANEPICK_BIN_DIR;
+  const fs::path source = CRANEPICK_SOURCE_DIR;
+  std::vector<std::string> command = {(bin / "graspd").string(),
+                                      "--config",
+                                      (source / "deploy/config/graspd.yaml").string(),
+                                      "--domain",
+                                      std::to_string(options.domain),
+                                      "--model",
+                                      model_dir.string(),
+                                      "--source",
+                                      options.inline_frames ? "inline" : "dds",
+                                      "--threads",
+                                      std::to_string(options.threads)};
+  if (!options.convolution.empty()) {
+    command.insert(command.end(), {"--convolution", options.convolution});
+  }
+  return command;
+}
+
+/// Waits up to 120 s for graspd's ready line and returns it; throws with its log otherwise.
+std::string WaitForGraspdReady(Child& graspd, const fs::path& log) {
+  const auto start = Clock::now();
+  while (true) {
+    const std::string text = ReadText(log);
+    if (const std::size_t at = text.find("ready:"); at != std::string::npos) {
+      return text.substr(at, text.find('\n', at) - at);
+    }
+    if (!graspd.Running() || Clock::now() - start > 120s) {
+      throw std::runtime_error("graspd did not start:\n" + text);
+    }
+    std::this_thread::sleep_for(20ms);
+  }
+}
+
+/// Step 4's PyTorch side: bench/torch_forward.py --serve, the model loaded once, asked frame by
+/// frame.
+class TorchForward {
+ public:
+  TorchForward(const fs::path& model_dir, int threads, const fs::path& log)
+      : log_(log),
+        child_({"/usr/bin/python3",
+                (fs::path(CRANEPICK_SOURCE_DIR) / "bench/torch_forward.py").string(), "--model",
+                model_dir.string(), "--serve", "--threads", std::to_string(threads)},
+               log) {}
+
+  /// The forward's time on frame `i` (the first `instances` grasps' masks), ms; NaN (and a line
+  /// on stderr) when it failed. Its stages are in stages() afterwards.
+  double MsOn(const BenchFrames& frames, std::size_t i, std::size_t instances) {
+    const auto answer = child_.Ask(frames.rgb(i).string() + " " + frames.depth(i).string() + " " +
+                                   std::to_string(instances));
+    std::smatch match;
+    if (!answer || !std::regex_search(*answer, match, std::regex(R"(forward_ms=([0-9.]+))"))) {
+      std::fprintf(stderr, "detect-bench: torch_forward.py failed on frame %zu: %s\n%s\n", i,
+                   answer ? answer->c_str() : "(ended)", ReadText(log_).c_str());
+      return kNan;
+    }
+    stages_ = std::regex_replace(*answer, std::regex(R"(^forward_ms=[0-9.]+ | instances=.*$)"), "");
+    return std::stod(match[1]);
+  }
+  const std::string& stages() const { return stages_; }
+
+ private:
+  fs::path log_;
+  LineChild child_;
+  std::string stages_;
+};
+
+/// Steps 3 and 4's figures, one entry a timed frame.
+struct Samples {
+  std::vector<double> e2e_ms;
+  std::vector<double> torch_ms;
+  std::vector<double> overhead_ms;
+  std::vector<double> instances;
+};
+
+void PrintFrame(std::size_t i, const messaging::DetectReply& reply, double ms, double torch_ms,
+                const std::string& torch_stages) {
+  const detection::Timing& p = reply.timing.pipeline;
+  std::printf(
+      "frame %zu: %s e2e_ms=%.1f torch_forward_ms=%.1f pipeline_ms=%.1f dds_overhead_ms=%.2f "
+      "(in graspd: queue_ms=%.2f frame_ms=%.2f encode_ms=%.2f service_ms=%.1f; pipeline: "
+      "preprocess_ms=%.1f "
+      "trunk_ms=%.1f proposals_ms=%.1f grasp_head_ms=%.1f instance_ms=%.1f checks_ms=%.1f; "
+      "torch: %s) instances=%zu\n",
+      i, messaging::ToString(reply.status), ms, torch_ms, p.total_ms, ms - p.total_ms,
+      reply.timing.queue_ms, reply.timing.frame_ms, reply.timing.encode_ms,
+      reply.timing.service_ms, p.preprocess_ms, p.trunk_ms, p.proposals_ms, p.grasp_head_ms,
+      p.instance_ms, p.checks_ms, torch_stages.c_str(), reply.candidates.size());
+  std::fflush(stdout);
+}
+
+/// Steps 3 and 4: end to end and the PyTorch forward, in turn on each frame: whatever else the
+/// machine does at the time slows both sides alike (one side after the other drifted by 30 %).
+Samples Measure(const BenchOptions& options, const BenchFrames& frames, TorchForward& torch) {
+  const dds::Participant participant(options.domain);
+  messaging::DetectClient client(participant);
+  const messaging::CameraPublisher camera(participant);
+  if (!client.WaitForService(60s) ||
+      (!options.inline_frames && !camera.WaitForSubscribers(1, 60s))) {
+    throw std::runtime_error("graspd did not match within 60 s");
+  }
+  // The reply and the client-side time, with the frame at graspd before the clock starts (dds
+  // source) or in the request (inline).
+  const auto detect = [&](detection::RgbdFrame frame,
+                          double stamp) -> std::optional<std::pair<messaging::DetectReply, double>> {
+    frame.stamp_s = stamp;
+    messaging::DetectRequest request;
+    for (int attempt = 0; attempt < 5; ++attempt) {
+      if (options.inline_frames) {
+        request.frame = frame;
+      } else {
+        camera.Publish(frame);
+        std::this_thread::sleep_for(150ms);  // the frame reaches graspd before the request
+      }
+      const auto t0 = Clock::now();
+      messaging::DetectReply reply = client.Detect(request, 120s);
+      const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+      if (reply.frame_stamp_s == stamp) return std::make_pair(std::move(reply), ms);
+    }
+    return std::nullopt;
+  };
+  for (int warm = 0; warm < 2; ++warm) {
+    if (const auto result = detect(frames.rgbd[0], -1.0 - warm)) {
+      torch.MsOn(frames, 0, result->first.candidates.size());
+    }
+  }
+  Samples samples;
+  for (std::size_t i = 0; i < frames.rgbd.size(); ++i) {
+    const auto result = detect(frames.rgbd[i], 1.0 + static_cast<double>(i));
+    if (!result) {
+      std::fprintf(stderr, "detect-bench: frame %zu: graspd never detected on it\n", i);
+      continue;
+    }
+    const auto& [reply, ms] = *result;
+    samples.e2e_ms.push_back(ms);
+    samples.overhead_ms.push_back(ms - reply.timing.pipeline.total_ms);
+    samples.instances.push_back(static_cast<double>(reply.candidates.size()));
+    samples.torch_ms.push_back(torch.MsOn(frames, i, reply.candidates.size()));
+    PrintFrame(i, reply, ms, samples.torch_ms.back(), torch.stages());
+  }
+  return samples;
+}
+
+int RunBench(const BenchOptions& options) {
+  const fs::path model_dir = fs::absolute(options.model);
+  const ScratchDir scratch;
+  const BenchFrames frames = RenderFrames(options, scratch.path());
+
+  Child graspd(GraspdCommand(options, model_dir), scratch.path() / "graspd.log");
+  std::printf("graspd %s\n", WaitForGraspdReady(graspd, scratch.path() / "graspd.log").c_str());
+  TorchForward torch(model_dir, options.threads, scratch.path() / "torch_forward.log");
+  const Samples samples = Measure(options, frames, torch);
+  graspd.Signal(SIGTERM);
+  graspd.Wait();
+  const double torch_p50 = Percentile(samples.torch_ms, 50);
+  std::printf("torch_forward: p50_ms=%s p95_ms=%s frames=%zu threads=%d\n",
+              Figure(torch_p50).c_str(), Figure(Percentile(samples.torch_ms, 95)).c_str(),
+              samples.torch_ms.size(), options.threads);
+
+  // 5. Cyclone's own round trip on loopback.
+  const double rtt_ms = DdsperfRttMs(options.domain + 1, scratch.path());
+
+  const double e2e_p50 = Percentile(samples.e2e_ms, 50);
+  std::printf(
+      "detect-bench: e2e_p50_ms=%s e2e_p95_ms=%s torch_forward_p50_ms=%s ratio=%s "
+      "dds_overhead_p50_ms=%s ddsperf_rtt_p50_ms=%s instances=%s\n",
+      Figure(e2e_p50).c_str(), Figure(Percentile(samples.e2e_ms, 95)).c_str(),
+      Figure(torch_p50).c_str(), Figure(e2e_p50 / torch_p50, 2).c_str(),
+      Figure(Percentile(samples.overhead_ms, 50), 2).c_str(), Figure(rtt_ms, 3).c_str(),
+      Figure(Percentile(samples.instances, 50), 0).c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"detect-bench: graspd over loopback DDS against the PyTorch forward"};
+  BenchOptions options;
+  app.add_option("--model", options.model, "model directory (manifest.json, three graphs, model.pt)")
       ->required();
-  app.add_option("--frames", frames, "frames to time")
+  app.add_option("--frames", options.frames, "frames to time")
       ->check(CLI::Range(1, 10000))
       ->capture_default_str();
-  app.add_option("--threads", threads, "threads of OpenCV in graspd and of torch")
+  app.add_option("--threads", options.threads, "threads of OpenCV in graspd and of torch")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
-  app.add_option("--convolution", convolution,
+  app.add_option("--convolution", options.convolution,
                  "graspd's convolution auto|opencv|fast (default: graspd.yaml's)")
       ->check(CLI::IsMember({"auto", "opencv", "fast"}));
-  app.add_flag("--inline", inline_frames, "send the frames in the requests (default: camera/rgbd)");
-  app.add_option("--domain", domain, "DDS domain (ddsperf uses the next one)")
+  app.add_flag("--inline", options.inline_frames,
+               "send the frames in the requests (default: camera/rgbd)");
+  app.add_option("--domain", options.domain, "DDS domain (ddsperf uses the next one)")
       ->check(CLI::Range(0, 231))
       ->capture_default_str();
-  app.add_option("--seed", seed, "crane-sim seed of the scenes")->capture_default_str();
+  app.add_option("--seed", options.seed, "crane-sim seed of the scenes")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   if (std::getenv("CYCLONEDDS_URI") == nullptr) {
@@ -208,184 +447,10 @@ int main(int argc, char** argv) {
                  CRANEPICK_SOURCE_DIR);
     return 2;
   }
-  const fs::path model_dir = fs::absolute(model);
-  const fs::path bin = CRANEPICK_BIN_DIR;
-  const fs::path source = CRANEPICK_SOURCE_DIR;
-  std::string pattern = (fs::temp_directory_path() / "detect-bench-XXXXXX").string();
-  if (mkdtemp(pattern.data()) == nullptr) {
-    std::perror("detect-bench: mkdtemp");
+  try {
+    return RunBench(options);
+  } catch (const std::exception& error) {
+    std::fprintf(stderr, "detect-bench: %s\n", error.what());
     return 1;
   }
-  const fs::path scratch = pattern;
-  struct Cleanup {
-    fs::path dir;
-    ~Cleanup() {
-      std::error_code ignored;
-      fs::remove_all(dir, ignored);
-    }
-  } cleanup{scratch};
-
-  // 1. Frames.
-  const fs::path dataset = scratch / "frames";
-  const auto [render_code, render_output] =
-      Run({(bin / "crane-sim").string(), "dataset", "--out", dataset.string(), "--scenes",
-           std::to_string(frames), "--seed", std::to_string(seed), "--min-logs", "5", "--max-logs",
-           "10", "--camera", (source / "deploy/config/camera.yaml").string(), "--sequencer",
-           (source / "deploy/config/sequencer.yaml").string(), "--threads", "1"},
-          scratch / "crane-sim.log");
-  if (render_code != 0) {
-    std::fprintf(stderr, "detect-bench: crane-sim dataset failed:\n%s\n", render_output.c_str());
-    return 1;
-  }
-  std::vector<fs::path> names;
-  for (const fs::directory_entry& e : fs::directory_iterator(dataset / "rgb")) {
-    names.push_back(e.path().filename());
-  }
-  std::sort(names.begin(), names.end());
-  std::vector<detection::RgbdFrame> rgbd;
-  for (const fs::path& name : names) {
-    fs::path scene = dataset / "scenes" / name;
-    scene.replace_extension(".json");
-    rgbd.push_back(service::ReadFramePair(dataset / "rgb" / name, dataset / "depth" / name, scene,
-                                          dataset / "camera.yaml"));
-  }
-
-  // 2. graspd.
-  std::vector<std::string> graspd_command = {(bin / "graspd").string(),
-                                             "--config",
-                                             (source / "deploy/config/graspd.yaml").string(),
-                                             "--domain",
-                                             std::to_string(domain),
-                                             "--model",
-                                             model_dir.string(),
-                                             "--source",
-                                             inline_frames ? "inline" : "dds",
-                                             "--threads",
-                                             std::to_string(threads)};
-  if (!convolution.empty()) {
-    graspd_command.insert(graspd_command.end(), {"--convolution", convolution});
-  }
-  Child graspd(graspd_command, scratch / "graspd.log");
-  const auto start = Clock::now();
-  while (ReadText(scratch / "graspd.log").find("ready:") == std::string::npos) {
-    if (!graspd.Running() || Clock::now() - start > 120s) {
-      std::fprintf(stderr, "detect-bench: graspd did not start:\n%s\n",
-                   ReadText(scratch / "graspd.log").c_str());
-      return 1;
-    }
-    std::this_thread::sleep_for(20ms);
-  }
-  {
-    const std::string log = ReadText(scratch / "graspd.log");
-    const std::size_t at = log.find("ready:");
-    std::printf("graspd %s\n", log.substr(at, log.find('\n', at) - at).c_str());
-  }
-
-  // The PyTorch side: bench/torch_forward.py --serve, loaded once, asked frame by frame.
-  LineChild torch_forward(
-      {"/usr/bin/python3", (source / "bench/torch_forward.py").string(), "--model",
-       model_dir.string(), "--serve", "--threads", std::to_string(threads)},
-      scratch / "torch_forward.log");
-  // Returns the forward's time on one frame (the first `instances` grasps' masks), ms; its
-  // stages in `stages`.
-  std::string stages;
-  const auto torch_ms_on = [&](std::size_t i, std::size_t instances) -> double {
-    const auto answer = torch_forward.Ask((dataset / "rgb" / names[i]).string() + " " +
-                                          (dataset / "depth" / names[i]).string() + " " +
-                                          std::to_string(instances));
-    std::smatch match;
-    if (!answer || !std::regex_search(*answer, match, std::regex(R"(forward_ms=([0-9.]+))"))) {
-      std::fprintf(stderr, "detect-bench: torch_forward.py failed on frame %zu: %s\n%s\n", i,
-                   answer ? answer->c_str() : "(ended)",
-                   ReadText(scratch / "torch_forward.log").c_str());
-      return kNan;
-    }
-    stages = std::regex_replace(*answer, std::regex(R"(^forward_ms=[0-9.]+ | instances=.*$)"), "");
-    return std::stod(match[1]);
-  };
-
-  // 3.-4. End to end and the PyTorch forward, in turn on each frame: whatever else the machine
-  // does at the time slows both sides alike (one side after the other drifted by 30 %).
-  std::vector<double> e2e_ms;
-  std::vector<double> torch_ms;
-  std::vector<double> overhead_ms;
-  std::vector<double> instances;
-  {
-    const dds::Participant participant(domain);
-    messaging::DetectClient client(participant);
-    const messaging::CameraPublisher camera(participant);
-    if (!client.WaitForService(60s) || (!inline_frames && !camera.WaitForSubscribers(1, 60s))) {
-      std::fprintf(stderr, "detect-bench: graspd did not match within 60 s\n");
-      return 1;
-    }
-    // Returns the reply and the client-side time, with the frame at graspd before the clock
-    // starts (dds source) or in the request (inline).
-    const auto detect =
-        [&](detection::RgbdFrame frame,
-            double stamp) -> std::optional<std::pair<messaging::DetectReply, double>> {
-      frame.stamp_s = stamp;
-      messaging::DetectRequest request;
-      for (int attempt = 0; attempt < 5; ++attempt) {
-        if (inline_frames) {
-          request.frame = frame;
-        } else {
-          camera.Publish(frame);
-          std::this_thread::sleep_for(150ms);  // the frame reaches graspd before the request
-        }
-        const auto t0 = Clock::now();
-        messaging::DetectReply reply = client.Detect(request, 120s);
-        const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-        if (reply.frame_stamp_s == stamp) return std::make_pair(std::move(reply), ms);
-      }
-      return std::nullopt;
-    };
-    for (int warm = 0; warm < 2; ++warm) {
-      if (const auto result = detect(rgbd[0], -1.0 - warm)) {
-        torch_ms_on(0, result->first.candidates.size());
-      }
-    }
-    for (std::size_t i = 0; i < rgbd.size(); ++i) {
-      const auto result = detect(rgbd[i], 1.0 + static_cast<double>(i));
-      if (!result) {
-        std::fprintf(stderr, "detect-bench: frame %zu: graspd never detected on it\n", i);
-        continue;
-      }
-      const auto& [reply, ms] = *result;
-      const double overhead = ms - reply.timing.pipeline.total_ms;
-      const detection::Timing& p = reply.timing.pipeline;
-      e2e_ms.push_back(ms);
-      overhead_ms.push_back(overhead);
-      instances.push_back(static_cast<double>(reply.candidates.size()));
-      torch_ms.push_back(torch_ms_on(i, reply.candidates.size()));
-      std::printf(
-          "frame %zu: %s e2e_ms=%.1f torch_forward_ms=%.1f pipeline_ms=%.1f dds_overhead_ms=%.2f "
-          "(in graspd: queue_ms=%.2f frame_ms=%.2f encode_ms=%.2f service_ms=%.1f; pipeline: "
-          "preprocess_ms=%.1f "
-          "trunk_ms=%.1f proposals_ms=%.1f grasp_head_ms=%.1f instance_ms=%.1f checks_ms=%.1f; "
-          "torch: %s) instances=%zu\n",
-          i, messaging::ToString(reply.status), ms, torch_ms.back(), reply.timing.pipeline.total_ms,
-          overhead, reply.timing.queue_ms, reply.timing.frame_ms, reply.timing.encode_ms,
-          reply.timing.service_ms, p.preprocess_ms, p.trunk_ms, p.proposals_ms, p.grasp_head_ms,
-          p.instance_ms, p.checks_ms, stages.c_str(), reply.candidates.size());
-      std::fflush(stdout);
-    }
-  }
-  graspd.Signal(SIGTERM);
-  graspd.Wait();
-  const double torch_p50 = Percentile(torch_ms, 50);
-  std::printf("torch_forward: p50_ms=%s p95_ms=%s frames=%zu threads=%d\n",
-              Figure(torch_p50).c_str(), Figure(Percentile(torch_ms, 95)).c_str(), torch_ms.size(),
-              threads);
-
-  // 5. Cyclone's own round trip on loopback.
-  const double rtt_ms = DdsperfRttMs(domain + 1, scratch);
-
-  const double e2e_p50 = Percentile(e2e_ms, 50);
-  std::printf(
-      "detect-bench: e2e_p50_ms=%s e2e_p95_ms=%s torch_forward_p50_ms=%s ratio=%s "
-      "dds_overhead_p50_ms=%s ddsperf_rtt_p50_ms=%s instances=%s\n",
-      Figure(e2e_p50).c_str(), Figure(Percentile(e2e_ms, 95)).c_str(), Figure(torch_p50).c_str(),
-      Figure(e2e_p50 / torch_p50, 2).c_str(), Figure(Percentile(overhead_ms, 50), 2).c_str(),
-      Figure(rtt_ms, 3).c_str(), Figure(Percentile(instances, 50), 0).c_str());
-  return 0;
 }
