@@ -245,31 +245,183 @@ double JawTipHeight(const kinematics::GrappleGeometry& shape, double opening) {
          std::sqrt(shape.jaw_length * shape.jaw_length - half_offset * half_offset);
 }
 
-GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& grapple,
-                           const kinematics::GrappleGeometry& shape, const GraspRules& rules) {
-  rules.Validate();
+namespace {
+
+void CheckGrapple(const GrappleState& grapple, const kinematics::GrappleGeometry& shape) {
   for (int i = 0; i < 3; ++i) CheckFinite(grapple.p_WG[i], "grapple position");
   CheckFinite(grapple.yaw, "grapple yaw");
   CheckFinite(grapple.opening, "opening");
   CheckFinite(grapple.closed_opening, "closed opening");
-  const double o = grapple.opening;
-  const double tip_open = JawTipHeight(shape, o);
-  JawTipHeight(shape, grapple.closed_opening);  // throws when out of reach
+  JawTipHeight(shape, grapple.opening);         // throws when out of reach
+  JawTipHeight(shape, grapple.closed_opening);  // likewise
+}
 
-  const Eigen::Isometry3d X_WG = grapple.X_WG();
-  const Eigen::Isometry3d X_GW = X_WG.inverse();
-  GraspOutcome out;
-
-  // The log the grapple came down on: of the logs whose axis passes within reach of the jaws
-  // in plan view, the one nearest G.
+/// The log the grapple came down on: of the logs whose axis passes within reach of the jaws
+/// (open by `opening`) in plan view, the one nearest G; -1 when there is none.
+int LogUnderTheJaws(const std::vector<Log>& pile, const Eigen::Isometry3d& X_GW, double opening) {
   double nearest = std::numeric_limits<double>::infinity();
+  int index = -1;
   for (int i = 0; i < static_cast<int>(pile.size()); ++i) {
     const PlanDistance d = DistanceFromHangingLine(pile[i], X_GW);
-    if (d.horizontal <= 0.5 * o + pile[i].radius && d.to_g < nearest) {
+    if (d.horizontal <= 0.5 * opening + pile[i].radius && d.to_g < nearest) {
       nearest = d.to_g;
-      out.log_index = i;
+      index = i;
     }
   }
+  return index;
+}
+
+/// The region the jaws sweep from open to the log, in G's x–z plane (y within the plates), and
+/// whether it meets another log with G raised by some lift.
+class JawSweep {
+ public:
+  JawSweep(const kinematics::GrappleGeometry& shape, double contact, double open)
+      : shape_(shape), reach_(0.5 * shape.jaw_thickness) {
+    std::vector<Eigen::Vector2d> outline = {{-0.5 * shape.pivot_spacing, shape.pivot_height},
+                                            {0.5 * shape.pivot_spacing, shape.pivot_height}};
+    for (int k = 0; k <= kSweepSteps; ++k) {
+      const double opening = contact + (open - contact) * k / kSweepSteps;
+      const double z = JawTipHeight(shape, opening);
+      outline.emplace_back(0.5 * opening, z);
+      outline.emplace_back(-0.5 * opening, z);
+    }
+    sweep_ = ConvexHull(outline);
+  }
+
+  /// Does the sweep, with G `lift` higher, run into `other` (given in the world, X_GW to G)?
+  bool Meets(const Log& other, const Eigen::Isometry3d& X_GW, double lift) const {
+    const Eigen::Vector3d a = X_GW * other.End(-1.0);
+    const Eigen::Vector3d b = X_GW * other.End(1.0);
+    const int samples = 1 + static_cast<int>(std::ceil(other.length / kSampleStep));
+    for (int k = 0; k <= samples; ++k) {
+      const Eigen::Vector3d p = a + (b - a) * (static_cast<double>(k) / samples);
+      const double dy = std::max(0.0, std::abs(p.y()) - 0.5 * shape_.plate_width);
+      if (dy >= other.radius + reach_) continue;
+      const double dxz = DistanceToPolygon(sweep_, {p.x(), p.z() - lift});
+      if (std::hypot(dxz, dy) < other.radius + reach_) return true;
+    }
+    return false;
+  }
+
+ private:
+  const kinematics::GrappleGeometry& shape_;
+  double reach_;
+  Polygon sweep_;
+};
+
+/// The logs other than `skip` that come within kJawReach of G.
+std::vector<int> LogsNearG(const std::vector<Log>& pile, const Eigen::Isometry3d& X_GW, int skip) {
+  std::vector<int> near;
+  for (int j = 0; j < static_cast<int>(pile.size()); ++j) {
+    if (j == skip) continue;
+    const Eigen::Vector3d a = X_GW * pile[j].End(-1.0);
+    const Eigen::Vector3d b = X_GW * pile[j].End(1.0);
+    const Eigen::Vector3d ab = b - a;
+    const double t = std::clamp(-a.dot(ab) / std::max(ab.squaredNorm(), 1e-18), 0.0, 1.0);
+    if ((a + t * ab).norm() < kJawReach + pile[j].radius) near.push_back(j);
+  }
+  return near;
+}
+
+/// Where the grapple comes to rest on its way down onto the other logs.
+struct Landing {
+  double rest_lift = 0.0;  ///< G's rise above where it was sent, m
+  int resting_on = -1;     ///< the pile index of the log that holds it up; -1: none
+  int too_high_on = -1;    ///< a log it lands on more than kMaxRest above; -1: none
+};
+
+/// The grapple comes down from above: on each log in its way it lands at the highest lift at
+/// which the sweep meets it (scanned from kMaxRest down, then bisected).
+Landing LandOnTheOthers(const std::vector<Log>& pile, const std::vector<int>& near,
+                        const JawSweep& sweep, const Eigen::Isometry3d& X_GW, double base_lift) {
+  constexpr double kScanStep = 0.005;
+  constexpr int kScanSteps = 80;  // kMaxRest / kScanStep
+  Landing landing;
+  landing.rest_lift = base_lift;
+  for (const int j : near) {
+    const auto meets = [&](double lift) { return sweep.Meets(pile[j], X_GW, lift); };
+    if (meets(base_lift + kMaxRest)) {
+      landing.too_high_on = j;
+      return landing;
+    }
+    double clear = base_lift + kMaxRest;
+    double hit = -1.0;
+    for (int step = kScanSteps - 1; step >= 0; --step) {
+      const double lift = base_lift + step * kScanStep;
+      if (meets(lift)) {
+        hit = lift;
+        break;
+      }
+      clear = lift;
+    }
+    if (hit < 0.0) continue;
+    while (clear - hit > 1e-4) {
+      const double mid = 0.5 * (hit + clear);
+      (meets(mid) ? hit : clear) = mid;
+    }
+    if (clear > landing.rest_lift) {
+      landing.rest_lift = clear;
+      landing.resting_on = j;
+    }
+  }
+  return landing;
+}
+
+/// The rise of G that the floor (under the jaw tips) and the log itself (under the body) force
+/// before any other log is met.
+double BaseLift(const GrappleState& grapple, const kinematics::GrappleGeometry& shape,
+                const Crossing& c, double radius, double contact) {
+  const double o = grapple.opening;
+  double tip_lowest = std::min(JawTipHeight(shape, o), JawTipHeight(shape, contact));
+  if (contact < shape.pivot_spacing && o > shape.pivot_spacing) {
+    tip_lowest = std::min(tip_lowest, JawTipHeight(shape, shape.pivot_spacing));
+  }
+  const double floor_lift = std::max(0.0, -(grapple.p_WG.z() + tip_lowest));
+  const double body_lift = std::max(0.0, c.point_G.z() + radius - shape.pivot_height);
+  return std::max(floor_lift, body_lift);
+}
+
+/// The load's moment about the jaws on lifting: the log's weight at its centre, and a share of
+/// the weight of every log lying on it at its contact.
+struct LoadMoment {
+  double own = 0.0;    ///< the log's own, N·m (signed)
+  double total = 0.0;  ///< with the logs on it, N·m (signed)
+  int heaviest = -1;   ///< the pile index of the log on it with the largest moment; -1: none
+};
+
+LoadMoment MomentAboutTheJaws(const std::vector<Log>& pile, int index, double t,
+                              const GraspRules& rules) {
+  const Log& log = pile[index];
+  LoadMoment m;
+  m.own = LogMass(log, rules.wood_density) * kGravity * (0.0 - t);
+  m.total = m.own;
+  double heaviest_moment = 0.0;
+  for (int j = 0; j < static_cast<int>(pile.size()); ++j) {
+    if (j == index) continue;
+    const std::optional<double> s_contact = LiesOn(pile[j], log, rules);
+    if (!s_contact) continue;
+    const double load =
+        rules.resting_share * LogMass(pile[j], rules.wood_density) * kGravity * (*s_contact - t);
+    m.total += load;
+    if (std::abs(load) > std::abs(heaviest_moment)) {
+      heaviest_moment = load;
+      m.heaviest = j;
+    }
+  }
+  return m;
+}
+
+}  // namespace
+
+GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& grapple,
+                           const kinematics::GrappleGeometry& shape, const GraspRules& rules) {
+  rules.Validate();
+  CheckGrapple(grapple, shape);
+  const double o = grapple.opening;
+  const Eigen::Isometry3d X_GW = grapple.X_WG().inverse();
+  GraspOutcome out;
+
+  out.log_index = LogUnderTheJaws(pile, X_GW, o);
   if (out.log_index < 0) {
     out.detail = "no log's axis passes within the open jaws' reach";
     return out;
@@ -311,89 +463,24 @@ GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& gra
                 Format("the log's axis is %.0f mm across from G; a jaw %.0f mm out lands on it",
                        Mm(std::abs(out.lateral_offset)), Mm(0.5 * o)));
   }
+
   // Where the grapple really stops: the jaws stand on the floor, the body on the log, the jaws on
   // logs beneath them (they then close along those logs' tops).
   const double contact = std::max(w, shape.min_opening);
-  double tip_lowest = std::min(tip_open, JawTipHeight(shape, contact));
-  if (contact < shape.pivot_spacing && o > shape.pivot_spacing) {
-    tip_lowest = std::min(tip_lowest, JawTipHeight(shape, shape.pivot_spacing));
-  }
-  const double floor_lift = std::max(0.0, -(grapple.p_WG.z() + tip_lowest));
-  const double body_lift = std::max(0.0, c.point_G.z() + r - shape.pivot_height);
-  const double base_lift = std::max(floor_lift, body_lift);
-
-  // The region the jaws sweep from open to the log, in G's x–z plane (y within the plates).
-  std::vector<Eigen::Vector2d> outline = {{-0.5 * shape.pivot_spacing, shape.pivot_height},
-                                          {0.5 * shape.pivot_spacing, shape.pivot_height}};
-  for (int k = 0; k <= kSweepSteps; ++k) {
-    const double opening = contact + (o - contact) * k / kSweepSteps;
-    const double z = JawTipHeight(shape, opening);
-    outline.emplace_back(0.5 * opening, z);
-    outline.emplace_back(-0.5 * opening, z);
-  }
-  const Polygon sweep = ConvexHull(outline);
-  const double reach = 0.5 * shape.jaw_thickness;
-  // Does the sweep, with G `lift` higher, run into log j?
-  const auto meets = [&](int j, double lift) {
-    const Log& other = pile[j];
-    const Eigen::Vector3d a = X_GW * other.End(-1.0);
-    const Eigen::Vector3d b = X_GW * other.End(1.0);
-    const int samples = 1 + static_cast<int>(std::ceil(other.length / kSampleStep));
-    for (int k = 0; k <= samples; ++k) {
-      const Eigen::Vector3d p = a + (b - a) * (static_cast<double>(k) / samples);
-      const double dy = std::max(0.0, std::abs(p.y()) - 0.5 * shape.plate_width);
-      if (dy >= other.radius + reach) continue;
-      const double dxz = DistanceToPolygon(sweep, {p.x(), p.z() - lift});
-      if (std::hypot(dxz, dy) < other.radius + reach) return true;
-    }
-    return false;
-  };
-  std::vector<int> near;
-  for (int j = 0; j < static_cast<int>(pile.size()); ++j) {
-    if (j == out.log_index) continue;
-    const Eigen::Vector3d a = X_GW * pile[j].End(-1.0);
-    const Eigen::Vector3d b = X_GW * pile[j].End(1.0);
-    const Eigen::Vector3d ab = b - a;
-    const double t = std::clamp(-a.dot(ab) / std::max(ab.squaredNorm(), 1e-18), 0.0, 1.0);
-    if ((a + t * ab).norm() < kJawReach + pile[j].radius) near.push_back(j);
-  }
-  // The grapple comes down from above: on each log in its way it lands at the highest lift at
-  // which the sweep meets it (scanned from kMaxRest down, then bisected).
-  out.rest_lift = base_lift;
-  int resting_on = -1;
-  constexpr double kScanStep = 0.005;
-  constexpr int kScanSteps = 80;  // kMaxRest / kScanStep
-  for (const int j : near) {
-    if (meets(j, base_lift + kMaxRest)) {
-      return fail(GraspReason::kJawsOnOtherLog,
-                  "the grapple lands on log " + std::to_string(pile[j].id) +
-                      Format(" more than %.0f mm above where it was sent", Mm(kMaxRest)));
-    }
-    double clear = base_lift + kMaxRest;
-    double hit = -1.0;
-    for (int step = kScanSteps - 1; step >= 0; --step) {
-      const double lift = base_lift + step * kScanStep;
-      if (meets(j, lift)) {
-        hit = lift;
-        break;
-      }
-      clear = lift;
-    }
-    if (hit < 0.0) continue;
-    while (clear - hit > 1e-4) {
-      const double mid = 0.5 * (hit + clear);
-      (meets(j, mid) ? hit : clear) = mid;
-    }
-    if (clear > out.rest_lift) {
-      out.rest_lift = clear;
-      resting_on = j;
-    }
+  const double base_lift = BaseLift(grapple, shape, c, r, contact);
+  const JawSweep sweep(shape, contact, o);
+  const Landing landing =
+      LandOnTheOthers(pile, LogsNearG(pile, X_GW, out.log_index), sweep, X_GW, base_lift);
+  out.rest_lift = landing.rest_lift;
+  if (landing.too_high_on >= 0) {
+    return fail(GraspReason::kJawsOnOtherLog,
+                "the grapple lands on log " + std::to_string(pile[landing.too_high_on].id) +
+                    Format(" more than %.0f mm above where it was sent", Mm(kMaxRest)));
   }
   const double h = c.point_G.z() - out.rest_lift;  // the log's axis above the resting G
 
   // Closing.
-  const double tip_contact = JawTipHeight(shape, contact);
-  out.tip_depth = h - tip_contact;
+  out.tip_depth = h - JawTipHeight(shape, contact);
   if (out.tip_depth < rules.grip_depth * r) {
     const std::string depth =
         out.tip_depth >= 0.0
@@ -401,9 +488,10 @@ GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& gra
                      Mm(out.tip_depth), Mm(rules.grip_depth * r))
             : Format("the tips close %.0f mm above the log's axis, %.0f mm below needed",
                      Mm(-out.tip_depth), Mm(rules.grip_depth * r));
-    if (resting_on >= 0 && out.rest_lift > base_lift) {
-      return fail(GraspReason::kJawsOnOtherLog,
-                  "the jaws land on log " + std::to_string(pile[resting_on].id) + ": " + depth);
+    if (landing.resting_on >= 0 && out.rest_lift > base_lift) {
+      return fail(GraspReason::kJawsOnOtherLog, "the jaws land on log " +
+                                                    std::to_string(pile[landing.resting_on].id) +
+                                                    ": " + depth);
     }
     return fail(GraspReason::kTooHigh, depth);
   }
@@ -413,29 +501,13 @@ GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& gra
                        Mm(grapple.closed_opening), Mm(w)));
   }
 
-  // Lifting: the load's moment about the jaws (the log's weight at its centre, and a share of the
-  // weight of every log lying on it at its contact) against what the clamp holds.
-  const double own = LogMass(log, rules.wood_density) * kGravity * (0.0 - c.t);
-  double moment = own;
-  int heaviest = -1;
-  double heaviest_moment = 0.0;
-  for (int j = 0; j < static_cast<int>(pile.size()); ++j) {
-    if (j == out.log_index) continue;
-    const std::optional<double> s_contact = LiesOn(pile[j], log, rules);
-    if (!s_contact) continue;
-    const double load =
-        rules.resting_share * LogMass(pile[j], rules.wood_density) * kGravity * (*s_contact - c.t);
-    moment += load;
-    if (std::abs(load) > std::abs(heaviest_moment)) {
-      heaviest_moment = load;
-      heaviest = j;
-    }
-  }
-  out.load_moment = std::abs(moment);
+  // Lifting.
+  const LoadMoment moment = MomentAboutTheJaws(pile, out.log_index, c.t, rules);
+  out.load_moment = std::abs(moment.total);
   if (out.load_moment > rules.hold_moment) {
-    if (std::abs(own) <= rules.hold_moment && heaviest >= 0) {
+    if (std::abs(moment.own) <= rules.hold_moment && moment.heaviest >= 0) {
       return fail(GraspReason::kPinned,
-                  "log " + std::to_string(pile[heaviest].id) +
+                  "log " + std::to_string(pile[moment.heaviest].id) +
                       Format(" lies on it: %.1f N·m about the jaws, %.1f N·m hold", out.load_moment,
                              rules.hold_moment));
     }
