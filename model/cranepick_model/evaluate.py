@@ -1,11 +1,13 @@
 """Evaluation of a model on a dataset with the metrics of :mod:`metrics`.
 
     cd model && /usr/bin/python3 -m cranepick_model.evaluate --weights weights/default --data DIR \
-        [--split validation_0] [--engine opencv|torch] [--limit N] [--json OUT]
+        [--split validation_0] [--engine opencv|torch] [--limit N] [--json OUT] [--breakdown]
 
 ``--weights`` is an exported weights folder (manifest.json + graphs, run through OpenCV DNN, the
 runtime's own path) or, with ``--engine torch``, a folder or file holding model.pt / checkpoint.pt.
-The last line printed is ``eval: images=N grasp_acc=A inst_iou=I fgbg_iou=F``.
+The last line printed is ``eval: images=N grasp_acc=A inst_iou=I fgbg_iou=F``. ``--breakdown``
+prints before it where the instance IoU goes (:mod:`mask_errors`: boundary band, another log,
+background, missing interior; by touching or not and by width; the cap of the mask grid).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import time
 import numpy as np
 import torch
 
-from . import metrics, runtime
+from . import mask_errors, metrics, runtime
 from .checkpoint import load_network
 from .datasets import DatasetFormatError
 from .manifest import build_manifest
@@ -42,9 +44,16 @@ def pipeline_for(weights: str, engine: str):
     return runtime.Pipeline(build_manifest(net.cfg), runtime.TorchEngine(net))
 
 
-def evaluate_items(pipeline, items, progress: bool = False) -> dict:
-    """Runs the pipeline on dataset items (dicts, see data.py) and returns the metrics summary."""
-    ev = metrics.Evaluation()
+def mask_grid(manifest: dict) -> tuple[int, int]:
+    """The instance head's logit grid (width, height): the network input over the segmentation stride."""
+    stride = manifest["segmentation"]["stride"]
+    return manifest["input"]["width"] // stride, manifest["input"]["height"] // stride
+
+
+def evaluate_items(pipeline, items, progress: bool = False, breakdown: bool = False) -> dict:
+    """Runs the pipeline on dataset items (dicts, see data.py) and returns the metrics summary; with
+    breakdown, its "mask_errors" too (mask_errors.MaskErrorBreakdown.summary)."""
+    ev = metrics.Evaluation(mask_errors.MaskErrorBreakdown(mask_grid(pipeline.m)) if breakdown else None)
     iterator = items
     if progress:
         from tqdm import tqdm
@@ -78,9 +87,9 @@ class _Limited:
 
 
 def evaluate_weights(weights: str, data_root: str, split: str = "validation_0", engine: str = "opencv",
-                     limit: int | None = None, progress: bool = False) -> dict:
+                     limit: int | None = None, progress: bool = False, breakdown: bool = False) -> dict:
     dataset = open_dataset(data_root, split)
-    return evaluate_items(pipeline_for(weights, engine), _Limited(dataset, limit), progress)
+    return evaluate_items(pipeline_for(weights, engine), _Limited(dataset, limit), progress, breakdown)
 
 
 def main(argv=None) -> int:
@@ -92,6 +101,7 @@ def main(argv=None) -> int:
     parser.add_argument("--limit", type=int, help="evaluate only the first N images")
     parser.add_argument("--json", help="also write the summary as JSON to this file")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--breakdown", action="store_true", help="where the instance IoU goes (mask_errors)")
     args = parser.parse_args(argv)
     torch.set_num_threads(2)
     import cv2
@@ -107,14 +117,18 @@ def main(argv=None) -> int:
         print(f"evaluate: --data {args.data}: no such folder", file=sys.stderr)
         return 2
     try:
-        summary = evaluate_weights(args.weights, args.data, args.split, args.engine, args.limit, not args.no_progress)
+        summary = evaluate_weights(args.weights, args.data, args.split, args.engine, args.limit,
+                                   not args.no_progress, args.breakdown)
     except (FileNotFoundError, ValueError, DatasetFormatError) as e:
         print(f"evaluate: {e}", file=sys.stderr)
         return 2
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump(summary, f, indent=1)
-    print("evaluate: " + " ".join(f"{k}={v:.4f}" if isinstance(v, float) else f"{k}={v}" for k, v in summary.items()))
+    if "mask_errors" in summary:
+        print(mask_errors.format_table(summary["mask_errors"]))
+    print("evaluate: " + " ".join(f"{k}={v:.4f}" if isinstance(v, float) else f"{k}={v}"
+                                  for k, v in summary.items() if not isinstance(v, dict)))
     print(metrics.format_line(summary))
     return 0
 

@@ -53,7 +53,9 @@ def _ids_under(grasps: np.ndarray, instances: np.ndarray) -> np.ndarray:
 class Evaluation:
     """Accumulates the metrics over images; :meth:`add` takes one image's predictions and ground truth."""
 
-    def __init__(self):
+    def __init__(self, breakdown=None):
+        """breakdown: a mask_errors.MaskErrorBreakdown that also gets every scored mask, or None."""
+        self.breakdown = breakdown
         self.images = 0
         self.graspable = 0
         self.detected = 0
@@ -83,6 +85,8 @@ class Evaluation:
             self.correct += grasp_is_correct(pred_grasps[best], gt_grasps[gt_ids == obj])
             if pred_masks is not None:
                 self.inst_ious.append(mask_iou(pred_masks[best], gt_instances == obj))
+                if self.breakdown is not None:
+                    self.breakdown.add(pred_masks[best], gt_instances, int(obj))
         if len(order) and pred_ids[order[0]] > 0:
             self.top1_correct += grasp_is_correct(pred_grasps[order[0]], gt_grasps[gt_ids == pred_ids[order[0]]])
         gt_fg = gt_instances > 0
@@ -102,7 +106,7 @@ class Evaluation:
             "top1_acc": self.top1_correct / self.images if self.images else 0.0,
             "graspable_objects": self.graspable,
             "detected_objects": self.detected,
-        }
+        } | ({"mask_errors": self.breakdown.summary()} if self.breakdown is not None else {})
 
 
 def format_line(summary: dict) -> str:
