@@ -25,6 +25,7 @@ from . import mask_errors, metrics, runtime
 from .checkpoint import load_network
 from .datasets import DatasetFormatError
 from .manifest import build_manifest
+from .progress import Progress
 from .train import open_dataset
 
 
@@ -54,13 +55,9 @@ def evaluate_items(pipeline, items, progress: bool = False, breakdown: bool = Fa
     """Runs the pipeline on dataset items (dicts, see data.py) and returns the metrics summary; with
     breakdown, its "mask_errors" too (mask_errors.MaskErrorBreakdown.summary)."""
     ev = metrics.Evaluation(mask_errors.MaskErrorBreakdown(mask_grid(pipeline.m)) if breakdown else None)
-    iterator = items
-    if progress:
-        from tqdm import tqdm
-
-        iterator = tqdm(items, unit="img", file=sys.stderr, dynamic_ncols=True)
+    bar = Progress(len(items), label="evaluate", unit="img") if progress else None
     t0 = time.time()
-    for item in iterator:
+    for item in items:
         out = pipeline(item["rgb"], item["depth"])
         masks = out["masks"]
         if len(masks) < len(out["grasps"]):
@@ -68,6 +65,10 @@ def evaluate_items(pipeline, items, progress: bool = False, breakdown: bool = Fa
             masks = np.concatenate([masks, pad])
         ev.add(pred_grasps=out["grasps"], pred_scores=out["scores"], pred_masks=masks,
                pred_foreground=out["foreground"], gt_grasps=item["grasps"], gt_instances=item["instances"])
+        if bar:
+            bar.update()
+    if bar:
+        bar.close()
     summary = ev.summary()
     summary["seconds_per_image"] = (time.time() - t0) / max(len(items) if hasattr(items, "__len__") else 1, 1)
     return summary

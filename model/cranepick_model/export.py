@@ -28,7 +28,7 @@ from onnx import numpy_helper
 import torch
 from torch import nn
 
-from . import coordconv, manifest as manifest_mod
+from . import coordconv, manifest as manifest_mod, paths
 from .checkpoint import load_network
 from .evaluate import evaluate_weights
 from .graphs import GraspHeadGraph, InstanceHeadGraph, InstanceSharedGraph, InstanceTailGraph, TrunkGraph
@@ -233,10 +233,11 @@ def export_model(net, out_dir: str, *, training: dict | None = None, metrics: di
     for name, blob in graphs.items():
         with open(os.path.join(out_dir, name), "wb") as f:
             f.write(blob)
-    manifest = manifest_mod.build_manifest(net.cfg, training=training, metrics=metrics, parity=parity)
+    manifest = paths.portable_tree(
+        manifest_mod.build_manifest(net.cfg, training=training, metrics=metrics, parity=parity))
     with open(os.path.join(out_dir, "manifest.json"), "w", encoding="utf-8") as f:
         json.dump(manifest, f, indent=1)
-    state = {"config": net.cfg, "model": net.state_dict()}
+    state = {"config": paths.portable_tree(net.cfg), "model": net.state_dict()}
     if extra_state:
         state.update(extra_state)
     torch.save(state, os.path.join(out_dir, "model.pt"))
@@ -286,7 +287,8 @@ def main(argv=None) -> int:
     print(f"export: wrote {out_dir} in {time.time() - t0:.1f} s; parity max diff {max(manifest['parity'].values()):.2e}")
     if args.eval_data:
         summary = evaluate_weights(out_dir, args.eval_data, args.eval_split, limit=args.eval_limit)
-        manifest["metrics"] = dict(summary, data=os.path.abspath(args.eval_data), split=args.eval_split)
+        manifest["metrics"] = dict(summary, data=paths.portable(os.path.abspath(args.eval_data)),
+                                   split=args.eval_split)
         with open(os.path.join(out_dir, "manifest.json"), "w", encoding="utf-8") as f:
             json.dump(manifest, f, indent=1)
         write_model_card(os.path.join(out_dir, "MODEL_CARD.md"), manifest, notes)

@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 from . import config as config_mod, data
+from .progress import Progress
 from .datasets import OcidGraspDataset
 from .network import build_network
 
@@ -202,11 +203,7 @@ class Trainer:
     def run(self, iterations: int | None = None) -> list[dict]:
         tr = self.cfg["train"]
         end = iterations if iterations is not None else tr["iterations"]
-        bar = None
-        if self.progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=end, initial=self.iteration, unit="it", dynamic_ncols=True, file=sys.stderr)
+        bar = Progress(end, label="train", unit="it", initial=self.iteration) if self.progress else None
         window: list[dict] = []
         window_start = time.time()
         while self.iteration < end:
@@ -226,11 +223,12 @@ class Trainer:
                     with open(os.path.join(self.out_dir, "losses.jsonl"), "a", encoding="utf-8") as f:
                         f.write(json.dumps(record) + "\n")
                 self._log(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in record.items()))
-                if bar:
-                    bar.set_postfix(loss=f"{record['total']:.3f}", ips=f"{record['images_per_s']:.2f}")
+                postfix = {"loss": f"{record['total']:.3f}", "ips": f"{record['images_per_s']:.2f}"}
                 window, window_start = [], time.time()
+            else:
+                postfix = {}
             if bar:
-                bar.update(1)
+                bar.update(1, **postfix)
             if self.out_dir and (self.iteration % tr["checkpoint_every"] == 0 or self.iteration == end):
                 self.save_checkpoint()
         if bar:

@@ -244,3 +244,34 @@ def test_evaluate_cli_reports_missing_inputs(tmp_path):
     r = subprocess.run([sys.executable, "-m", "cranepick_model.evaluate", "--weights", str(tmp_path),
                         "--data", str(tmp_path)], cwd=MODEL_DIR, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and r.stderr.startswith("evaluate: ") and str(tmp_path) in r.stderr
+
+
+def test_manifest_and_card_name_no_absolute_path(tmp_path):
+    from cranepick_model import paths
+
+    inside = os.path.join(paths.REPOSITORY, "build", "datasets", "train")
+    assert paths.portable(inside) == "build/datasets/train"
+    assert paths.portable("/srv/runs/datasets/heldout") == ".../datasets/heldout"
+    assert paths.portable("relative/dir") == "relative/dir"
+    command = f"python3 -m cranepick_model.train --data {inside} --out /srv/runs/train/head5 --no-progress"
+    assert paths.portable_text(command) == (
+        "python3 -m cranepick_model.train --data build/datasets/train --out .../train/head5 --no-progress")
+    tree = paths.portable_tree({"training": {"command": command, "checkpoint": "/srv/runs/train/model.pt"},
+                                "sizes": [1, 2], "note": "cv2.resize INTER_LINEAR to width x height"})
+    assert tree["training"]["checkpoint"] == ".../train/model.pt"
+    assert tree["sizes"] == [1, 2] and tree["note"] == "cv2.resize INTER_LINEAR to width x height"
+
+
+def test_exported_artefact_carries_no_absolute_path(trained_tiny, tmp_path):
+    net, _ = trained_tiny
+    runs = str(tmp_path / "runs")
+    out = tmp_path / "weights"
+    export.export_model(net, str(out), training={"command": f"train --data {runs}/datasets/train",
+                                                 "train_data": f"{runs}/datasets/train",
+                                                 "checkpoint": f"{runs}/head/model.pt"})
+    for name in ("manifest.json", "MODEL_CARD.md"):
+        text = (out / name).read_text(encoding="utf-8")
+        assert str(tmp_path) not in text, name
+        assert ".../datasets/train" in text and ".../head/model.pt" in text, name
+    state = torch.load(out / "model.pt", map_location="cpu", weights_only=False)
+    assert str(tmp_path) not in json.dumps(state["config"])
