@@ -24,8 +24,8 @@
 // ddsperf_rtt_p50_ms=T instances=K   (one line; "nan" for a figure that could not be measured)
 
 #include <algorithm>
-#include <chrono>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -328,9 +328,9 @@ void PrintFrame(std::size_t i, const messaging::DetectReply& reply, double ms, d
       "trunk_ms=%.1f proposals_ms=%.1f grasp_head_ms=%.1f instance_ms=%.1f checks_ms=%.1f; "
       "torch: %s) instances=%zu\n",
       i, messaging::ToString(reply.status), ms, torch_ms, p.total_ms, ms - p.total_ms,
-      reply.timing.queue_ms, reply.timing.frame_ms, reply.timing.encode_ms,
-      reply.timing.service_ms, p.preprocess_ms, p.trunk_ms, p.proposals_ms, p.grasp_head_ms,
-      p.instance_ms, p.checks_ms, torch_stages.c_str(), reply.candidates.size());
+      reply.timing.queue_ms, reply.timing.frame_ms, reply.timing.encode_ms, reply.timing.service_ms,
+      p.preprocess_ms, p.trunk_ms, p.proposals_ms, p.grasp_head_ms, p.instance_ms, p.checks_ms,
+      torch_stages.c_str(), reply.candidates.size());
   std::fflush(stdout);
 }
 
@@ -346,8 +346,9 @@ Samples Measure(const BenchOptions& options, const BenchFrames& frames, TorchFor
   }
   // The reply and the client-side time, with the frame at graspd before the clock starts (dds
   // source) or in the request (inline).
-  const auto detect = [&](detection::RgbdFrame frame,
-                          double stamp) -> std::optional<std::pair<messaging::DetectReply, double>> {
+  const auto detect =
+      [&](detection::RgbdFrame frame,
+          double stamp) -> std::optional<std::pair<messaging::DetectReply, double>> {
     frame.stamp_s = stamp;
     messaging::DetectRequest request;
     for (int attempt = 0; attempt < 5; ++attempt) {
@@ -421,7 +422,8 @@ int RunBench(const BenchOptions& options) {
 int main(int argc, char** argv) {
   CLI::App app{"detect-bench: graspd over loopback DDS against the PyTorch forward"};
   BenchOptions options;
-  app.add_option("--model", options.model, "model directory (manifest.json, three graphs, model.pt)")
+  app.add_option("--model", options.model,
+                 "model directory (manifest.json, three graphs, model.pt)")
       ->required();
   app.add_option("--frames", options.frames, "frames to time")
       ->check(CLI::Range(1, 10000))

@@ -203,7 +203,8 @@ class ManifestParser {
         }
       }
     }
-    instance_graph_ = std::string("graphs.") + (m_.instance_split ? "instance_tail" : "instance_head");
+    instance_graph_ =
+        std::string("graphs.") + (m_.instance_split ? "instance_tail" : "instance_head");
     m_.instance_context_input = m_.instance_split ? "instance_shared" : "seg_features";
     m_.trunk_file = r_.String("graphs.trunk.file");
     m_.grasp_head_file = r_.String("graphs.grasp_head.file");

@@ -50,8 +50,9 @@ struct PipelineSettings {
   double edge_smear_px = 0.0;
   double landing_zone_width_m = 0.08;  ///< the zone's extent along the log axis (plate width)
   double height_tolerance_m = 0.01;    ///< a zone point this much above the log's top blocks it
-  /// The zones' limit lies this many log diameters below the log's top: 0 is the top itself (nothing
-  /// beside the log may stand higher), 0.5 the log's axis (the jaws then also avoid lower neighbours they would meet).
+  /// The zones' limit lies this many log diameters below the log's top: 0 is the top itself
+  /// (nothing beside the log may stand higher), 0.5 the log's axis (the jaws then also avoid lower
+  /// neighbours they would meet).
   double landing_limit_below_top_diameters = 0.0;
   double max_blocked_fraction = 0.02;  ///< of a zone's valid pixels that may lie above the top
   /// Checks 4 and 5 need depth: a landing zone or ring with valid depth on less than this share

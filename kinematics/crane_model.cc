@@ -100,8 +100,8 @@ IkSettings ParseIk(const ConfigNode& node, const std::array<JointLimits, kNumJoi
   ik.max_attempts = node.Integer("max_attempts", 1, 1000);
   ik.default_budget = node.NumberIn("default_budget_ms", 0.01, 60000.0) / 1000.0;
   const ConfigNode weights = node.Child("redundancy_weights");
-  weights.ExpectOnlyKeys(
-      {kCraneAxisNames[0], kCraneAxisNames[1], kCraneAxisNames[2], kCraneAxisNames[3], kCraneAxisNames[4]});
+  weights.ExpectOnlyKeys({kCraneAxisNames[0], kCraneAxisNames[1], kCraneAxisNames[2],
+                          kCraneAxisNames[3], kCraneAxisNames[4]});
   for (int i = 0; i < kNumJoints; ++i) {
     // Relative weights; dividing by the range squared makes them independent of joint units.
     const double range = limits[i].max - limits[i].min;
@@ -161,8 +161,8 @@ CraneModel ParseCraneModel(const ConfigNode& root) {
   model.geometry = ParseGeometry(root.Child("geometry"));
 
   const ConfigNode joints = root.Child("joints");
-  joints.ExpectOnlyKeys(
-      {kCraneAxisNames[0], kCraneAxisNames[1], kCraneAxisNames[2], kCraneAxisNames[3], kCraneAxisNames[4]});
+  joints.ExpectOnlyKeys({kCraneAxisNames[0], kCraneAxisNames[1], kCraneAxisNames[2],
+                         kCraneAxisNames[3], kCraneAxisNames[4]});
   for (int i = 0; i < kNumJoints; ++i) {
     model.limits[i] = ParseJoint(joints.Child(kCraneAxisNames[i]), i);
   }

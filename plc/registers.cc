@@ -29,7 +29,6 @@ void CheckSize(std::span<const std::uint16_t> registers, std::size_t size, const
 
 }  // namespace
 
-
 void PutFloat(std::span<std::uint16_t> registers, std::size_t at, float value) {
   const auto bits = std::bit_cast<std::uint32_t>(value);
   registers[at] = static_cast<std::uint16_t>(bits >> 16);

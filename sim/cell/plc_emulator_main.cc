@@ -44,7 +44,8 @@ int main(int argc, char** argv) {
     std::printf("plc-emulator: listening on %s:%u, scan %.0f Hz, speed %.2f\n", listen.c_str(),
                 server.port(), 1.0 / core.config().scan_period, speed);
     std::fflush(stdout);
-    cranepick::WaitForTerminationSignal(signals, std::chrono::milliseconds(200), [] { return true; });
+    cranepick::WaitForTerminationSignal(signals, std::chrono::milliseconds(200),
+                                        [] { return true; });
     server.Stop();
     runner.Stop();
     std::printf("plc-emulator: stopped after %llu scans (%llu overruns)\n",

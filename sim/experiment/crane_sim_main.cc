@@ -102,27 +102,38 @@ struct WorldOptions {
   }
 };
 
-/// A progress bar on stderr, drawn only when stderr is a terminal.
+/// Progress on stderr: a bar on a terminal; elsewhere (CI logs, journald, nohup files, which keep
+/// every carriage return) a plain line every 30 s. The summary line on stdout ends either.
 class ProgressBar {
  public:
-  ProgressBar() : enabled_(isatty(STDERR_FILENO) == 1), start_(Clock::now()) {}
+  ProgressBar() : terminal_(isatty(STDERR_FILENO) == 1), start_(Clock::now()), last_(start_) {}
 
   void Show(int done, int total) {
-    if (!enabled_) return;
+    const auto now = Clock::now();
+    const double seconds = std::chrono::duration<double>(now - start_).count();
+    const double rate = seconds > 0.0 ? done / seconds : 0.0;
+    if (!terminal_) {
+      if (now - last_ < std::chrono::seconds(30)) return;
+      last_ = now;
+      std::fprintf(stderr, "dataset: %d/%d scenes, %.1f scenes/s, %.0f s\n", done, total, rate,
+                   seconds);
+      std::fflush(stderr);
+      return;
+    }
     constexpr int kWidth = 30;
     const int filled = total > 0 ? done * kWidth / total : kWidth;
-    const double seconds = std::chrono::duration<double>(Clock::now() - start_).count();
     std::fprintf(stderr, "\rdataset: [%s%s] %d/%d scenes, %.1f scenes/s",
                  std::string(filled, '#').c_str(), std::string(kWidth - filled, '.').c_str(), done,
-                 total, seconds > 0.0 ? done / seconds : 0.0);
+                 total, rate);
     if (done == total) std::fprintf(stderr, "\n");
     std::fflush(stderr);
   }
 
  private:
   using Clock = std::chrono::steady_clock;
-  bool enabled_;
+  bool terminal_;
   Clock::time_point start_;
+  Clock::time_point last_;
 };
 
 int RunDataset(const WorldOptions& world, const std::string& out, int scenes, std::uint64_t seed,

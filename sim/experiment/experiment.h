@@ -75,7 +75,7 @@ struct RunRecord {
 
 /// The stop line of `crane-sim world` (`stopped (SIGTERM) t=… frames=… frame_rate_hz=…`).
 struct WorldStopLine {
-  double t = 0.0;              ///< simulated s
+  double t = 0.0;  ///< simulated s
   unsigned long long frames = 0;
   double frame_rate_hz = 0.0;  ///< frames / t
 };

@@ -284,9 +284,9 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
         std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
     progress("run " + std::to_string(r + 1) + " ended (" + run.end.reason + "): attempts=" +
              std::to_string(row.attempts) + " successes=" + std::to_string(row.successes) +
-             " logs_left=" + std::to_string(run.end.logs_left) + " camera_hz=" +
-             (run.camera_hz ? Fixed(*run.camera_hz, 2) : std::string("?")) + " in " +
-             Fixed(wall_s, 0) + " s");
+             " logs_left=" + std::to_string(run.end.logs_left) +
+             " camera_hz=" + (run.camera_hz ? Fixed(*run.camera_hz, 2) : std::string("?")) +
+             " in " + Fixed(wall_s, 0) + " s");
     runs.push_back(std::move(run));
   }
   graspd.Stop();

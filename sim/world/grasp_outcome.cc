@@ -489,9 +489,9 @@ GraspOutcome EvaluateGrasp(const std::vector<Log>& pile, const GrappleState& gra
             : Format("the tips close %.0f mm above the log's axis, %.0f mm below needed",
                      Mm(-out.tip_depth), Mm(rules.grip_depth * r));
     if (landing.resting_on >= 0 && out.rest_lift > base_lift) {
-      return fail(GraspReason::kJawsOnOtherLog, "the jaws land on log " +
-                                                    std::to_string(pile[landing.resting_on].id) +
-                                                    ": " + depth);
+      return fail(
+          GraspReason::kJawsOnOtherLog,
+          "the jaws land on log " + std::to_string(pile[landing.resting_on].id) + ": " + depth);
     }
     return fail(GraspReason::kTooHigh, depth);
   }

@@ -65,8 +65,7 @@ TEST(ChildProcess, AProgramThatIsNotThereIsNamed) {
     // posix_spawn may report a missing file as the child's exit (127) rather than an error.
     EXPECT_EQ(child.WaitFor(milliseconds(5000)), std::optional<int>(127));
   } catch (const std::runtime_error& error) {
-    EXPECT_NE(std::string(error.what()).find("no-such-program"), std::string::npos)
-        << error.what();
+    EXPECT_NE(std::string(error.what()).find("no-such-program"), std::string::npos) << error.what();
   }
 }
 

@@ -166,8 +166,9 @@ TEST(ExperimentTest, ReportSaysWhetherTheCameraKeptItsRate) {
   WriteReport(scratch.path(), "crane-sim run", runs);
   std::ifstream in(scratch.path() / "report.md");
   const std::string md((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  EXPECT_NE(md.find("0.50 frames per simulated second asked; achieved 0.40 on average, lowest 0.31"),
-            std::string::npos)
+  EXPECT_NE(
+      md.find("0.50 frames per simulated second asked; achieved 0.40 on average, lowest 0.31"),
+      std::string::npos)
       << md;
   EXPECT_NE(md.find("camera 0.31 of 0.50 Hz"), std::string::npos) << md;
 }
