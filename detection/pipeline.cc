@@ -109,6 +109,10 @@ void CheckSettings(const PipelineSettings& s) {
     throw std::invalid_argument("PipelineSettings.edge_smear_px must lie in [0, 50], got " +
                                 std::to_string(s.edge_smear_px));
   }
+  if (!(s.edge_smear_left_px <= 50.0)) {
+    throw std::invalid_argument("PipelineSettings.edge_smear_left_px must be at most 50, got " +
+                                std::to_string(s.edge_smear_left_px));
+  }
   if (!(s.min_depth_fraction >= 0.0 && s.min_depth_fraction <= 1.0)) {
     throw std::invalid_argument("PipelineSettings.min_depth_fraction must lie in [0, 1], got " +
                                 std::to_string(s.min_depth_fraction));

@@ -613,11 +613,12 @@ std::string CheckLandingZones(const RgbdFrame& frame, const PipelineSettings& se
                               const Closing& g, double opening_px, double axis_depth_m,
                               double limit_height_W_m) {
   const double outer_px = opening_px / 2.0 + settings.landing_zone_depth_m / g.m_per_px;
-  const double gap_px = std::max(settings.landing_zone_gap_m / g.m_per_px, settings.edge_smear_px);
   const double zone_width_px = settings.landing_zone_width_m /
                                MetresPerPixel(frame.intrinsics, {-g.u.y, g.u.x}, axis_depth_m);
   std::string blocked;
   for (const double side : {-1.0, 1.0}) {
+    const double gap_px =
+        std::max(settings.landing_zone_gap_m / g.m_per_px, EdgeSmearPx(settings, side * g.u));
     const double inner_px =
         std::min((side < 0 ? g.chord.minus_px : g.chord.plus_px) + gap_px, outer_px);
     const double zone_len_px = outer_px - inner_px;
@@ -779,6 +780,14 @@ std::string CentroidRejection(const RgbdFrame& frame, const PipelineSettings& se
 }
 
 }  // namespace
+
+/// How far stereo depth smears a mask's edge onto a zone lying in image direction `outward` (unit)
+/// from it: edge_smear_px, falling to edge_smear_left_px for a zone straight to the left (−x).
+double EdgeSmearPx(const PipelineSettings& settings, cv::Point2d outward) {
+  if (settings.edge_smear_left_px < 0.0) return settings.edge_smear_px;
+  const double leftward = std::max(0.0, -outward.x);
+  return settings.edge_smear_px + leftward * (settings.edge_smear_left_px - settings.edge_smear_px);
+}
 
 int CountPieces(const cv::Mat& mask, double min_piece_fraction) {
   cv::Mat labels;

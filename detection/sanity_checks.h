@@ -98,6 +98,11 @@ LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Poi
                              double length_px, double width_px, double limit_height_W_m,
                              double tolerance_m);
 
+/// How far stereo depth smears a mask's edge onto a landing zone lying in image direction `outward`
+/// (unit) from it, px: edge_smear_px, falling to edge_smear_left_px for a zone straight to the
+/// left (−x), by the cosine in between; edge_smear_px everywhere when edge_smear_left_px < 0.
+double EdgeSmearPx(const PipelineSettings& settings, cv::Point2d outward);
+
 /// Check 5's figures: the ring `ring_px` wide around the mask.
 struct CoveredRing {
   int ring_px = 0;    ///< ring pixels inside the image (and the band)

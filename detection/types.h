@@ -48,6 +48,11 @@ struct PipelineSettings {
   /// beside it (StereoSGBM's block; depth-bench measures how far), which is the log, not a
   /// neighbour in the jaw's way.
   double edge_smear_px = 0.0;
+  /// ...but only this many where the zone lies to the left of the mask's edge in the image (a zone
+  /// facing −x fully; in between by the cosine): grade-bench found the matcher's smear shorter on
+  /// that side, where the left-right check leaves holes instead (docs/benchmarks.md, "Tuning the
+  /// checks on stereo depth"). Negative: edge_smear_px on every side.
+  double edge_smear_left_px = -1.0;
   double landing_zone_width_m = 0.08;  ///< the zone's extent along the log axis (plate width)
   double height_tolerance_m = 0.01;    ///< a zone point this much above the log's top blocks it
   /// The zones' limit lies this many log diameters below the log's top: 0 is the top itself

@@ -96,6 +96,7 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
                          "max_blocked_fraction",
                          "min_depth_fraction",
                          "edge_smear_px",
+                         "edge_smear_left_px",
                          "grapple_max_opening_m",
                          "max_centroid_offset_m",
                          "landing_limit_below_top_diameters",
@@ -127,6 +128,7 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   optional("landing_limit_below_top_diameters", p.landing_limit_below_top_diameters, 0.0, 1.0);
   optional("min_depth_fraction", p.min_depth_fraction, 0.0, 1.0);
   optional("edge_smear_px", p.edge_smear_px, 0.0, 50.0);
+  optional("edge_smear_left_px", p.edge_smear_left_px, -1.0, 50.0);
   optional("landing_zone_gap_m", p.landing_zone_gap_m, 0.0, 0.5);
   optional("min_piece_fraction", p.min_piece_fraction, 0.0, 1.0);
   optional("covered_ring_m", p.covered_ring_m, 0.0, 0.5);

@@ -200,6 +200,48 @@ TEST(SanityChecks, LandingZoneBlockedOnlyByWhatRisesAboveTheLog) {
   EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, {}, true).passed);
 }
 
+TEST(SanityChecks, EdgeSmearIsShorterOnTheLeftOfAnEdge) {
+  PipelineSettings settings;
+  settings.edge_smear_px = 10.0;
+  EXPECT_DOUBLE_EQ(EdgeSmearPx(settings, {-1.0, 0.0}), 10.0);  // no left value: one smear
+  settings.edge_smear_left_px = 4.0;
+  EXPECT_DOUBLE_EQ(EdgeSmearPx(settings, {-1.0, 0.0}), 4.0);
+  EXPECT_DOUBLE_EQ(EdgeSmearPx(settings, {1.0, 0.0}), 10.0);
+  EXPECT_DOUBLE_EQ(EdgeSmearPx(settings, {0.0, 1.0}), 10.0);
+  EXPECT_DOUBLE_EQ(EdgeSmearPx(settings, {0.0, -1.0}), 10.0);
+  EXPECT_NEAR(EdgeSmearPx(settings, {-0.6, 0.8}), 10.0 - 0.6 * 6.0, 1e-12);
+}
+
+TEST(SanityChecks, LandingZonesSkipTheSmearedEdge) {
+  const double r = 0.04;
+  LogScene s = MakeLogScene(r, 239.5, 200, 440);
+  const GraspAnalysis clear = AnalyseGrasp(s.frame, AcrossTheLog(260.0, 239.5), s.mask, {}, true);
+  ASSERT_TRUE(clear.passed) << clear.rejection;
+  // Stereo depth carries the log's top 6 px on beyond its lower edge (down on screen), where the
+  // lower jaw's zone begins: the zone sees a log-high strip.
+  int last_row = 0;
+  for (int row = 0; row < s.mask.rows; ++row) {
+    if (s.mask.at<unsigned char>(row, 260) != 0) last_row = row;
+  }
+  s.frame.depth(cv::Rect(200, last_row + 1, 241, 6)).setTo(kCameraHeightM - 2 * r);
+  PipelineSettings settings;
+  settings.landing_limit_below_top_diameters =
+      0.9;  // as graspd.yaml: nothing near the log's height
+  settings.landing_zone_gap_m = 0.0;
+  settings.edge_smear_px = 4.0;
+  const GraspAnalysis short_skip =
+      AnalyseGrasp(s.frame, AcrossTheLog(260.0, 239.5), s.mask, settings, true);
+  EXPECT_FALSE(short_skip.passed);
+  EXPECT_NE(short_skip.rejection.find("blocked"), std::string::npos) << short_skip.rejection;
+  settings.edge_smear_px = 8.0;
+  const GraspAnalysis skipped =
+      AnalyseGrasp(s.frame, AcrossTheLog(260.0, 239.5), s.mask, settings, true);
+  EXPECT_TRUE(skipped.passed) << skipped.rejection;
+  // The zones face up and down the image: a shorter smear on the left changes nothing here.
+  settings.edge_smear_left_px = 2.0;
+  EXPECT_TRUE(AnalyseGrasp(s.frame, AcrossTheLog(260.0, 239.5), s.mask, settings, true).passed);
+}
+
 TEST(SanityChecks, ALogLyingOverTheEndFailsCheckFive) {
   // A log over the end of this one (columns 200..440): it covers columns 420..450 of this log's
   // rows and beyond, its top 14 cm up where this log's top is 8 cm; this log's mask stops at 420.
