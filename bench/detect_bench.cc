@@ -24,12 +24,10 @@
 // ddsperf_rtt_p50_ms=T instances=K   (one line; "nan" for a figure that could not be measured)
 
 #include <algorithm>
-#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -48,6 +46,7 @@
 #include <unistd.h>
 
 #include "common/process.h"
+#include "common/temp_dir.h"
 #include "messaging/camera_topic.h"
 #include "messaging/detect_client.h"
 #include "service/frame_source.h"
@@ -182,29 +181,6 @@ struct BenchOptions {
   std::string convolution;
   std::uint32_t domain = 225;
   std::uint64_t seed = 2024;
-};
-
-/// A fresh directory under the system's temporary one, removed with everything in it.
-class ScratchDir {
- public:
-  ScratchDir() {
-    std::string pattern = (fs::temp_directory_path() / "detect-bench-XXXXXX").string();
-    if (mkdtemp(pattern.data()) == nullptr) {
-      throw std::runtime_error("cannot make a scratch directory: " +
-                               std::string(std::strerror(errno)));
-    }
-    path_ = pattern;
-  }
-  ~ScratchDir() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  ScratchDir(const ScratchDir&) = delete;
-  ScratchDir& operator=(const ScratchDir&) = delete;
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
 };
 
 /// The rendered scenes: their file names under dataset/rgb (and depth, scenes) and the frames.
@@ -389,7 +365,7 @@ Samples Measure(const BenchOptions& options, const BenchFrames& frames, TorchFor
 
 int RunBench(const BenchOptions& options) {
   const fs::path model_dir = fs::absolute(options.model);
-  const ScratchDir scratch;
+  const TempDir scratch("detect-bench");
   const BenchFrames frames = RenderFrames(options, scratch.path());
 
   Child graspd(GraspdCommand(options, model_dir), scratch.path() / "graspd.log");

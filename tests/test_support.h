@@ -16,6 +16,7 @@
 #include <sys/wait.h>
 
 #include "common/process.h"
+#include "common/temp_dir.h"
 
 namespace cranepick::testing {
 
@@ -30,26 +31,9 @@ inline std::filesystem::path RepoFile(const std::string& relative) {
 }
 
 /// A fresh directory, removed with the object.
-class TempDir {
+class TempDir : public cranepick::TempDir {
  public:
-  TempDir() {
-    std::string pattern =
-        (std::filesystem::temp_directory_path() / "cranepick-test-XXXXXX").string();
-    if (mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
-    path_ = pattern;
-  }
-  ~TempDir() {
-    std::error_code ignored;
-    std::filesystem::remove_all(path_, ignored);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-
-  const std::filesystem::path& path() const { return path_; }
-  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
-
- private:
-  std::filesystem::path path_;
+  TempDir() : cranepick::TempDir("cranepick-test") {}
 };
 
 /// A file in a fresh scratch directory that is removed with the object.

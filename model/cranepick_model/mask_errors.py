@@ -60,15 +60,20 @@ def through_grid(gt: np.ndarray, grid_wh: tuple[int, int]) -> np.ndarray:
     return cv2.resize(fraction - 0.5, (w, h), interpolation=cv2.INTER_LINEAR) > 0
 
 
-def touches_another(gt_instances: np.ndarray, obj: int) -> bool:
+def neighbours(gt_instances: np.ndarray, obj: int) -> set[int]:
+    """The objects that touch obj: their masks meet obj's after a one-pixel dilation."""
     grown = cv2.dilate((gt_instances == obj).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-    others = gt_instances[grown]
-    return bool(np.any((others > 0) & (others != obj)))
+    return {int(i) for i in np.unique(gt_instances[grown]) if i > 0 and i != obj}
+
+
+def touches_another(gt_instances: np.ndarray, obj: int) -> bool:
+    return bool(neighbours(gt_instances, obj))
 
 
 def classify(pred: np.ndarray, gt_instances: np.ndarray, obj: int, band_px: int = BAND_PX) -> dict:
     """The wrong pixels of pred against object obj, by category, with the pair's intersection and
-    union: {"intersection", "union", "band_missed", ...} (pixel counts)."""
+    union: {"intersection", "union", "band_missed", ...} (pixel counts), and "touching" (whether
+    obj touches another object)."""
     gt = gt_instances == obj
     pred = np.asarray(pred, bool)
     if pred.shape != gt.shape:
@@ -77,13 +82,10 @@ def classify(pred: np.ndarray, gt_instances: np.ndarray, obj: int, band_px: int 
     missed = gt & ~pred
     extra = pred & ~gt
     on = gt_instances[extra & ~band]
-    touching = touches_another(gt_instances, obj)
-    neighbours = set()
-    if touching:
-        grown = cv2.dilate(gt.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-        neighbours = {int(i) for i in np.unique(gt_instances[grown]) if i > 0 and i != obj}
-    on_touching = np.isin(on, list(neighbours)) if neighbours else np.zeros(on.shape, bool)
+    near = neighbours(gt_instances, obj)
+    on_touching = np.isin(on, list(near))
     return {
+        "touching": bool(near),
         "intersection": int((pred & gt).sum()),
         "union": int((pred | gt).sum()),
         "band_missed": int((missed & band).sum()),
@@ -122,7 +124,6 @@ class MaskErrorBreakdown:
     def add(self, pred: np.ndarray, gt_instances: np.ndarray, obj: int) -> None:
         counts = classify(pred, gt_instances, obj, self.band_px)
         gt = gt_instances == obj
-        counts["touching"] = touches_another(gt_instances, obj)
         counts["width_px"] = log_width_px(gt)
         if self.grid_wh is not None:
             capped = through_grid(gt, self.grid_wh)

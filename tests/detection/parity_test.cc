@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include "common/temp_dir.h"
 #include "detection/pipeline.h"
 #include "tests/detection/detection_test_support.h"
 
@@ -23,26 +24,6 @@ using cranepick::testing::ChildProcess;
 using testing::DefaultModel;
 using testing::ReadJson;
 using testing::RepoFile;
-
-/// A scratch directory removed with the object.
-class ScratchDir {
- public:
-  ScratchDir() {
-    std::string pattern = (fs::temp_directory_path() / "cranepick-parity-XXXXXX").string();
-    if (mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
-    path_ = pattern;
-  }
-  ~ScratchDir() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  ScratchDir(const ScratchDir&) = delete;
-  ScratchDir& operator=(const ScratchDir&) = delete;
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
 
 /// The reference's detections: infer.py's JSON and its mask PNGs.
 struct Reference {
@@ -84,7 +65,7 @@ double MaskIoU(const cv::Mat& a, const cv::Mat& b) {
 /// the number of grasps.
 std::size_t ExpectParity(Pipeline& pipeline, const RgbdFrame& frame, const fs::path& rgb,
                          const fs::path& depth) {
-  const ScratchDir scratch;
+  const TempDir scratch("cranepick-parity");
   const Reference ref = RunReference(rgb, depth, scratch.path());
   const ModelManifest manifest = LoadManifest(DefaultModel() / "manifest.json");
 
@@ -172,7 +153,7 @@ INSTANTIATE_TEST_SUITE_P(Scenes, ParityOnFixture,
 
 TEST(Parity, EmptySceneGivesNoGraspsInBoth) {
   // The floor alone, as a uniform grey image 1.7 m away.
-  const ScratchDir files;
+  const TempDir files("cranepick-parity");
   RgbdFrame frame;
   frame.bgr = cv::Mat(240, 320, CV_8UC3, cv::Scalar(110, 110, 110));
   frame.depth = cv::Mat(240, 320, CV_32F, cv::Scalar(1.7f));

@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 
+#include "common/temp_dir.h"
 #include "detection/fast_convolution.h"
 #include "detection/manifest.h"
 #include "tests/detection/detection_test_support.h"
@@ -40,10 +41,7 @@ const RgbdFrame& Scene() {
 /// A model directory in a scratch folder: the shipped graphs (linked) and an edited manifest.
 class EditedModel {
  public:
-  explicit EditedModel(const std::function<void(nlohmann::json&)>& edit) {
-    std::string pattern = (fs::temp_directory_path() / "cranepick-model-XXXXXX").string();
-    if (mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
-    dir_ = pattern;
+  explicit EditedModel(const std::function<void(nlohmann::json&)>& edit) : dir_("cranepick-model") {
     for (const char* graph : {"trunk.onnx", "grasp_head.onnx", "instance_head.onnx",
                               "instance_shared.onnx", "instance_tail.onnx"}) {
       fs::create_symlink(DefaultModel() / graph, dir_ / graph);
@@ -52,16 +50,10 @@ class EditedModel {
     edit(manifest);
     std::ofstream(dir_ / "manifest.json") << manifest.dump();
   }
-  ~EditedModel() {
-    std::error_code ignored;
-    fs::remove_all(dir_, ignored);
-  }
-  EditedModel(const EditedModel&) = delete;
-  EditedModel& operator=(const EditedModel&) = delete;
-  const fs::path& dir() const { return dir_; }
+  const fs::path& dir() const { return dir_.path(); }
 
  private:
-  fs::path dir_;
+  TempDir dir_;
 };
 
 /// The ModelError message of loading a manifest edited by `edit`.

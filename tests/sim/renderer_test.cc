@@ -97,7 +97,7 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(Pose{"LevelLogCameraStraightDown", {180, 0, -90}, 0.4, 0.0},
                       Pose{"TiltedLogCameraStraightDown", {180, 0, -90}, -1.1, 0.35},
                       Pose{"TiltedLogTiltedCamera", {172, 6, -75}, 2.2, -0.25}),
-    [](const ::testing::TestParamInfo<Pose>& info) { return std::string(info.param.name); });
+    [](const ::testing::TestParamInfo<Pose>& pose) { return std::string(pose.param.name); });
 
 TEST(Renderer, TheUpperOfTwoCrossingLogsOccludesTheLowerWhateverTheOrder) {
   const CameraModel camera = testing::ShippedCamera();

@@ -67,34 +67,18 @@ inline cv::Mat HasDepth(const cv::Mat& depth) {
   return valid;
 }
 
-/// A fresh directory removed with the object.
-class ScratchDirectory {
+/// A fresh directory removed with the object, with a way to fill it.
+class ScratchDirectory : public cranepick::TempDir {
  public:
-  ScratchDirectory() {
-    std::string pattern =
-        (std::filesystem::temp_directory_path() / "cranepick-sim-test-XXXXXX").string();
-    if (mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
-    path_ = pattern;
-  }
-  ~ScratchDirectory() {
-    std::error_code ignored;
-    std::filesystem::remove_all(path_, ignored);
-  }
-  ScratchDirectory(const ScratchDirectory&) = delete;
-  ScratchDirectory& operator=(const ScratchDirectory&) = delete;
-
-  const std::filesystem::path& path() const { return path_; }
+  ScratchDirectory() : cranepick::TempDir("cranepick-sim-test") {}
 
   /// Writes `contents` to `relative` below the directory (creating folders).
   std::filesystem::path Write(const std::string& relative, const std::string& contents) const {
-    std::filesystem::path file = path_ / relative;
+    std::filesystem::path file = path() / relative;
     std::filesystem::create_directories(file.parent_path());
     std::ofstream(file, std::ios::binary) << contents;
     return file;
   }
-
- private:
-  std::filesystem::path path_;
 };
 
 }  // namespace cranepick::sim::testing
