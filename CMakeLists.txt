@@ -14,6 +14,21 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
+# CRANEPICK_INSTALLED_LAYOUT: programs default to /etc/cranepick and /usr/share/cranepick instead of
+# the source tree's deploy/config and model/weights (the Debian package sets it; docs/deploy.md).
+option(CRANEPICK_INSTALLED_LAYOUT "default paths of an installed system" OFF)
+# CRANEPICK_BUILD_TESTS: the unit and process tests (off in the package build: `make test` runs them).
+option(CRANEPICK_BUILD_TESTS "build the tests" ON)
+include(GNUInstallDirs)
+if(CRANEPICK_INSTALLED_LAYOUT)
+  set(CRANEPICK_CONFIG_DIR ${CMAKE_INSTALL_FULL_SYSCONFDIR}/cranepick)
+  set(CRANEPICK_MODEL_DIR ${CMAKE_INSTALL_FULL_DATADIR}/cranepick/model/default)
+else()
+  set(CRANEPICK_CONFIG_DIR deploy/config)
+  set(CRANEPICK_MODEL_DIR model/weights/default)
+endif()
+add_compile_definitions(CRANEPICK_CONFIG_DIR="${CRANEPICK_CONFIG_DIR}" CRANEPICK_MODEL_DIR="${CRANEPICK_MODEL_DIR}")
+
 include(cmake/Dependencies.cmake)
 include(cmake/CranepickTargets.cmake)
 
@@ -27,7 +42,10 @@ foreach(module common camera idl messaging kinematics plc detection service sequ
   endif()
 endforeach()
 add_subdirectory(bench)
-add_subdirectory(tests)
+if(CRANEPICK_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()
 
 include(cmake/Layers.cmake)
 cranepick_check_layers()
+include(cmake/Install.cmake)

@@ -14,9 +14,10 @@ find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 
-# Tests and benches.
-find_package(GTest REQUIRED)
-find_package(benchmark REQUIRED)
+# Tests (not in the package build) and benches.
+if(CRANEPICK_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+endif()
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
 
 # KDL is the IK peer of ik-bench only. Its CMake config defines variables but no imported target.

@@ -1,4 +1,4 @@
-add_library(cranepick_common config.cc)
+add_library(cranepick_common config.cc realtime.cc)
 cranepick_target(cranepick_common)
 target_include_directories(cranepick_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cranepick_common PUBLIC yaml-cpp)

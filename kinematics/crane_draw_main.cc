@@ -11,6 +11,7 @@
 #include <CLI/CLI.hpp>
 
 #include "common/angles.h"
+#include "common/install_paths.h"
 #include "kinematics/crane_model.h"
 #include "kinematics/forward_kinematics.h"
 
@@ -105,7 +106,7 @@ void DrawCrane(std::ostream& svg, const CraneModel& model, const JointVector& q,
 
 int main(int argc, char** argv) {
   CLI::App app{"Draw the crane model and its workspace as SVG."};
-  std::string config = "deploy/config/crane.yaml";
+  std::string config = cranepick::DefaultConfig("crane.yaml");
   std::string out = "docs/crane.svg";
   app.add_option("--config", config, "crane model YAML")->check(CLI::ExistingFile);
   app.add_option("--out", out, "SVG file to write");

@@ -13,6 +13,7 @@
 
 #include "common/angles.h"
 #include "common/config.h"
+#include "common/install_paths.h"
 #include "kinematics/crane_model.h"
 #include "kinematics/forward_kinematics.h"
 #include "kinematics/ik_solver.h"
@@ -46,8 +47,8 @@ const char* CommandName(GrappleCommand command) {
 
 int main(int argc, char** argv) {
   CLI::App app{"Plan one pick-and-place cycle and solve every waypoint's joint configuration."};
-  std::string crane_file = "deploy/config/crane.yaml";
-  std::string sequencer_file = "deploy/config/sequencer.yaml";
+  std::string crane_file = cranepick::DefaultConfig("crane.yaml");
+  std::string sequencer_file = cranepick::DefaultConfig("sequencer.yaml");
   std::vector<double> grasp = {1.25, 0.10, 0.04};
   double yaw_deg = 30.0;
   double opening = 0.09;

@@ -2,7 +2,7 @@
 add_library(cranepick_plc modbus.cc registers.cc client.cc)
 cranepick_target(cranepick_plc)
 target_include_directories(cranepick_plc PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(cranepick_plc PUBLIC Boost::system Threads::Threads)
+target_link_libraries(cranepick_plc PUBLIC cranepick_common Boost::system Threads::Threads)
 
 # The emulated PLC and hydraulic crane; the crane's numbers reach it as AxisSpecs
 # (sim/cell/crane_plc.h composes them from the crane model).

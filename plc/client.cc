@@ -3,6 +3,7 @@
 // Boost 1.74's asio uses std::exchange without including <utility>.
 #include <array>
 #include <cmath>
+#include <future>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -358,6 +359,7 @@ struct Client::Impl {
   std::uint64_t link_generation = 0;
   std::string link_reason;
   std::string last_exception;
+  RealtimeResult realtime;
 };
 
 Client::Client(ClientOptions options) : impl_(std::make_unique<Impl>(std::move(options))) {}
@@ -367,7 +369,17 @@ Client::~Client() { Shutdown(); }
 std::string Client::Configure(std::chrono::milliseconds timeout) {
   if (impl_->started) throw std::logic_error("PLC client: Configure() may be called only once");
   impl_->started = true;
-  impl_->thread = std::thread([this] { impl_->io.run(); });
+  std::promise<void> scheduled;
+  impl_->thread = std::thread([this, &scheduled] {
+    RealtimeResult result = MakeThreadRealtime(impl_->options.realtime_priority);
+    {
+      const std::lock_guard lock(impl_->mutex);
+      impl_->realtime = std::move(result);
+    }
+    scheduled.set_value();
+    impl_->io.run();
+  });
+  scheduled.get_future().wait();
   asio::post(impl_->io, [this] { impl_->Connect(); });
   std::unique_lock lock(impl_->mutex);
   const bool up = impl_->changed.wait_for(lock, timeout, [this] {
@@ -475,6 +487,11 @@ LinkState Client::state() const {
 ClientStats Client::stats() const {
   const std::lock_guard lock(impl_->mutex);
   return impl_->stats;
+}
+
+RealtimeResult Client::realtime() const {
+  const std::lock_guard lock(impl_->mutex);
+  return impl_->realtime;
 }
 
 void Client::SetTransactionObserver(std::function<void(std::chrono::nanoseconds)> observer) {

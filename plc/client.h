@@ -12,6 +12,7 @@
 #include <optional>
 #include <string>
 
+#include "common/realtime.h"
 #include "plc/registers.h"
 
 namespace cranepick::plc {
@@ -29,6 +30,8 @@ struct ClientOptions {
   std::chrono::milliseconds transaction_timeout{0};
   std::chrono::milliseconds reconnect_min{50};    ///< back-off doubles from here...
   std::chrono::milliseconds reconnect_max{1000};  ///< ...up to here
+  /// SCHED_FIFO priority of the cycle thread (1..99), 0 for ordinary scheduling; see realtime().
+  int realtime_priority = 0;
   /// Joint limits (joint units) of each axis: setpoints outside are refused before sending.
   AxisValues min{};
   AxisValues max{};
@@ -101,6 +104,8 @@ class Client final {
   std::optional<FeedbackSample> LatestFeedback() const;
   LinkState state() const;
   ClientStats stats() const;
+  /// What came of options.realtime_priority for the cycle thread (set once Configure() ran).
+  RealtimeResult realtime() const;
 
   /// Waits until every axis is within `tolerance` of the target and stays there for `dwell`;
   /// fails at once on a PLC fault (reason names it), a lost link, or deactivation.

@@ -93,7 +93,7 @@ RecoverySettings ParseRecovery(const ConfigNode& node) {
 
 PlcLinkSettings ParsePlc(const ConfigNode& node) {
   node.ExpectOnlyKeys({"host", "port", "rate_hz", "transaction_timeout_ms", "connect_timeout_ms",
-                       "activate_timeout_ms"});
+                       "activate_timeout_ms", "realtime_priority", "lock_memory"});
   PlcLinkSettings p;
   p.host = node.String("host");
   p.port = static_cast<std::uint16_t>(node.Integer("port", 1, 65535));
@@ -101,6 +101,11 @@ PlcLinkSettings ParsePlc(const ConfigNode& node) {
   p.transaction_timeout = Milliseconds(node, "transaction_timeout_ms", 1.0, 60000.0);
   p.connect_timeout = Milliseconds(node, "connect_timeout_ms", 1.0, 600000.0);
   p.activate_timeout = Milliseconds(node, "activate_timeout_ms", 1.0, 600000.0);
+  // Optional: a config without them runs the cycle thread with ordinary scheduling.
+  if (node.Has("realtime_priority")) {
+    p.realtime_priority = node.Integer("realtime_priority", 0, kMaxRealtimePriority);
+  }
+  if (node.Has("lock_memory")) p.lock_memory = node.Boolean("lock_memory");
   return p;
 }
 
@@ -175,6 +180,7 @@ plc::ClientOptions MakeClientOptions(const SequencerConfig& config,
   options.rate_hz = std::min(1000.0, config.plc.rate_hz * config.speed);
   options.connect_timeout = config.plc.connect_timeout;
   options.transaction_timeout = config.plc.transaction_timeout;
+  options.realtime_priority = config.plc.realtime_priority;
   for (int i = 0; i < kinematics::kNumJoints; ++i) {
     options.min[i] = model.limits[i].min;
     options.max[i] = model.limits[i].max;

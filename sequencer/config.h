@@ -84,6 +84,8 @@ struct PlcLinkSettings {
   std::chrono::milliseconds transaction_timeout{100};  ///< real time (a network round trip)
   std::chrono::milliseconds connect_timeout{2000};
   std::chrono::milliseconds activate_timeout{2000};
+  int realtime_priority = 0;  ///< SCHED_FIFO priority of the PLC cycle thread, 0: ordinary
+  bool lock_memory = false;   ///< mlockall the process (no page faults in the cycle)
 };
 
 struct DdsSettings {

@@ -28,6 +28,8 @@
 
 #include "common/angles.h"
 #include "common/config.h"
+#include "common/install_paths.h"
+#include "common/realtime.h"
 #include "common/signals.h"
 #include "kinematics/crane_model.h"
 #include "messaging/dds.h"
@@ -107,7 +109,7 @@ int main(int argc, char** argv) {
 
   CLI::App app{"crane-sequencer: pick logs until detection finds no grasp"};
   std::string config_file;
-  std::string crane_file = "deploy/config/crane.yaml";
+  std::string crane_file = cranepick::DefaultConfig("crane.yaml");
   std::string plc_address;
   std::optional<std::uint32_t> domain;
   std::optional<double> speed;
@@ -154,6 +156,13 @@ int main(int argc, char** argv) {
     return 2;
   }
 
+  // Real time for the PLC cycle (docs/deploy.md): memory first, so the cycle thread's stack is
+  // locked too; either may be refused, and the run goes on with a warning in the log.
+  if (config.plc.lock_memory) {
+    const cranepick::RealtimeResult locked = cranepick::LockProcessMemory();
+    Say(std::string(locked.granted ? "" : "warning: ") + locked.message);
+  }
+
   try {
     const cranepick::dds::Participant participant(config.dds.domain);
     DdsDetectionSource detector(participant);
@@ -162,6 +171,10 @@ int main(int argc, char** argv) {
     Observer observer(monitor);
 
     const std::string configured = client.Configure(config.plc.connect_timeout);
+    if (config.plc.realtime_priority != 0) {
+      const cranepick::RealtimeResult rt = client.realtime();
+      Say(std::string(rt.granted ? "PLC cycle thread: " : "warning: PLC cycle thread: ") + rt.message);
+    }
     if (!configured.empty()) {
       Say(configured);
       Say("end=plc_unavailable attempts=0 completed=0 detections=0");

@@ -9,6 +9,7 @@
 #include <CLI/CLI.hpp>
 
 #include "common/angles.h"
+#include "common/install_paths.h"
 #include "common/signals.h"
 #include "kinematics/crane_model.h"
 #include "plc/client.h"
@@ -30,7 +31,7 @@ int main(int argc, char** argv) {
   // Before the client's I/O thread starts, so that only this thread takes SIGINT and SIGTERM.
   const sigset_t signals = cranepick::BlockTerminationSignals();
   CLI::App app{"Move the crane through the PLC link and hold."};
-  std::string config = "deploy/config/crane.yaml";
+  std::string config = cranepick::DefaultConfig("crane.yaml");
   cranepick::plc::ClientOptions options;
   std::vector<double> target;
   double seconds = 0.0;

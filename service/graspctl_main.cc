@@ -22,6 +22,7 @@
 #include <CLI/CLI.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "common/install_paths.h"
 #include "cranepick_idl/GraspdStatus.h"
 #include "idl/topics.h"
 #include "messaging/camera_topic.h"
@@ -44,7 +45,7 @@ constexpr int kExitTimeout = 4;
 struct DetectArgs {
   std::string rgb;
   std::string depth;
-  std::string camera = "deploy/config/camera.yaml";
+  std::string camera = cranepick::DefaultConfig("camera.yaml");
   std::string image;
   std::string overlay;
   bool json = false;

@@ -73,6 +73,8 @@ plc:
   transaction_timeout_ms: 100  # real; below the PLC watchdog (200 ms)
   connect_timeout_ms: 2000     # real
   activate_timeout_ms: 2000    # real
+  realtime_priority: 0      # SCHED_FIFO priority of the PLC cycle thread (1..99), 0: ordinary (the installed config: 40)
+  lock_memory: false        # mlockall, so no page fault stalls a cycle (the installed config: true)
 
 dds:
   domain: 0

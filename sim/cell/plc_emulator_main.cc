@@ -8,6 +8,7 @@
 #include <CLI/CLI.hpp>
 
 #include "common/angles.h"
+#include "common/install_paths.h"
 #include "common/signals.h"
 #include "plc/emulator/emulator_server.h"
 #include "plc/emulator/plc_core.h"
@@ -17,7 +18,7 @@ int main(int argc, char** argv) {
   // Before the scan and server threads start, so that only this thread takes SIGINT and SIGTERM.
   const sigset_t signals = cranepick::BlockTerminationSignals();
   CLI::App app{"Emulated crane PLC: hydraulic axes, P-loops with linear interpolation, watchdog."};
-  std::string config = "deploy/config/crane.yaml";
+  std::string config = cranepick::DefaultConfig("crane.yaml");
   std::string listen = "127.0.0.1";
   std::uint16_t port = 5020;
   double speed = 1.0;

@@ -21,6 +21,7 @@
 #include <string>
 #include <thread>
 
+#include "common/install_paths.h"
 #include "kinematics/crane_model.h"
 #include "plc/emulator/emulator_server.h"
 #include "plc/emulator/plc_core.h"
@@ -31,10 +32,10 @@
 namespace cranepick::sim {
 
 struct WorldServerOptions {
-  std::filesystem::path crane_file = "deploy/config/crane.yaml";
-  std::filesystem::path camera_file = "deploy/config/camera.yaml";
+  std::filesystem::path crane_file = cranepick::DefaultConfig("crane.yaml");
+  std::filesystem::path camera_file = cranepick::DefaultConfig("camera.yaml");
   /// Its `cell` (container) and `park` (where the crane starts) sections.
-  std::filesystem::path sequencer_file = "deploy/config/sequencer.yaml";
+  std::filesystem::path sequencer_file = cranepick::DefaultConfig("sequencer.yaml");
   std::uint64_t seed = 1;
   int logs = 5;        ///< logs dropped on the pile (a log that finds no place is left out)
   double speed = 1.0;  ///< simulated time per real time

@@ -25,6 +25,7 @@
 #include <unistd.h>
 
 #include "common/config.h"
+#include "common/install_paths.h"
 #include "common/signals.h"
 #include "kinematics/waypoints.h"
 #include "sim/cell/world_dds.h"
@@ -45,8 +46,8 @@ using namespace cranepick::sim;  // NOLINT(google-build-using-namespace)
 
 /// Options every subcommand shares: where the camera and the cell come from, and the resolution.
 struct WorldOptions {
-  std::string camera_file = "deploy/config/camera.yaml";
-  std::string sequencer_file = "deploy/config/sequencer.yaml";
+  std::string camera_file = cranepick::DefaultConfig("camera.yaml");
+  std::string sequencer_file = cranepick::DefaultConfig("sequencer.yaml");
   int width = 0;
   int height = 0;
   int min_logs = 1;

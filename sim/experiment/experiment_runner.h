@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "common/install_paths.h"
 #include "sim/experiment/experiment.h"
 
 namespace cranepick::sim {
@@ -33,11 +34,11 @@ struct ExperimentOptions {
   std::filesystem::path crane_sim;  ///< this binary (for `crane-sim world`)
   std::filesystem::path graspd;     ///< the graspd binary
   std::filesystem::path sequencer;  ///< the crane-sequencer binary
-  std::filesystem::path crane_config = "deploy/config/crane.yaml";
-  std::filesystem::path camera_config = "deploy/config/camera.yaml";
-  std::filesystem::path sequencer_config = "deploy/config/sequencer.yaml";
-  std::filesystem::path graspd_config = "deploy/config/graspd.yaml";
-  std::filesystem::path model_dir = "model/weights/default";
+  std::filesystem::path crane_config = cranepick::DefaultConfig("crane.yaml");
+  std::filesystem::path camera_config = cranepick::DefaultConfig("camera.yaml");
+  std::filesystem::path sequencer_config = cranepick::DefaultConfig("sequencer.yaml");
+  std::filesystem::path graspd_config = cranepick::DefaultConfig("graspd.yaml");
+  std::filesystem::path model_dir = std::string(cranepick::kDefaultModelDir);
   std::string cyclonedds_uri;  ///< passed to every child; must be set (loopback profile)
   /// Set by a signal handler: the experiment stops its children and throws. May be null.
   const std::atomic<bool>* stop = nullptr;
