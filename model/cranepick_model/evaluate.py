@@ -1,7 +1,7 @@
 """Evaluation of a model on a dataset with the metrics of :mod:`metrics`.
 
     cd model && /usr/bin/python3 -m cranepick_model.evaluate --weights weights/default --data DIR \
-        [--split validation_0] [--engine opencv|torch] [--limit N] [--json OUT] [--breakdown]
+        [--split validation_0] [--engine opencv|torch] [--limit N] [--json OUT] [--breakdown] [--refiner PT]
 
 ``--weights`` is an exported weights folder (manifest.json + graphs, run through OpenCV DNN, the
 runtime's own path) or, with ``--engine torch``, a folder or file holding model.pt / checkpoint.pt.
@@ -21,7 +21,7 @@ import time
 import numpy as np
 import torch
 
-from . import mask_errors, metrics, runtime
+from . import mask_errors, metrics, refine, runtime
 from .checkpoint import load_network
 from .datasets import DatasetFormatError
 from .manifest import build_manifest
@@ -88,9 +88,13 @@ class _Limited:
 
 
 def evaluate_weights(weights: str, data_root: str, split: str = "validation_0", engine: str = "opencv",
-                     limit: int | None = None, progress: bool = False, breakdown: bool = False) -> dict:
+                     limit: int | None = None, progress: bool = False, breakdown: bool = False,
+                     refiner: str | None = None) -> dict:
     dataset = open_dataset(data_root, split)
-    return evaluate_items(pipeline_for(weights, engine), _Limited(dataset, limit), progress, breakdown)
+    pipeline = pipeline_for(weights, engine)
+    if refiner:
+        pipeline.refiner = refine.TorchRefiner(refine.load(refiner))
+    return evaluate_items(pipeline, _Limited(dataset, limit), progress, breakdown)
 
 
 def main(argv=None) -> int:
@@ -103,6 +107,7 @@ def main(argv=None) -> int:
     parser.add_argument("--json", help="also write the summary as JSON to this file")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--breakdown", action="store_true", help="where the instance IoU goes (mask_errors)")
+    parser.add_argument("--refiner", help="refine each mask at camera resolution with this refiner.pt (refine.py)")
     args = parser.parse_args(argv)
     torch.set_num_threads(2)
     import cv2
@@ -119,7 +124,7 @@ def main(argv=None) -> int:
         return 2
     try:
         summary = evaluate_weights(args.weights, args.data, args.split, args.engine, args.limit,
-                                   not args.no_progress, args.breakdown)
+                                   not args.no_progress, args.breakdown, args.refiner)
     except (FileNotFoundError, ValueError, DatasetFormatError) as e:
         print(f"evaluate: {e}", file=sys.stderr)
         return 2

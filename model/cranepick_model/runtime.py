@@ -118,9 +118,10 @@ def load_manifest(weights_dir: str) -> dict:
 
 
 class Pipeline:
-    def __init__(self, manifest: dict, engine):
+    def __init__(self, manifest: dict, engine, refiner=None):
         self.m = manifest
         self.engine = engine
+        self.refiner = refiner  # refine.TorchRefiner or None: the coarse masks as they are
         inp = manifest["input"]
         self.size = (inp["height"], inp["width"])
         anc = manifest["anchors"]
@@ -147,10 +148,13 @@ class Pipeline:
         blob = data.normalise_image(image, self.m["input"]["mean"], self.m["input"]["std"])[None]
         return blob, depth
 
-    def __call__(self, bgr: np.ndarray, depth_m: np.ndarray, *, with_masks: bool = True) -> dict:
+    def __call__(self, bgr: np.ndarray, depth_m: np.ndarray, *, with_masks: bool = True,
+                 keep_logits: bool = False) -> dict:
         """Detections on one camera frame (BGR uint8, depth metres) in camera pixels: ``grasps`` (K, 5),
         ``scores`` (K,), ``masks`` (M, H0, W0) bool for the first M = min(K, max_masks) grasps,
-        ``foreground`` (H0, W0) bool."""
+        ``foreground`` (H0, W0) bool; with ``keep_logits`` also the instance head's coarse
+        ``mask_logits`` (M, h, w) and the trunk's ``seg_features``, and ``image``/``depth_input`` (the
+        network's input)."""
         h0, w0 = bgr.shape[:2]
         h, w = self.size
         blob, depth = self.preprocess(bgr, depth_m)
@@ -170,7 +174,10 @@ class Pipeline:
             grasps, scores = np.zeros((0, 5), np.float32), np.zeros((0,), np.float32)
         sem = out["sem_logits"][0]
         foreground = cv2.resize(sem[1] - sem[0], (w0, h0), interpolation=cv2.INTER_LINEAR) > 0
+        to_camera = np.linalg.inv(np.vstack([data.input_affine((h0, w0), (h, w)), [0, 0, 1]]))[:2]
+        camera_grasps = data.transform_grasps(grasps, to_camera)
         masks = np.zeros((0, h0, w0), bool)
+        kept = []
         if with_masks and len(grasps):
             seg = out["seg_features"]
             depth_feat = coordconv.feature_depth(depth, self.stride, self.instance_cfg["depth_min_m"],
@@ -178,6 +185,7 @@ class Pipeline:
             _, _, fh, fw = seg.shape
             masks = np.zeros((min(len(grasps), self.max_masks), h0, w0), bool)
             context = self.engine.instance_context(seg)
+            refine_state = self.refiner.frame(blob, depth, seg) if self.refiner is not None else None
             for i in range(len(masks)):
                 p = grasps[i, :2]
                 maps = coordconv.maps_from_config(depth_feat, p, self.instance_cfg, self.stride)
@@ -191,7 +199,15 @@ class Pipeline:
                 col = min(max(int(np.floor(p[0] / self.stride)), 0), fw - 1)
                 desc = np.ascontiguousarray(seg[:, :, row, col][:, :, None, None])
                 logits = self.engine.instance_head(context, maps, desc)[0, 0]
-                masks[i] = cv2.resize(logits, (w0, h0), interpolation=cv2.INTER_LINEAR) > self.mask_threshold
-        to_camera = np.linalg.inv(np.vstack([data.input_affine((h0, w0), (h, w)), [0, 0, 1]]))[:2]
-        return {"grasps": data.transform_grasps(grasps, to_camera), "scores": scores.astype(np.float32),
-                "masks": masks, "foreground": foreground}
+                if keep_logits:
+                    kept.append(logits.copy())
+                if refine_state is not None:
+                    masks[i] = self.refiner.mask(refine_state, logits, camera_grasps[i], bgr, depth_m)
+                else:
+                    masks[i] = cv2.resize(logits, (w0, h0), interpolation=cv2.INTER_LINEAR) > self.mask_threshold
+        result = {"grasps": camera_grasps, "scores": scores.astype(np.float32), "masks": masks,
+                  "foreground": foreground}
+        if keep_logits:
+            result.update(mask_logits=np.asarray(kept, np.float32).reshape(len(kept), *out["seg_features"].shape[2:]),
+                          seg_features=out["seg_features"], image=blob, depth_input=depth)
+        return result

@@ -1,0 +1,218 @@
+"""Training of the mask refiner (:mod:`refine`) on a frozen exported model.
+
+    cd model
+    /usr/bin/python3 -m cranepick_model.train_refine cache --weights weights/default --data DIR --out RUN
+    /usr/bin/python3 -m cranepick_model.train_refine train --data DIR --out RUN [--iterations N] [--resume]
+
+``cache`` runs the exported model (OpenCV DNN, the runtime's path) over the training split once and
+keeps, per scene, what the refiner sees at run time: the instance head's coarse logits of every mask,
+the grasps they belong to (camera pixels) and the trunk's segmentation features (``RUN/cache/NNNNN.npz``,
+float16). It skips scenes already cached, so an interrupted run resumes. ``train`` then fits the refiner
+on those masks against the ground-truth instance under each grasp centre: binary cross-entropy over
+up to ``--points`` pixels of each mask's band, Adam with a cosine schedule, a checkpoint every 100
+iterations (``RUN/refiner-checkpoint.pt``, resumable) and ``RUN/refiner.pt`` at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from . import refine, runtime
+from .data import grasp_object_ids
+from .progress import Progress
+from .train import open_dataset
+
+
+def cache(weights: str, data_root: str, split: str, out: str, limit: int | None, progress: bool) -> int:
+    manifest = runtime.load_manifest(weights)
+    pipeline = runtime.Pipeline(manifest, runtime.OpenCVEngine(weights, manifest))
+    dataset = open_dataset(data_root, split)
+    folder = os.path.join(out, "cache")
+    os.makedirs(folder, exist_ok=True)
+    n = min(len(dataset), limit) if limit else len(dataset)
+    todo = [i for i in range(n) if not os.path.exists(os.path.join(folder, f"{i:05d}.npz"))]
+    bar = Progress(n, label="cache", unit="scene", initial=n - len(todo)) if progress else None
+    for i in todo:
+        item = dataset[i]
+        res = pipeline(item["rgb"], item["depth"], keep_logits=True)
+        grasps = res["grasps"][:len(res["mask_logits"])]
+        ids = grasp_object_ids(grasps, item["instances"])
+        tmp = os.path.join(folder, f"{i:05d}.tmp.npz")
+        np.savez(tmp, logits=res["mask_logits"].astype(np.float16), grasps=grasps.astype(np.float32),
+                 ids=ids.astype(np.int32), seg=res["seg_features"].astype(np.float16))
+        os.replace(tmp, os.path.join(folder, f"{i:05d}.npz"))
+        if bar:
+            bar.update()
+    if bar:
+        bar.close()
+    with open(os.path.join(out, "cache.json"), "w", encoding="utf-8") as f:
+        json.dump({"weights_manifest": manifest.get("name"), "split": split, "scenes": n,
+                   "input": manifest["input"]}, f, indent=1)
+    return 0
+
+
+class Batches:
+    """Scenes of the cache with the dataset items they came from, as the refiner's training inputs."""
+
+    def __init__(self, data_root: str, split: str, out: str, cfg: dict, manifest_input: dict):
+        self.dataset = open_dataset(data_root, split)
+        self.files = sorted(glob.glob(os.path.join(out, "cache", "[0-9]*.npz")))
+        self.files = [f for f in self.files if ".tmp" not in f]
+        if not self.files:
+            raise FileNotFoundError(f"{out}/cache: no cached scenes (run `train_refine cache` first)")
+        self.cfg = cfg
+        self.input = manifest_input
+
+    def scene(self, k: int):
+        path = self.files[k]
+        index = int(os.path.basename(path).split(".")[0])
+        c = np.load(path)
+        item = self.dataset[index]
+        h, w = self.input["height"], self.input["width"]
+        import cv2
+
+        from .data import normalise_image
+
+        image = normalise_image(cv2.resize(item["rgb"], (w, h), interpolation=cv2.INTER_LINEAR),
+                                self.input["mean"], self.input["std"])
+        depth_in = cv2.resize(item["depth"].astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST)
+        d = refine.depth_channels(depth_in, self.cfg["depth_min_m"], self.cfg["depth_max_m"])
+        return item, image, d, c["seg"][0].astype(np.float32), c["logits"].astype(np.float32), c["grasps"], c["ids"]
+
+
+def masks_loss(refiner, fine, context, item, logits, grasps, ids, rng, masks_per_scene: int, points: int):
+    """Summed loss over up to ``masks_per_scene`` masks of one scene, the mask count and the points'
+    (correct before, correct after, total)."""
+    size = item["rgb"].shape[:2]
+    chosen = np.flatnonzero(ids > 0)
+    rng.shuffle(chosen)
+    total, count, stats = torch.zeros(()), 0, np.zeros(3)
+    for m in chosen[:masks_per_scene]:
+        coarse = refine.coarse_at_camera(logits[m], size)
+        rows, cols = refine.band_points(coarse, refiner.cfg["band_px"])
+        if len(rows) == 0:
+            continue
+        if len(rows) > points:
+            pick = rng.choice(len(rows), points, replace=False)
+            rows, cols = rows[pick], cols[pick]
+        target = torch.from_numpy((item["instances"][rows, cols] == ids[m]).astype(np.float32))
+        raw = refine.raw_point_features(item["rgb"], item["depth"], rows, cols, grasps[m], refiner.cfg)
+        xy = refine.normalised_xy(cols, rows, size)
+        centre = refine.normalised_xy([float(grasps[m][0])], [float(grasps[m][1])], size)[0]
+        out = refine.refine_logits(refiner, fine, context, coarse[rows, cols], raw, xy, centre)
+        total = total + F.binary_cross_entropy_with_logits(out, target)
+        count += 1
+        with torch.no_grad():
+            stats += [((torch.from_numpy(coarse[rows, cols]) > 0).float() == target).sum().item(),
+                      ((out > 0).float() == target).sum().item(), len(rows)]
+    return total, count, stats
+
+
+def train(data_root: str, split: str, out: str, iterations: int, batch: int, points: int, lr: float,
+          resume: bool, seed: int, progress: bool) -> int:
+    meta_path = os.path.join(out, "cache.json")
+    if not os.path.isfile(meta_path):
+        raise FileNotFoundError(f"{meta_path}: no cache (run `train_refine cache` first)")
+    with open(meta_path, encoding="utf-8") as f:
+        meta = json.load(f)
+    refiner = refine.Refiner()
+    opt = torch.optim.Adam(refiner.parameters(), lr=lr)
+    start = 0
+    ckpt_path = os.path.join(out, "refiner-checkpoint.pt")
+    if resume and os.path.isfile(ckpt_path):
+        state = torch.load(ckpt_path, map_location="cpu")
+        refiner.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        start = state["iteration"]
+        print(f"train_refine: resumed at iteration {start}", flush=True)
+    batches = Batches(data_root, split, out, refiner.cfg, meta["input"])
+    log = open(os.path.join(out, "refine-log.jsonl"), "a", encoding="utf-8")
+    bar = Progress(iterations, label="train_refine", unit="it", initial=start) if progress else None
+    refiner.train()
+    window = np.zeros(3)
+    t0 = time.time()
+    for it in range(start, iterations):
+        rng = np.random.default_rng(seed * 1_000_003 + it)
+        for g in opt.param_groups:
+            g["lr"] = lr * 0.5 * (1 + math.cos(math.pi * it / iterations))
+        scenes = [batches.scene(int(k)) for k in rng.choice(len(batches.files), batch, replace=False)]
+        image = torch.from_numpy(np.stack([s[1] for s in scenes]))
+        depth = torch.from_numpy(np.stack([s[2] for s in scenes]))
+        seg = torch.from_numpy(np.stack([s[3] for s in scenes]))
+        fine, context = refiner.features(image, depth, seg)
+        loss, count = torch.zeros(()), 0
+        for b, (item, _, _, _, logits, grasps, ids) in enumerate(scenes):
+            l, c, st = masks_loss(refiner, fine[b], context[b], item, logits, grasps, ids, rng, 6, points)
+            loss, count, window = loss + l, count + c, window + st
+        if count == 0:
+            continue
+        loss = loss / count
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        if (it + 1) % 20 == 0:
+            rec = {"iteration": it + 1, "loss": float(loss), "point_acc_coarse": window[0] / window[2],
+                   "point_acc_refined": window[1] / window[2], "seconds": time.time() - t0}
+            log.write(json.dumps(rec) + "\n")
+            log.flush()
+            window[:] = 0
+        if (it + 1) % 100 == 0 or it + 1 == iterations:
+            tmp = ckpt_path + ".tmp"
+            torch.save({"model": refiner.state_dict(), "optimizer": opt.state_dict(), "iteration": it + 1}, tmp)
+            os.replace(tmp, ckpt_path)
+        if bar:
+            bar.update(loss=f"{float(loss):.4f}")
+    if bar:
+        bar.close()
+    refine.save(refiner, os.path.join(out, "refiner.pt"), iterations=iterations, split=split)
+    print(f"train_refine: wrote {os.path.join(out, 'refiner.pt')}", flush=True)
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python3 -m cranepick_model.train_refine", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    c = sub.add_parser("cache", help="run the frozen model over the training split and keep its coarse masks")
+    c.add_argument("--weights", required=True)
+    t = sub.add_parser("train", help="fit the refiner on the cache")
+    t.add_argument("--iterations", type=int, default=3000)
+    t.add_argument("--batch", type=int, default=4)
+    t.add_argument("--points", type=int, default=1536)
+    t.add_argument("--lr", type=float, default=1e-3)
+    t.add_argument("--seed", type=int, default=1)
+    t.add_argument("--resume", action="store_true")
+    for p in (c, t):
+        p.add_argument("--data", required=True)
+        p.add_argument("--split", default="training_0")
+        p.add_argument("--out", required=True)
+        p.add_argument("--threads", type=int, default=1)
+        p.add_argument("--no-progress", action="store_true")
+    c.add_argument("--limit", type=int)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    import cv2
+
+    cv2.setNumThreads(args.threads)
+    os.makedirs(args.out, exist_ok=True)
+    try:
+        if args.command == "cache":
+            return cache(args.weights, args.data, args.split, args.out, args.limit, not args.no_progress)
+        return train(args.data, args.split, args.out, args.iterations, args.batch, args.points, args.lr,
+                     args.resume, args.seed, not args.no_progress)
+    except (FileNotFoundError, ValueError) as e:
+        print(f"train_refine: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

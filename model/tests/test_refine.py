@@ -1,0 +1,100 @@
+"""The mask refiner (refine.py, train_refine.py) on drawn scenes whose right mask is known."""
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from cranepick_model import refine, train_refine
+
+
+def drawn_scene(h=96, w=128):
+    """A bright log (a rotated bar) on dark ground, its depth 0.1 m above the ground; the coarse
+    logits (stride 4) of a mask two pixels too thin on each side, as the instance head's are."""
+    instances = np.zeros((h, w), np.int32)
+    box = cv2.boxPoints(((64.0, 48.0), (90.0, 18.0), 20.0)).astype(np.int32)
+    cv2.fillPoly(instances, [box], 1)
+    rgb = np.full((h, w, 3), 40, np.uint8)
+    rgb[instances == 1] = (90, 150, 200)
+    depth = np.where(instances == 1, 1.6, 1.7).astype(np.float32)
+    thin = cv2.erode((instances == 1).astype(np.uint8), np.ones((5, 5), np.uint8))
+    coarse = cv2.resize(thin.astype(np.float32) * 8 - 4, (w // 4, h // 4), interpolation=cv2.INTER_AREA)
+    grasp = np.array([64.0, 48.0, 30.0, 12.0, 70.0], np.float32)
+    return {"rgb": rgb, "depth": depth, "instances": instances}, coarse, grasp
+
+
+def frame_inputs(item, refiner):
+    h, w = item["rgb"].shape[:2]
+    image = torch.from_numpy((item["rgb"].astype(np.float32) / 255.0 - 0.5).transpose(2, 0, 1).copy())[None]
+    depth = torch.from_numpy(refine.depth_channels(item["depth"], 1.0, 2.0))[None]
+    seg = torch.zeros(1, refiner.cfg["seg_channels"], h // 4, w // 4)
+    return image, depth, seg
+
+
+def iou(a, b):
+    return (a & b).sum() / max((a | b).sum(), 1)
+
+
+def test_band_points_cover_the_grown_mask():
+    coarse = np.full((40, 40), -1.0, np.float32)
+    coarse[10:20, 10:30] = 1.0
+    rows, cols = refine.band_points(coarse, 3)
+    assert len(rows) > 10 * 20
+    assert rows.min() == 7 and rows.max() == 22 and cols.min() == 7 and cols.max() == 32
+    assert len(refine.band_points(np.full((8, 8), -1.0, np.float32), 3)[0]) == 0
+
+
+def test_untrained_refiner_keeps_the_coarse_mask():
+    item, coarse, grasp = drawn_scene()
+    refiner = refine.Refiner()
+    image, depth, seg = frame_inputs(item, refiner)
+    runner = refine.TorchRefiner(refiner)
+    state = runner.frame(image.numpy(), item["depth"], seg.numpy())
+    got = runner.mask(state, coarse, grasp, item["rgb"], item["depth"])
+    want = refine.coarse_at_camera(coarse, item["rgb"].shape[:2]) > 0
+    assert np.array_equal(got, want)
+
+
+def test_raw_features_name_depth_relative_to_the_grasp():
+    item, _, grasp = drawn_scene()
+    rows, cols = np.array([48, 5]), np.array([64, 5])
+    raw = refine.raw_point_features(item["rgb"], item["depth"], rows, cols, grasp, refine.Refiner().cfg)
+    assert raw.shape == (2, refine.RAW_CHANNELS)
+    assert raw[0, 3] == pytest.approx(0.0)          # on the log: the grasp centre's depth
+    assert raw[1, 3] == pytest.approx(1.0, abs=1e-5)  # the ground: 0.1 m (1 dm) farther
+    assert raw[1, 4] == 1.0                          # has depth
+
+
+def test_trained_refiner_recovers_the_thin_edge():
+    """The coarse mask misses two pixels along each side of the log; a few hundred steps on the
+    scene's points let the refiner find the colour and depth edge (the right mask is the drawn
+    one)."""
+    torch.manual_seed(0)
+    item, coarse, grasp = drawn_scene()
+    refiner = refine.Refiner()
+    opt = torch.optim.Adam(refiner.parameters(), lr=3e-3)
+    image, depth, seg = frame_inputs(item, refiner)
+    logits, grasps, ids = coarse[None], grasp[None], np.array([1])
+    rng = np.random.default_rng(0)
+    for _ in range(150):
+        fine, context = refiner.features(image, depth, seg)
+        loss, count, _ = train_refine.masks_loss(refiner, fine[0], context[0], item, logits, grasps, ids, rng, 1, 1024)
+        assert count == 1
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    runner = refine.TorchRefiner(refiner)
+    state = runner.frame(image.numpy(), item["depth"], seg.numpy())
+    refined = runner.mask(state, coarse, grasp, item["rgb"], item["depth"])
+    truth = item["instances"] == 1
+    before = iou(refine.coarse_at_camera(coarse, truth.shape) > 0, truth)
+    after = iou(refined, truth)
+    assert before < 0.85
+    assert after > 0.95 and after > before + 0.1
+
+
+def test_load_refuses_a_file_that_is_not_a_refiner(tmp_path):
+    path = tmp_path / "x.pt"
+    torch.save({"model": {}}, path)
+    with pytest.raises(ValueError, match="not a refiner checkpoint"):
+        refine.load(str(path))
