@@ -2,7 +2,7 @@
 BUILD_DIR ?= build
 JOBS ?= $(shell nproc)
 
-.PHONY: all bootstrap build test demo lint format docs clean
+.PHONY: all bootstrap build test demo lint format docs clean deb install-test
 
 all: build
 
@@ -21,6 +21,12 @@ demo: build
 
 lint: build
 	@scripts/lint
+
+deb: bootstrap
+	@scripts/deb
+
+install-test: deb
+	@scripts/install-test
 
 format:
 	@scripts/lint --fix
