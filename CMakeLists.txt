@@ -27,7 +27,6 @@ else()
   set(CRANEPICK_CONFIG_DIR deploy/config)
   set(CRANEPICK_MODEL_DIR model/weights/default)
 endif()
-add_compile_definitions(CRANEPICK_CONFIG_DIR="${CRANEPICK_CONFIG_DIR}" CRANEPICK_MODEL_DIR="${CRANEPICK_MODEL_DIR}")
 
 include(cmake/Dependencies.cmake)
 include(cmake/CranepickTargets.cmake)

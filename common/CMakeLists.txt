@@ -1,4 +1,7 @@
-add_library(cranepick_common config.cc realtime.cc)
+add_library(cranepick_common config.cc install_paths.cc realtime.cc)
+# The default folders (CMakeLists.txt, CRANEPICK_INSTALLED_LAYOUT) on this one file only.
+set_source_files_properties(install_paths.cc PROPERTIES COMPILE_DEFINITIONS
+  "CRANEPICK_CONFIG_DIR=\"${CRANEPICK_CONFIG_DIR}\";CRANEPICK_MODEL_DIR=\"${CRANEPICK_MODEL_DIR}\"")
 cranepick_target(cranepick_common)
 target_include_directories(cranepick_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cranepick_common PUBLIC yaml-cpp)

@@ -1,11 +1,11 @@
 #include "common/realtime.h"
 
+#include <cerrno>
+#include <cstring>
+
 #include <pthread.h>
 #include <sched.h>
 #include <sys/mman.h>
-
-#include <cerrno>
-#include <cstring>
 
 namespace cranepick {
 

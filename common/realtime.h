@@ -1,8 +1,9 @@
 #pragma once
-/// Real-time scheduling for a control thread, as ros2_control's control node asks for it: SCHED_FIFO
-/// at a priority, and the process's memory locked so that a page fault never stalls a cycle. Both
-/// need a grant (the unit's LimitRTPRIO= and LimitMEMLOCK=, or CAP_SYS_NICE / CAP_IPC_LOCK); where
-/// it is missing the thread runs on with ordinary scheduling and the result says why, for the log.
+/// Real-time scheduling for a control thread, as ros2_control's control node asks for it:
+/// SCHED_FIFO at a priority, and the process's memory locked so that a page fault never stalls a
+/// cycle. Both need a grant (the unit's LimitRTPRIO= and LimitMEMLOCK=, or CAP_SYS_NICE /
+/// CAP_IPC_LOCK); where it is missing the thread runs on with ordinary scheduling and the result
+/// says why, for the log.
 
 #include <string>
 

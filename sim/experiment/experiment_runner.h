@@ -38,7 +38,7 @@ struct ExperimentOptions {
   std::filesystem::path camera_config = cranepick::DefaultConfig("camera.yaml");
   std::filesystem::path sequencer_config = cranepick::DefaultConfig("sequencer.yaml");
   std::filesystem::path graspd_config = cranepick::DefaultConfig("graspd.yaml");
-  std::filesystem::path model_dir = std::string(cranepick::kDefaultModelDir);
+  std::filesystem::path model_dir = cranepick::DefaultModelDir();
   std::string cyclonedds_uri;  ///< passed to every child; must be set (loopback profile)
   /// Set by a signal handler: the experiment stops its children and throws. May be null.
   const std::atomic<bool>* stop = nullptr;
