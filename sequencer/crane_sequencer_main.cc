@@ -173,7 +173,8 @@ int main(int argc, char** argv) {
     const std::string configured = client.Configure(config.plc.connect_timeout);
     if (config.plc.realtime_priority != 0) {
       const cranepick::RealtimeResult rt = client.realtime();
-      Say(std::string(rt.granted ? "PLC cycle thread: " : "warning: PLC cycle thread: ") + rt.message);
+      Say(std::string(rt.granted ? "PLC cycle thread: " : "warning: PLC cycle thread: ") +
+          rt.message);
     }
     if (!configured.empty()) {
       Say(configured);
