@@ -181,11 +181,16 @@ TEST(CraneSequencerProcessTest, PicksWhatGraspdDetectsAndPublishesStateAndEvents
   EXPECT_EQ(emulator.core().feedback().status & plc::status::kEnabled, 0);
 }
 
+// Also asks for real time on the PLC cycle thread (priority 1): the log says what came of it.
 TEST(CraneSequencerProcessTest, SigtermHoldsTheCraneAndEndsTheRun) {
   TempDir dir;
   Emulator emulator;
   Monitor monitor(kDomainSigterm);
-  { std::ofstream(dir / "sequencer.yaml") << TestSequencerYaml(); }
+  std::string yaml = TestSequencerYaml();
+  const std::string off = "realtime_priority: 0 ";
+  ASSERT_NE(yaml.find(off), std::string::npos) << "sequencer.yaml changed: " << off;
+  yaml.replace(yaml.find(off), off.size(), "realtime_priority: 1 ");
+  { std::ofstream(dir / "sequencer.yaml") << yaml; }
   cranepick::testing::ChildProcess sequencer(
       cranepick::testing::BinDir() / "crane-sequencer",
       {"--config", (dir / "sequencer.yaml").string(), "--crane",
@@ -204,6 +209,10 @@ TEST(CraneSequencerProcessTest, SigtermHoldsTheCraneAndEndsTheRun) {
   EXPECT_THAT(log, HasSubstr("SIGTERM: holding the crane"));
   EXPECT_THAT(log, HasSubstr("end=stopped attempts=0"));
   EXPECT_EQ(emulator.core().feedback().status & plc::status::kEnabled, 0);
+  // Granted (root, or a LimitRTPRIO grant) or refused with what to grant: never silent.
+  EXPECT_THAT(log, ::testing::AnyOf(
+                       HasSubstr("crane-sequencer: PLC cycle thread: SCHED_FIFO priority 1\n"),
+                       HasSubstr("warning: PLC cycle thread: SCHED_FIFO priority 1 not granted")));
 }
 
 TEST(CraneSequencerProcessTest, BadCommandLineAndConfigAreRefusedNamingTheProblem) {
