@@ -98,3 +98,18 @@ def test_load_refuses_a_file_that_is_not_a_refiner(tmp_path):
     torch.save({"model": {}}, path)
     with pytest.raises(ValueError, match="not a refiner checkpoint"):
         refine.load(str(path))
+
+
+def test_exported_graphs_match_pytorch_in_opencv():
+    """refine_export: both graphs in OpenCV DNN against the PyTorch modules, on random weights (the
+    point head's last layer too, which a fresh refiner starts at zero), the MLP at several point
+    counts."""
+    from cranepick_model import refine_export
+
+    torch.manual_seed(3)
+    refiner = refine.Refiner()
+    torch.nn.init.normal_(refiner.head.mlp[-1].weight, std=0.5)
+    graphs = refine_export.export_refiner(refiner, input_hw=(96, 128))
+    diffs = refine_export.parity(refiner, graphs, input_hw=(96, 128))
+    assert set(diffs) == {"fine", "context", "logit_delta"}
+    assert max(diffs.values()) < 1e-4, diffs
