@@ -76,9 +76,10 @@ class Child {
       : child_(argv[0], {argv.begin() + 1, argv.end()}, log, BenchChild(false)) {}
 
   bool Running() { return child_.Running(); }
-  /// The exit code, -1 after a signal.
+  /// The exit code, -1 after a signal; a child that has not exited after 10 minutes is killed
+  /// and named (ChildProcess::Wait).
   int Wait() {
-    child_.Wait();
+    child_.Wait(std::chrono::minutes(10));
     const int status = child_.wait_status();
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }

@@ -50,7 +50,7 @@ std::vector<char*> Pointers(std::vector<std::string>& strings) {
 ChildProcess::ChildProcess(const std::filesystem::path& program,
                            const std::vector<std::string>& args, const std::filesystem::path& log,
                            const ChildOptions& options)
-    : log_(log), destroy_grace_(options.destroy_grace) {
+    : program_(program.string()), log_(log), destroy_grace_(options.destroy_grace) {
   std::vector<std::string> arg_storage = {program.string()};
   arg_storage.insert(arg_storage.end(), args.begin(), args.end());
   const std::vector<char*> argv = Pointers(arg_storage);
@@ -145,13 +145,12 @@ std::optional<int> ChildProcess::WaitFor(std::chrono::milliseconds timeout) {
   return exit_code_;
 }
 
-int ChildProcess::Wait() {
-  if (!exit_code_) {
-    int status = 0;
-    waitpid(pid_, &status, 0);
-    Reaped(status);
-  }
-  return *exit_code_;
+int ChildProcess::Wait(std::chrono::milliseconds timeout) {
+  if (const std::optional<int> code = WaitFor(timeout)) return *code;
+  Kill();
+  throw std::runtime_error(program_ + " (pid " + std::to_string(pid_) + ") did not exit within " +
+                           std::to_string(timeout.count()) + " ms; killed (log: " + log_.string() +
+                           ")");
 }
 
 int ChildProcess::Stop(std::chrono::milliseconds grace) {

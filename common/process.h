@@ -57,8 +57,10 @@ class ChildProcess final {
   /// it), or nullopt when it still runs.
   std::optional<int> WaitFor(std::chrono::milliseconds timeout);
 
-  /// Waits for the exit, however long it takes; the exit code as WaitFor's.
-  int Wait();
+  /// Waits for the exit, at most `timeout`; the exit code as WaitFor's. A child still running then
+  /// is killed (SIGKILL, reaped) and std::runtime_error says which program did not exit: no wait
+  /// on a child is unbounded.
+  int Wait(std::chrono::milliseconds timeout = std::chrono::minutes(2));
 
   /// The raw waitpid status of the exit (0 while it runs).
   int wait_status() const { return wait_status_; }
@@ -73,6 +75,7 @@ class ChildProcess final {
   void Reaped(int status);
 
   pid_t pid_ = -1;
+  std::string program_;
   std::filesystem::path log_;
   std::chrono::milliseconds destroy_grace_;
   FILE* input_ = nullptr;

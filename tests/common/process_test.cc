@@ -3,6 +3,8 @@
 #include <chrono>
 #include <csignal>
 #include <optional>
+#include <stdexcept>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -56,6 +58,24 @@ TEST(ChildProcess, StartsWithSigtermAtItsDefaultWhenTheParentIgnoresIt) {
   const testing::TempDir scratch;
   const SigtermTakenAway ignored(/*ignore=*/true);
   EXPECT_EQ(StopSleepingChild(scratch), 128 + SIGTERM);
+}
+
+// A child that does not exit fails the wait by name, within its bound, and is not left behind.
+TEST(ChildProcess, WaitIsBoundedAndNamesTheChild) {
+  const testing::TempDir scratch;
+  ChildOptions options;
+  options.search_path = true;
+  ChildProcess child("sleep", {"30"}, scratch / "sleep.log", options);
+  try {
+    child.Wait(milliseconds(200));
+    FAIL() << "Wait returned for a child that sleeps 30 s";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("sleep (pid "), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("did not exit within 200 ms"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_FALSE(child.Running());
+  EXPECT_EQ(child.Wait(milliseconds(10)), 128 + SIGKILL);
 }
 
 TEST(ChildProcess, AProgramThatIsNotThereIsNamed) {
