@@ -117,6 +117,16 @@ def load_manifest(weights_dir: str) -> dict:
     return manifest
 
 
+def network_input(input_cfg: dict, bgr: np.ndarray, depth_m: np.ndarray):
+    """A camera frame as the trunk takes it: the (1, 3, H, W) normalised image blob and the depth
+    (H, W) metres at input size (nearest, so no depth is invented at edges); ``input_cfg`` is the
+    manifest's ``input`` section."""
+    h, w = input_cfg["height"], input_cfg["width"]
+    image = cv2.resize(bgr, (w, h), interpolation=cv2.INTER_LINEAR)
+    depth = cv2.resize(depth_m.astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST)
+    return data.normalise_image(image, input_cfg["mean"], input_cfg["std"])[None], depth
+
+
 class Pipeline:
     def __init__(self, manifest: dict, engine, refiner=None):
         self.m = manifest
@@ -142,19 +152,14 @@ class Pipeline:
         self.mask_threshold = manifest["instance"]["mask_threshold_logit"]
 
     def preprocess(self, bgr: np.ndarray, depth_m: np.ndarray):
-        h, w = self.size
-        image = cv2.resize(bgr, (w, h), interpolation=cv2.INTER_LINEAR)
-        depth = cv2.resize(depth_m.astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST)
-        blob = data.normalise_image(image, self.m["input"]["mean"], self.m["input"]["std"])[None]
-        return blob, depth
+        return network_input(self.m["input"], bgr, depth_m)
 
     def __call__(self, bgr: np.ndarray, depth_m: np.ndarray, *, with_masks: bool = True,
                  keep_logits: bool = False) -> dict:
         """Detections on one camera frame (BGR uint8, depth metres) in camera pixels: ``grasps`` (K, 5),
         ``scores`` (K,), ``masks`` (M, H0, W0) bool for the first M = min(K, max_masks) grasps,
         ``foreground`` (H0, W0) bool; with ``keep_logits`` also the instance head's coarse
-        ``mask_logits`` (M, h, w) and the trunk's ``seg_features``, and ``image``/``depth_input`` (the
-        network's input)."""
+        ``mask_logits`` (M, h, w) and the trunk's ``seg_features``."""
         h0, w0 = bgr.shape[:2]
         h, w = self.size
         blob, depth = self.preprocess(bgr, depth_m)
@@ -209,5 +214,5 @@ class Pipeline:
                   "foreground": foreground}
         if keep_logits:
             result.update(mask_logits=np.asarray(kept, np.float32).reshape(len(kept), *out["seg_features"].shape[2:]),
-                          seg_features=out["seg_features"], image=blob, depth_input=depth)
+                          seg_features=out["seg_features"])
         return result

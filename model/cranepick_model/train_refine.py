@@ -66,8 +66,8 @@ class Batches:
 
     def __init__(self, data_root: str, split: str, out: str, cfg: dict, manifest_input: dict):
         self.dataset = open_dataset(data_root, split)
-        self.files = sorted(glob.glob(os.path.join(out, "cache", "[0-9]*.npz")))
-        self.files = [f for f in self.files if ".tmp" not in f]
+        # NNNNN.npz, not the NNNNN.tmp.npz of a write that was cut off
+        self.files = sorted(glob.glob(os.path.join(out, "cache", "[0-9][0-9][0-9][0-9][0-9].npz")))
         if not self.files:
             raise FileNotFoundError(f"{out}/cache: no cached scenes (run `train_refine cache` first)")
         self.cfg = cfg
@@ -78,14 +78,8 @@ class Batches:
         index = int(os.path.basename(path).split(".")[0])
         c = np.load(path)
         item = self.dataset[index]
-        h, w = self.input["height"], self.input["width"]
-        import cv2
-
-        from .data import normalise_image
-
-        image = normalise_image(cv2.resize(item["rgb"], (w, h), interpolation=cv2.INTER_LINEAR),
-                                self.input["mean"], self.input["std"])
-        depth_in = cv2.resize(item["depth"].astype(np.float32), (w, h), interpolation=cv2.INTER_NEAREST)
+        blob, depth_in = runtime.network_input(self.input, item["rgb"], item["depth"])
+        image = blob[0]
         d = refine.depth_channels(depth_in, self.cfg["depth_min_m"], self.cfg["depth_max_m"])
         return item, image, d, c["seg"][0].astype(np.float32), c["logits"].astype(np.float32), c["grasps"], c["ids"]
 

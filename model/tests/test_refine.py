@@ -113,3 +113,17 @@ def test_exported_graphs_match_pytorch_in_opencv():
     diffs = refine_export.parity(refiner, graphs, input_hw=(96, 128))
     assert set(diffs) == {"fine", "context", "logit_delta"}
     assert max(diffs.values()) < 1e-4, diffs
+
+
+def test_refine_export_command_checks_parity_and_prints_its_timings(tmp_path, capsys):
+    from cranepick_model import refine_export
+
+    path = tmp_path / "refiner.pt"
+    refine.save(refine.Refiner(), str(path))
+    assert refine_export.main(["--refiner", str(path), "--points", "100", "--masks", "3",
+                               "--out", str(tmp_path / "graphs")]) == 0
+    out = capsys.readouterr().out
+    assert "refine_export: parity fine=" in out
+    assert "points_ms=" in out and "(N=100)" in out and "masks=3" in out
+    assert sorted(p.name for p in (tmp_path / "graphs").iterdir()) == ["refine_features.onnx", "refine_points.onnx"]
+    assert refine_export.main(["--refiner", str(tmp_path / "missing.pt")]) == 2
