@@ -17,8 +17,12 @@ struct Variant {
   const char* name;
   int channels;
 };
-constexpr std::array<Variant, 5> kVariants = {
-    {{"none", 0}, {"rel", 2}, {"rel+ddist+f25d", 4}, {"rel+dsim", 3}, {"rel+hha", 5}}};
+constexpr std::array<Variant, 6> kVariants = {{{"none", 0},
+                                               {"rel", 2},
+                                               {"rel+ddist", 3},
+                                               {"rel+ddist+f25d", 4},
+                                               {"rel+dsim", 3},
+                                               {"rel+hha", 5}}};
 
 /// HHA-like channels (disparity, height, surface angle), each rounded to float as the
 /// reference does, for a camera looking straight down.
@@ -131,10 +135,10 @@ cv::Mat CoordConvMaps(const cv::Mat& feature_depth, cv::Point2d p_input,
       put(0, i, j, x_rel);
       put(1, i, j, y_rel);
       const double diff = feature_depth.at<float>(i, j) - d_p;
-      if (params.variant == "rel+ddist+f25d") {
+      if (params.variant == "rel+ddist" || params.variant == "rel+ddist+f25d") {
         const double d_dist = params.alpha * diff;
         put(2, i, j, d_dist);
-        put(3, i, j, std::sqrt(x_rel * x_rel + y_rel * y_rel + d_dist * d_dist));
+        if (k == 4) put(3, i, j, std::sqrt(x_rel * x_rel + y_rel * y_rel + d_dist * d_dist));
       } else if (params.variant == "rel+dsim") {
         put(2, i, j, std::exp(params.beta * std::abs(diff)) - 1.0);
       } else if (params.variant == "rel+hha") {

@@ -20,7 +20,7 @@ namespace cranepick::detection {
 
 /// The parameters of the maps (manifest `instance.coordconv`).
 struct CoordConvParams {
-  std::string variant;  ///< none, rel, rel+ddist+f25d, rel+dsim, rel+hha
+  std::string variant;  ///< none, rel, rel+ddist, rel+ddist+f25d, rel+dsim, rel+hha
   int stride = 4;       ///< input pixels per feature cell
   double radius_px = 96.0;
   double alpha = 8.0;

@@ -13,7 +13,7 @@ from typing import Any
 
 import yaml
 
-COORDCONV_VARIANTS = ("none", "rel", "rel+ddist+f25d", "rel+dsim", "rel+hha")
+COORDCONV_VARIANTS = ("none", "rel", "rel+ddist", "rel+ddist+f25d", "rel+dsim", "rel+hha")
 BACKBONE_DEPTHS = (18, 34, 50, 101)
 
 # The network's parts as CranePickNet names them (train.trainable picks among them).

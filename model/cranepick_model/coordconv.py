@@ -21,6 +21,7 @@ Variants and their channel order:
 =================  =====================================
 ``none``           (no maps)
 ``rel``            X_rel, Y_rel
+``rel+ddist``      X_rel, Y_rel, D_dist  (the issue-15 ablation's step between rel and full DACC)
 ``rel+ddist+f25d`` X_rel, Y_rel, D_dist, F_2.5D  (default)
 ``rel+dsim``       X_rel, Y_rel, D_sim
 ``rel+hha``        X_rel, Y_rel, H_dist^1, H_dist^2, H_dist^3
@@ -49,7 +50,7 @@ import math
 import numpy as np
 import torch
 
-CHANNELS = {"none": 0, "rel": 2, "rel+ddist+f25d": 4, "rel+dsim": 3, "rel+hha": 5}
+CHANNELS = {"none": 0, "rel": 2, "rel+ddist": 3, "rel+ddist+f25d": 4, "rel+dsim": 3, "rel+hha": 5}
 MIN_METRIC_DEPTH_M = 0.05
 
 
@@ -117,9 +118,11 @@ def coordconv_maps(depth_feat: np.ndarray, point_xy, *, variant: str, stride: in
     y_rel = np.broadcast_to((ys[:, None] - point_xy[1]) / radius_px, (h, w))
     row, col = _proposal_cell(point_xy, stride, h, w)
     maps = [x_rel, y_rel]
-    if variant == "rel+ddist+f25d":
+    if variant in ("rel+ddist", "rel+ddist+f25d"):
         d_dist = alpha * (d - d[row, col])
-        maps += [d_dist, np.sqrt(x_rel ** 2 + y_rel ** 2 + d_dist ** 2)]
+        maps.append(d_dist)
+        if variant == "rel+ddist+f25d":
+            maps.append(np.sqrt(x_rel ** 2 + y_rel ** 2 + d_dist ** 2))
     elif variant == "rel+dsim":
         maps.append(np.exp(beta * np.abs(d - d[row, col])) - 1.0)
     elif variant == "rel+hha":
@@ -179,12 +182,14 @@ def coordconv_maps_torch(depth_feat: torch.Tensor, points_xy: torch.Tensor, batc
     rows = torch.floor(py / stride).long().clamp(0, h - 1)
     maps = [x_rel, y_rel]
     d = depth_feat[batch_index]
-    if variant in ("rel+ddist+f25d", "rel+dsim"):
+    if variant in ("rel+ddist", "rel+ddist+f25d", "rel+dsim"):
         d_p = depth_feat[batch_index, rows, cols]
         diff = d - d_p[:, None, None]
-        if variant == "rel+ddist+f25d":
+        if variant in ("rel+ddist", "rel+ddist+f25d"):
             d_dist = alpha * diff
-            maps += [d_dist, torch.sqrt(x_rel ** 2 + y_rel ** 2 + d_dist ** 2)]
+            maps.append(d_dist)
+            if variant == "rel+ddist+f25d":
+                maps.append(torch.sqrt(x_rel ** 2 + y_rel ** 2 + d_dist ** 2))
         else:
             maps.append(torch.exp(beta * diff.abs()) - 1.0)
     elif variant == "rel+hha":

@@ -94,14 +94,22 @@ def plot_losses(records: list[dict], path: str) -> None:
     os.replace(tmp, path)
 
 
-def load_expanding(net, state: dict) -> None:
+def load_expanding(net, state: dict, fresh: tuple = ()) -> None:
     """Loads ``state`` into ``net`` where a tensor may have more input channels (dim 1) in ``net``
     than in ``state`` (e.g. the instance head's 1x1 reduction when axis maps are added): the saved
     weights fill the leading channels and the new ones start at zero, so the network computes what it
-    computed before until training teaches it the new inputs. Any other mismatch raises RuntimeError."""
+    computed before until training teaches it the new inputs. The network parts named in ``fresh``
+    (config.NETWORK_PARTS) keep their new initialisation and take nothing from ``state`` (a head
+    trained anew on a trained trunk, e.g. for another CoordConv variant). Any other mismatch raises
+    RuntimeError."""
+    unknown = [part for part in fresh if part not in config_mod.NETWORK_PARTS]
+    if unknown:
+        raise ValueError(f"fresh parts {unknown} are not network parts ({', '.join(config_mod.NETWORK_PARTS)})")
     own = net.state_dict()
-    merged = {}
+    merged = {key: value for key, value in own.items() if key.split(".", 1)[0] in fresh}
     for key, value in state.items():
+        if key.split(".", 1)[0] in fresh:
+            continue
         target = own.get(key)
         if (target is not None and target.shape != value.shape and target.ndim == value.ndim >= 2
                 and target.shape[0] == value.shape[0] and target.shape[2:] == value.shape[2:]
@@ -111,6 +119,16 @@ def load_expanding(net, state: dict) -> None:
             merged[key] = grown
         else:
             merged[key] = value
+    # checked before loading: torch's load_state_dict copies the tensors that fit before it raises
+    # for the ones that do not, which would leave the network half loaded
+    wrong = [f"{k}: saved {tuple(v.shape)}, network {tuple(own[k].shape)}"
+             for k, v in merged.items() if k in own and v.shape != own[k].shape]
+    missing = sorted(set(own) - set(merged))
+    unexpected = sorted(set(merged) - set(own))
+    if wrong or missing or unexpected:
+        raise RuntimeError("weights do not fit this network: "
+                           + "; ".join(wrong[:3] + [f"missing {k}" for k in missing[:3]]
+                                       + [f"unexpected {k}" for k in unexpected[:3]]))
     net.load_state_dict(merged)
 
 
@@ -264,8 +282,14 @@ def main(argv=None) -> int:
     parser.add_argument("--init-from", metavar="CHECKPOINT",
                         help="start from these network weights (a checkpoint.pt or model.pt whose tensors have "
                              "this config's shapes) with a fresh optimiser and schedule: fine-tuning")
+    parser.add_argument("--fresh", action="append", default=[], choices=config_mod.NETWORK_PARTS, metavar="PART",
+                        help="with --init-from: this network part keeps its fresh initialisation (repeatable; "
+                             "e.g. instance_head to train a head of another CoordConv variant on a trained trunk)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
+    if args.fresh and not args.init_from:
+        print("train: --fresh needs --init-from (without it every part starts fresh)", file=sys.stderr)
+        return 2
     try:
         cfg = config_mod.load(args.config)
         if args.data:
@@ -300,13 +324,14 @@ def main(argv=None) -> int:
     elif args.init_from:
         try:
             state = torch.load(args.init_from, map_location="cpu")
-            load_expanding(trainer.net, state["model"] if "model" in state else state)
+            load_expanding(trainer.net, state["model"] if "model" in state else state, tuple(args.fresh))
         except (OSError, RuntimeError, KeyError) as e:
             print(f"train: --init-from {args.init_from!r}: cannot load its weights into this config: {e}",
                   file=sys.stderr)
             return 2
         trainer._log(f"start: {len(dataset)} items from {cfg['train']['data']} split {cfg['train']['split']}, "
-                     f"weights from {args.init_from}")
+                     f"weights from {args.init_from}"
+                     + (f" except {', '.join(args.fresh)} (fresh)" if args.fresh else ""))
     else:
         trainer._log(f"start: {len(dataset)} items from {cfg['train']['data']} split {cfg['train']['split']}")
     config_mod.dump(cfg, os.path.join(args.out, "config.yaml"))

@@ -66,6 +66,25 @@ def test_init_from_grows_input_channels_with_zeros(tiny_cfg):
         train.load_expanding(old, new.state_dict())  # fewer channels than saved: refused
 
 
+def test_init_from_with_fresh_head_loads_the_trunk_only(tiny_cfg):
+    """--fresh instance_head: a head of another CoordConv variant (other input channels) starts from
+    its own initialisation while every other part takes the saved weights."""
+    other = config.from_dict({**tiny_cfg, "instance": {**tiny_cfg["instance"], "coordconv": "rel"}})
+    saved = train.Trainer(tiny_cfg, tiny_scenes(1), None, progress=False).net.state_dict()
+    saved = {k: v + 1.0 if v.is_floating_point() else v for k, v in saved.items()}  # unlike any init
+    new = train.Trainer(other, tiny_scenes(1), None, progress=False).net
+    init = {k: v.clone() for k, v in new.state_dict().items()}
+    with pytest.raises(RuntimeError, match="instance_head"):
+        train.load_expanding(new, saved)  # the head's shapes differ: refused without --fresh ...
+    assert all(torch.equal(v, init[k]) for k, v in new.state_dict().items())  # ... and nothing loaded
+    train.load_expanding(new, saved, fresh=("instance_head",))
+    for key, value in new.state_dict().items():
+        expected = init[key] if key.startswith("instance_head.") else saved[key]
+        assert torch.equal(value, expected), key
+    with pytest.raises(ValueError, match="trunk"):
+        train.load_expanding(new, saved, fresh=("trunk",))
+
+
 def test_trainable_names_are_checked():
     with pytest.raises(config.ConfigError, match="train.trainable"):
         config.validate(config.from_dict({"train": {"trainable": ["trunk"]}}), "x.yaml")

@@ -35,7 +35,7 @@ TEST(CoordConv, VariantsHaveThePythonChannelCounts) {
   for (const auto& [variant, channels] : Vectors().at("variants").items()) {
     EXPECT_EQ(CoordConvChannels(variant), channels.get<int>()) << variant;
   }
-  EXPECT_EQ(CoordConvChannels("rel+ddist"), -1);
+  EXPECT_EQ(CoordConvChannels("rel+f25d"), -1);
 }
 
 TEST(CoordConv, FeatureDepthAndMapsMatchTheSharedVectors) {
