@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <memory>
 
 #include <dds/ddsi/ddsi_serdata.h>
 
@@ -99,20 +100,26 @@ void Entity::Reset() noexcept {
 
 namespace {
 
-dds_entity_t CreateParticipant(dds_domainid_t domain) {
+dds_entity_t CreateParticipant(dds_domainid_t domain, const ParticipantSecurity* security) {
   // ROS 2 allows 0…232 (UDP ports 7400 + 250·domain must fit); Cyclone checks the rest.
   if (domain > 232) {
     throw DdsError("dds_create_participant(domain " + std::to_string(domain) + ")",
                    "domain id out of range 0…232");
   }
-  return dds_create_participant(domain, nullptr, nullptr);
+  if (security == nullptr) return dds_create_participant(domain, nullptr, nullptr);
+  const std::unique_ptr<dds_qos_t, decltype(&dds_delete_qos)> qos(dds_create_qos(),
+                                                                  &dds_delete_qos);
+  security->Apply(qos.get());
+  return dds_create_participant(domain, qos.get(), nullptr);
 }
 
 }  // namespace
 
-Participant::Participant(dds_domainid_t domain)
-    : Entity(CreateParticipant(domain),
-             "dds_create_participant(domain " + std::to_string(domain) + ")"),
+Participant::Participant(dds_domainid_t domain, const ParticipantSecurity* security)
+    : Entity(CreateParticipant(domain, security),
+             "dds_create_participant(domain " + std::to_string(domain) +
+                 (security != nullptr ? ", DDS Security " + security->identity().subject : "") +
+                 ")"),
       domain_(domain) {}
 
 Topic::Topic(const Participant& participant, const dds_topic_descriptor_t& descriptor,

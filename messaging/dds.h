@@ -22,6 +22,8 @@
 
 #include <dds/dds.h>
 
+#include "messaging/dds_security.h"
+
 namespace cranepick::dds {
 
 /// A failed Cyclone DDS call. what() reads "<call>(<argument>): <dds_strretcode>".
@@ -90,8 +92,9 @@ class Entity {
 /// A domain participant. Everything created from it dies with it.
 class Participant final : public Entity {
  public:
-  /// Joins DDS domain `domain` (0…232) with the configuration of CYCLONEDDS_URI.
-  explicit Participant(dds_domainid_t domain);
+  /// Joins DDS domain `domain` (0…232) with the configuration of CYCLONEDDS_URI; with DDS
+  /// Security when `security` is given (messaging/dds_security.h). Throws DdsError.
+  explicit Participant(dds_domainid_t domain, const ParticipantSecurity* security = nullptr);
 
   dds_domainid_t domain() const { return domain_; }
 

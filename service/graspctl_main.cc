@@ -2,7 +2,8 @@
 //
 //   graspctl detect [--rgb F --depth F [--camera YAML]] [--json] [--overlay out.png]
 //                   [--image F] [--max-candidates K] [--timeout-ms T] [--domain N]
-//   graspctl ping [--timeout-ms T] [--domain N]
+//                   [--dds-security DIR]
+//   graspctl ping [--timeout-ms T] [--domain N] [--dds-security DIR]
 //
 // detect sends the RGB-D pair given by --rgb/--depth inline, or asks for graspd's newest frame,
 // and prints the reply (a table, or JSON with --json). --overlay draws the reply on the frame:
@@ -52,7 +53,16 @@ struct DetectArgs {
   int max_candidates = 5;
 };
 
-int Detect(const DetectArgs& args, std::uint32_t domain, std::chrono::milliseconds timeout) {
+// The DDS domain and, when --dds-security names a folder, the identity graspctl joins it with.
+struct DdsLink {
+  std::uint32_t domain = 0;
+  std::optional<dds::ParticipantSecurity> security;
+
+  const dds::ParticipantSecurity* identity() const { return security ? &*security : nullptr; }
+};
+
+int Detect(const DetectArgs& args, const DdsLink& link, std::chrono::milliseconds timeout) {
+  const std::uint32_t domain = link.domain;
   messaging::DetectRequest request;
   request.max_candidates = args.max_candidates;
   if (args.rgb.empty() != args.depth.empty()) {
@@ -79,7 +89,7 @@ int Detect(const DetectArgs& args, std::uint32_t domain, std::chrono::millisecon
   }
   request.return_masks = !args.overlay.empty();
 
-  const dds::Participant participant(domain);
+  const dds::Participant participant(domain, link.identity());
   std::optional<messaging::CameraSubscriber> camera;
   if (!args.overlay.empty() && background.empty()) camera.emplace(participant);
   messaging::DetectClient client(participant);
@@ -133,9 +143,10 @@ int Detect(const DetectArgs& args, std::uint32_t domain, std::chrono::millisecon
   return kExitErrorReply;
 }
 
-int Ping(std::uint32_t domain, std::chrono::milliseconds timeout) {
+int Ping(const DdsLink& link, std::chrono::milliseconds timeout) {
+  const std::uint32_t domain = link.domain;
   const auto start = std::chrono::steady_clock::now();
-  const dds::Participant participant(domain);
+  const dds::Participant participant(domain, link.identity());
   const dds::Topic status_topic(participant, cranepick_msg_GraspdStatus_desc,
                                 idl::kGraspdStatusTopic);
   const dds::Reader<cranepick_msg_GraspdStatus> status_reader(participant, status_topic,
@@ -177,6 +188,7 @@ int main(int argc, char** argv) {
   CLI::App app{"graspctl: ask graspd for grasps"};
   app.require_subcommand(1);
   std::uint32_t domain = 0;
+  std::string dds_security;
   int timeout_ms = 30000;
   app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 232));
   app.add_option("--timeout-ms", timeout_ms, "how long to wait for graspd")
@@ -198,6 +210,8 @@ int main(int argc, char** argv) {
   detect->add_flag("--json", args.json, "print the reply as JSON");
   for (CLI::App* sub : {detect, app.add_subcommand("ping", "is graspd there?")}) {
     sub->add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 232));
+    sub->add_option("--dds-security", dds_security,
+                    "DDS Security participant folder (cranepick-pki enrol; docs/security.md)");
     sub->add_option("--timeout-ms", timeout_ms, "how long to wait for graspd")
         ->check(CLI::Range(1, 3600000));
   }
@@ -205,8 +219,10 @@ int main(int argc, char** argv) {
 
   const std::chrono::milliseconds timeout(timeout_ms);
   try {
-    if (app.got_subcommand("detect")) return Detect(args, domain, timeout);
-    return Ping(domain, timeout);
+    DdsLink link{domain, std::nullopt};
+    if (!dds_security.empty()) link.security = dds::ParticipantSecurity::FromFolder(dds_security);
+    if (app.got_subcommand("detect")) return Detect(args, link, timeout);
+    return Ping(link, timeout);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "graspctl: %s\n", e.what());
     return kExitUsage;

@@ -55,7 +55,7 @@ GraspServer::GraspServer(const GraspdConfig& config, detection::Pipeline& pipeli
     : config_(config),
       pipeline_(pipeline),
       source_(MakeSource(config)),
-      participant_(config.domain),
+      participant_(config.domain, config_.security ? &*config_.security : nullptr),
       request_topic_(participant_, cranepick_srv_dds__DetectGrasps_Request__desc,
                      idl::kDetectRequestTopic),
       reply_topic_(participant_, cranepick_srv_dds__DetectGrasps_Response__desc,

@@ -4,6 +4,8 @@
 #include <stdexcept>
 #include <string_view>
 
+#include "messaging/dds_security_config.h"
+
 namespace cranepick::service {
 
 namespace {
@@ -53,8 +55,10 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   GraspdConfig config;
 
   const ConfigNode dds = root.Child("dds");
-  dds.ExpectOnlyKeys({"domain", "queue_limit", "status_period_s", "reply_match_timeout_s"});
+  dds.ExpectOnlyKeys({"domain", "queue_limit", "status_period_s", "reply_match_timeout_s",
+                      "security", "allow_insecure"});
   config.domain = static_cast<std::uint32_t>(dds.Integer("domain", 0, 232));
+  config.security_settings = dds::ParseSecuritySettings(dds, base_dir);
   config.queue_limit = dds.Integer("queue_limit", 1, 100000);
   config.status_period = Milliseconds(dds, "status_period_s", 0.01, 3600.0);
   config.reply_match_timeout = Milliseconds(dds, "reply_match_timeout_s", 0.0, 60.0);

@@ -6,10 +6,12 @@
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include "common/config.h"
 #include "detection/pipeline.h"
+#include "messaging/dds_security.h"
 
 namespace cranepick::service {
 
@@ -24,8 +26,11 @@ enum class FrameSourceKind {
 const char* ToString(FrameSourceKind kind);
 
 struct GraspdConfig {
-  std::uint32_t domain = 0;  ///< DDS domain id
-  int queue_limit = 64;      ///< requests waiting beyond this are answered ERROR at once
+  std::uint32_t domain = 0;                 ///< DDS domain id
+  dds::SecuritySettings security_settings;  ///< dds.security, dds.allow_insecure
+  /// Resolved from security_settings by graspd's main (dds::DaemonSecurity); none: no security.
+  std::optional<dds::ParticipantSecurity> security;
+  int queue_limit = 64;  ///< requests waiting beyond this are answered ERROR at once
   std::chrono::milliseconds status_period{1000};  ///< graspd/status publication period
   /// How long a reply waits for graspd's reply writer to match the requesting client's reader.
   std::chrono::milliseconds reply_match_timeout{5000};

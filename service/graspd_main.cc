@@ -10,6 +10,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <optional>
 #include <string>
@@ -72,7 +73,10 @@ int main(int argc, char** argv) {
   std::optional<int> threads;
   std::string convolution;
   std::string record_dir;
+  std::string dds_security;
   app.add_option("--config", config_file, "graspd.yaml")->required();
+  app.add_option("--dds-security", dds_security,
+                 "DDS Security participant folder (overrides dds.security; docs/security.md)");
   app.add_option("--record", record_dir,
                  "record every detection's overlay and reply in this directory (created)");
   app.add_option("--domain", domain, "DDS domain id (overrides dds.domain)")
@@ -106,6 +110,13 @@ int main(int argc, char** argv) {
     if (config.source == cranepick::service::FrameSourceKind::kFiles && config.frames_dir.empty()) {
       throw std::invalid_argument("the files source needs frames.directory or --frames-dir");
     }
+    if (!dds_security.empty()) config.security_settings.folder = dds_security;
+    const char* uri = std::getenv("CYCLONEDDS_URI");
+    config.security = cranepick::dds::DaemonSecurity(config.security_settings, "graspd",
+                                                     uri != nullptr ? uri : "");
+    Log(LogPriority::kNotice, config.security ? config.security->Describe()
+                                              : std::string("DDS Security off (loopback-only "
+                                                            "profile or dds.allow_insecure)"));
   } catch (const std::exception& e) {
     Log(LogPriority::kError, e.what());
     return 2;
