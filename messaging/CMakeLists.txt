@@ -2,10 +2,10 @@
 # their conversions, the camera topic and the detection client. Uses nothing of the
 # applications; of detection only its header-only value types (detection/types.h, errors.h),
 # the reply's contract, so a DDS client never links the network runtime.
-add_library(cranepick_dds dds.cc dds_security.cc)
+add_library(cranepick_dds dds.cc dds_security.cc dds_security_config.cc)
 cranepick_target(cranepick_dds)
 target_include_directories(cranepick_dds PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(cranepick_dds PUBLIC CycloneDDS::ddsc PRIVATE OpenSSL::Crypto)
+target_link_libraries(cranepick_dds PUBLIC CycloneDDS::ddsc cranepick_common PRIVATE OpenSSL::Crypto)
 # Debian's Cyclone DDS keeps its security plugins in a folder of their own, which its dlopen does
 # not search: the participant names them by path (docs/security.md).
 find_path(CRANEPICK_DDS_SECURITY_PLUGIN_DIR libdds_security_auth.so
@@ -17,9 +17,9 @@ endif()
 set_source_files_properties(dds_security.cc PROPERTIES
   COMPILE_DEFINITIONS "CRANEPICK_DDS_SECURITY_PLUGIN_DIR=\"${CRANEPICK_DDS_SECURITY_PLUGIN_DIR}\"")
 
-add_library(cranepick_messaging messages.cc detect_client.cc camera_topic.cc dds_security_config.cc)
+add_library(cranepick_messaging messages.cc detect_client.cc camera_topic.cc)
 cranepick_target(cranepick_messaging)
 target_include_directories(cranepick_messaging PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cranepick_messaging
-  PUBLIC cranepick_dds cranepick_idl cranepick_camera cranepick_common opencv_core
+  PUBLIC cranepick_dds cranepick_idl cranepick_camera opencv_core
   PRIVATE opencv_imgcodecs)

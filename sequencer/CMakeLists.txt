@@ -8,7 +8,7 @@ add_library(cranepick_sequencer
 cranepick_target(cranepick_sequencer)
 target_include_directories(cranepick_sequencer PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cranepick_sequencer
-  PUBLIC cranepick_kinematics cranepick_plc cranepick_common nlohmann_json::nlohmann_json)
+  PUBLIC cranepick_kinematics cranepick_plc cranepick_common cranepick_dds nlohmann_json::nlohmann_json)
 
 # Its DDS side: graspd as the detection source, crane/state and crane/pick_events.
 add_library(cranepick_sequencer_dds dds_links.cc)

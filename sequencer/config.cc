@@ -7,6 +7,7 @@
 
 #include "common/angles.h"
 #include "kinematics/forward_kinematics.h"
+#include "messaging/dds_security_config.h"
 
 namespace cranepick::sequencer {
 
@@ -109,9 +110,10 @@ PlcLinkSettings ParsePlc(const ConfigNode& node) {
   return p;
 }
 
-DdsSettings ParseDds(const ConfigNode& node) {
-  node.ExpectOnlyKeys({"domain", "state_rate_hz"});
+DdsSettings ParseDds(const ConfigNode& node, const std::filesystem::path& base_dir) {
+  node.ExpectOnlyKeys({"domain", "state_rate_hz", "security", "allow_insecure"});
   DdsSettings d;
+  d.security = dds::ParseSecuritySettings(node, base_dir);
   d.domain = static_cast<std::uint32_t>(node.Integer("domain", 0, 232));
   d.state_rate_hz = node.NumberIn("state_rate_hz", 0.1, 1000.0);
   return d;
@@ -127,7 +129,8 @@ kinematics::JointVector ParseParkConfiguration(const ConfigNode& node) {
   return q;
 }
 
-SequencerConfig ParseSequencerConfig(const ConfigNode& root, const kinematics::CraneModel& model) {
+SequencerConfig ParseSequencerConfig(const ConfigNode& root, const kinematics::CraneModel& model,
+                                     const std::filesystem::path& base_dir) {
   root.ExpectOnlyKeys(
       {"cell", "park", "motion", "detect", "grip", "recovery", "plc", "dds", "run"});
   SequencerConfig config;
@@ -155,7 +158,7 @@ SequencerConfig ParseSequencerConfig(const ConfigNode& root, const kinematics::C
   config.grip = ParseGrip(root.Child("grip"));
   config.recovery = ParseRecovery(root.Child("recovery"));
   config.plc = ParsePlc(root.Child("plc"));
-  config.dds = ParseDds(root.Child("dds"));
+  config.dds = ParseDds(root.Child("dds"), base_dir);
   const ConfigNode run = root.Child("run");
   run.ExpectOnlyKeys({"max_attempts", "speed"});
   config.max_attempts = run.Integer("max_attempts", 0, std::numeric_limits<int>::max());
@@ -165,7 +168,8 @@ SequencerConfig ParseSequencerConfig(const ConfigNode& root, const kinematics::C
 
 SequencerConfig LoadSequencerConfig(const std::filesystem::path& file,
                                     const kinematics::CraneModel& model) {
-  return ParseSequencerConfig(ConfigNode::LoadFile(file), model);
+  return ParseSequencerConfig(ConfigNode::LoadFile(file), model,
+                              std::filesystem::absolute(file).parent_path());
 }
 
 double ParsePlcScanPeriod(const ConfigNode& crane_root) {

@@ -13,6 +13,7 @@
 #include "common/config.h"
 #include "kinematics/crane_model.h"
 #include "kinematics/waypoints.h"
+#include "messaging/dds_security.h"
 #include "plc/client.h"
 #include "plc/registers.h"
 
@@ -90,7 +91,8 @@ struct PlcLinkSettings {
 
 struct DdsSettings {
   std::uint32_t domain = 0;
-  double state_rate_hz = 20.0;  ///< CraneState publication rate (real time)
+  dds::SecuritySettings security;  ///< dds.security, dds.allow_insecure (docs/security.md)
+  double state_rate_hz = 20.0;     ///< CraneState publication rate (real time)
 };
 
 /// Everything crane-sequencer reads from its YAML.
@@ -114,8 +116,10 @@ struct SequencerConfig {
 kinematics::JointVector ParseParkConfiguration(const ConfigNode& node);
 
 /// Parses and validates a sequencer config against the crane: the park configuration inside the
-/// joint limits with G at or above the safe height. Throws ConfigError naming file, key, problem.
-SequencerConfig ParseSequencerConfig(const ConfigNode& root, const kinematics::CraneModel& model);
+/// joint limits with G at or above the safe height. Relative paths (dds.security) are taken from
+/// `base_dir`. Throws ConfigError naming file, key, problem.
+SequencerConfig ParseSequencerConfig(const ConfigNode& root, const kinematics::CraneModel& model,
+                                     const std::filesystem::path& base_dir = {});
 SequencerConfig LoadSequencerConfig(const std::filesystem::path& file,
                                     const kinematics::CraneModel& model);
 

@@ -3,7 +3,7 @@
 //
 //   crane-sequencer --config deploy/config/sequencer.yaml [--crane deploy/config/crane.yaml]
 //                   [--plc HOST:PORT] [--domain D] [--speed K] [--max-attempts N]
-//                   [--run-id ID] [--no-sanity-checks] [--report FILE]
+//                   [--run-id ID] [--no-sanity-checks] [--report FILE] [--dds-security DIR]
 //
 // Publishes crane/state and crane/pick_events. SIGTERM or SIGINT: the crane holds, the run ends.
 // systemd: READY=1 once the PLC link and DDS are up, STATUS= per state, STOPPING=1 at the end.
@@ -14,6 +14,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <exception>
 #include <fstream>
@@ -121,6 +122,9 @@ int main(int argc, char** argv) {
   app.add_option("--crane", crane_file, "crane model YAML (with the PLC's scan rate)")
       ->check(CLI::ExistingFile);
   app.add_option("--plc", plc_address, "PLC address HOST:PORT (overrides plc.host, plc.port)");
+  std::string dds_security;
+  app.add_option("--dds-security", dds_security,
+                 "DDS Security participant folder (overrides dds.security; docs/security.md)");
   app.add_option("--domain", domain, "DDS domain id (overrides dds.domain)")
       ->check(CLI::Range(0, 232));
   app.add_option("--speed", speed,
@@ -136,6 +140,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   SequencerConfig config;
+  std::optional<cranepick::dds::ParticipantSecurity> security;
   cranepick::kinematics::CraneModel model;
   double scan_period = 0.0;
   try {
@@ -148,6 +153,12 @@ int main(int argc, char** argv) {
     if (speed) config.speed = *speed;
     if (max_attempts) config.max_attempts = *max_attempts;
     if (no_sanity_checks) config.detect.sanity_checks = false;
+    if (!dds_security.empty()) config.dds.security.folder = dds_security;
+    const char* uri = std::getenv("CYCLONEDDS_URI");
+    security = cranepick::dds::DaemonSecurity(config.dds.security, "crane-sequencer",
+                                              uri != nullptr ? uri : "");
+    Say(security ? security->Describe()
+                 : std::string("DDS Security off (loopback-only profile or dds.allow_insecure)"));
   } catch (const CLI::ValidationError& e) {
     Say(e.what());
     return 2;
@@ -164,7 +175,8 @@ int main(int argc, char** argv) {
   }
 
   try {
-    const cranepick::dds::Participant participant(config.dds.domain);
+    const cranepick::dds::Participant participant(config.dds.domain,
+                                                  security ? &*security : nullptr);
     DdsDetectionSource detector(participant);
     cranepick::plc::Client client(MakeClientOptions(config, model));
     DdsMonitor monitor(participant, client, config.dds.state_rate_hz);

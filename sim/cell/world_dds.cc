@@ -45,9 +45,9 @@ std::optional<CommandedGrasp> CommandedGraspOf(const cranepick_msg_PickEvent& ev
   return grasp;
 }
 
-WorldDds::WorldDds(int domain, CameraModel camera)
+WorldDds::WorldDds(int domain, CameraModel camera, const dds::ParticipantSecurity* security)
     : camera_(std::move(camera)),
-      participant_(static_cast<dds_domainid_t>(domain)),
+      participant_(static_cast<dds_domainid_t>(domain), security),
       camera_publisher_(participant_),
       event_topic_(participant_, cranepick_msg_WorldEvent_desc, idl::kWorldEventTopic),
       event_writer_(participant_, event_topic_, dds::ReliableQos(64)),

@@ -39,8 +39,9 @@ std::optional<CommandedGrasp> CommandedGraspOf(const cranepick_msg_PickEvent& ev
 
 class WorldDds final {
  public:
-  /// Joins DDS domain `domain`. Throws dds::DdsError when a DDS call fails.
-  WorldDds(int domain, CameraModel camera);
+  /// Joins DDS domain `domain`, with DDS Security when `security` is given (it must outlive
+  /// the constructor only). Throws dds::DdsError when a DDS call fails.
+  WorldDds(int domain, CameraModel camera, const dds::ParticipantSecurity* security = nullptr);
   ~WorldDds();
   WorldDds(const WorldDds&) = delete;
   WorldDds& operator=(const WorldDds&) = delete;

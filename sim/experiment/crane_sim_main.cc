@@ -201,13 +201,17 @@ int RunRender(const WorldOptions& world, const std::string& out, std::uint64_t s
 }
 
 /// `crane-sim world`: serves until SIGINT or SIGTERM.
-int RunWorld(const WorldServerOptions& options, int domain) {
+int RunWorld(const WorldServerOptions& options, int domain, const std::string& dds_security) {
   // The signals are taken by this thread alone (sigtimedwait below): block them before any
   // thread (PLC, Modbus, DDS, camera) starts, so that every thread inherits the mask.
   const sigset_t signals = cranepick::BlockTerminationSignals();
 
+  const std::optional<cranepick::dds::ParticipantSecurity> security =
+      dds_security.empty()
+          ? std::nullopt
+          : std::optional(cranepick::dds::ParticipantSecurity::FromFolder(dds_security));
   WorldServer world(options);
-  WorldDds dds(domain, world.camera());
+  WorldDds dds(domain, world.camera(), security ? &*security : nullptr);
   std::mutex out;
   const auto print = [&out](const std::string& line) {
     const std::lock_guard lock(out);
@@ -231,6 +235,7 @@ int RunWorld(const WorldServerOptions& options, int domain) {
           print(std::string("frame not published: ") + e.what());
         }
       });
+  if (security) print(security->Describe());
   print("ready port=" + std::to_string(world.port()) + " domain=" + std::to_string(domain) +
         " logs=" + std::to_string(world.logs()));
   // The watchdog: a camera that publishes nothing, or a world that stops ticking, for
@@ -407,6 +412,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   world->add_option("--port", world_options.port, "Modbus/TCP port on 127.0.0.1 (0: any free)")
       ->capture_default_str();
+  std::string world_dds_security;
+  world->add_option("--dds-security", world_dds_security,
+                    "DDS Security participant folder (cranepick-pki enrol; docs/security.md)");
   world->add_option("--domain", domain, "DDS domain id")
       ->check(CLI::Range(0, 232))
       ->capture_default_str();
@@ -448,6 +456,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   run->add_option("--domain", experiment.domain, "DDS domain (default: from the process id)")
       ->check(CLI::Range(0, 232));
+  run->add_option("--dds-security-site", experiment.dds_security_site,
+                  "a cranepick-pki site whose participants graspd, sequencer and world run the "
+                  "experiment under DDS Security (docs/security.md)");
   run->add_option("--out", experiment_out, "report folder (default build/reports/run-<time>)");
   run->add_option("--model", experiment.model_dir, "model folder for graspd")
       ->capture_default_str();
@@ -475,7 +486,7 @@ int main(int argc, char** argv) {
       world_options.camera_file = world_camera;
       world_options.sequencer_file = world_sequencer;
       world_options.sensor_effects = !ideal_camera;
-      return RunWorld(world_options, domain);
+      return RunWorld(world_options, domain, world_dds_security);
     }
     return RunRender(render_world, render_out, render_seed, ideal);
   } catch (const std::exception& e) {

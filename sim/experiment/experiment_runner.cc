@@ -181,11 +181,16 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
   const std::string speed_text = Fixed(options.speed, 3);
   const std::filesystem::path records = options.out / "graspd-records";
 
-  ChildProcess graspd(
-      options.graspd,
-      {"--config", options.graspd_config.string(), "--domain", domain_text, "--source", "dds",
-       "--model", options.model_dir.string(), "--record", records.string()},
-      options.out / "graspd.log", env);
+  // Under DDS Security each child joins as its own participant of the site (docs/security.md).
+  const auto identity = [&options](const std::string& name) -> std::vector<std::string> {
+    if (options.dds_security_site.empty()) return {};
+    return {"--dds-security", (options.dds_security_site / "participants" / name).string()};
+  };
+  std::vector<std::string> graspd_args = {
+      "--config", options.graspd_config.string(), "--domain", domain_text,     "--source", "dds",
+      "--model",  options.model_dir.string(),     "--record", records.string()};
+  for (std::string& a : identity("graspd")) graspd_args.push_back(std::move(a));
+  ChildProcess graspd(options.graspd, graspd_args, options.out / "graspd.log", env);
   progress("graspd started (pid " + std::to_string(graspd.pid()) + ", DDS domain " + domain_text +
            ")");
   WaitForLine(graspd, "ready:", seconds(120));
@@ -205,14 +210,27 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
 
     const int first_record = RecordedRequests(records);
     const int port = FreeLoopbackPort();
-    ChildProcess world(
-        options.crane_sim,
-        {"world", "--config", options.crane_config.string(), "--camera",
-         options.camera_config.string(), "--sequencer", options.sequencer_config.string(), "--seed",
-         std::to_string(run.seed), "--logs", std::to_string(run.logs), "--speed", speed_text,
-         "--port", std::to_string(port), "--domain", domain_text, "--frame-rate",
-         Fixed(options.frame_rate_hz, 3)},
-        dir / "world.log", env);
+    std::vector<std::string> world_args = {"world",
+                                           "--config",
+                                           options.crane_config.string(),
+                                           "--camera",
+                                           options.camera_config.string(),
+                                           "--sequencer",
+                                           options.sequencer_config.string(),
+                                           "--seed",
+                                           std::to_string(run.seed),
+                                           "--logs",
+                                           std::to_string(run.logs),
+                                           "--speed",
+                                           speed_text,
+                                           "--port",
+                                           std::to_string(port),
+                                           "--domain",
+                                           domain_text,
+                                           "--frame-rate",
+                                           Fixed(options.frame_rate_hz, 3)};
+    for (std::string& a : identity("world")) world_args.push_back(std::move(a));
+    ChildProcess world(options.crane_sim, world_args, dir / "world.log", env);
     WaitForLine(world, "crane-sim world: ready", seconds(60));
     // DDS discovery between the new world and graspd, and the first camera frames reaching graspd,
     // take a moment; the sequencer's first request would otherwise find no frame.
@@ -225,6 +243,7 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
                                                "--run-id", "run-" + std::to_string(r + 1),
                                                "--report", (dir / "sequencer.json").string()};
     if (!options.sanity_checks) sequencer_args.emplace_back("--no-sanity-checks");
+    for (std::string& a : identity("sequencer")) sequencer_args.push_back(std::move(a));
     ChildProcess sequencer(options.sequencer, sequencer_args, dir / "sequencer.log", env);
     progress("run " + std::to_string(r + 1) + "/" + std::to_string(options.runs) + ": seed " +
              std::to_string(run.seed) + ", " + std::to_string(run.logs) + " logs");

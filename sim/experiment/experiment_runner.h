@@ -40,6 +40,9 @@ struct ExperimentOptions {
   std::filesystem::path graspd_config = cranepick::DefaultConfig("graspd.yaml");
   std::filesystem::path model_dir = cranepick::DefaultModelDir();
   std::string cyclonedds_uri;  ///< passed to every child; must be set (loopback profile)
+  /// A cranepick-pki site folder: graspd, the sequencer and the world join the domain as its
+  /// participants `graspd`, `sequencer` and `world`. Empty: no DDS Security.
+  std::filesystem::path dds_security_site;
   /// Set by a signal handler: the experiment stops its children and throws. May be null.
   const std::atomic<bool>* stop = nullptr;
 };

@@ -27,7 +27,7 @@ PKI = os.path.join(REPO, "deploy", "security", "cranepick-pki")
 LOOPBACK = "file://" + os.path.join(REPO, "deploy", "cyclonedds", "loopback.xml")
 BIN = None  # set by main
 
-# DDS domains of these tests (tests/messaging/messaging_test_support.h lists the others).
+# DDS domains of these tests, 180-189 (tests/messaging/messaging_test_support.h lists the others).
 DOMAIN_SERVED = 180     # the secured graspd
 DOMAIN_ROGUE = 181      # dds-inject alone, secured clients
 DOMAIN_OPEN_ROGUE = 182  # dds-inject alone, open (the attack without security)
@@ -261,6 +261,29 @@ class SecuredDomain(unittest.TestCase):
         ping = graspctl("ping", "--domain", str(DOMAIN_SERVED), folder=stolen, timeout_ms=3000)
         self.assertEqual(ping.returncode, 2)
         self.assertRegex(ping.stderr, r"\(O=test crane site,CN=rev, serial [0-9A-F]+\) is revoked by .*crl\.pem")
+
+
+class SecuredClosedLoop(unittest.TestCase):
+    def test_secured_world_graspd_and_sequencer_pick_a_pile(self):
+        """crane-sim run with every participant under DDS Security: the world's frames reach
+        graspd, the sequencer's requests get replies, and the pile is picked."""
+        tmp = tempfile.mkdtemp(prefix="cranepick-dds-loop-")
+        try:
+            site = os.path.join(tmp, "site")
+            pki("init", site)
+            for name in ("graspd", "sequencer", "world"):
+                pki("enrol", site, name, name)
+            out = os.path.join(tmp, "report")
+            done = run([os.path.join(BIN, "crane-sim"), "run", "--runs", "1", "--max-logs", "2", "--min-logs", "2",
+                        "--dds-security-site", site, "--out", out, "--domain", "185"], timeout=600)
+            self.assertEqual(done.returncode, 0, done.stdout[-3000:] + done.stderr[-3000:])
+            self.assertRegex(done.stdout, r"crane-sim: runs=1 attempts=[1-9]\d* .* logs_left=0")
+            for log, name in (("graspd.log", "graspd"), ("run-1/sequencer.log", "sequencer"),
+                              ("run-1/world.log", "world")):
+                with open(os.path.join(out, log), encoding="utf-8") as f:
+                    self.assertIn(f"DDS Security on: identity O=cranepick site,CN={name}", f.read())
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 class DaemonRefusesOpenLan(unittest.TestCase):
