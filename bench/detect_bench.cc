@@ -3,13 +3,14 @@
 // fails on them.
 //
 //   detect-bench --model DIR [--frames N] [--threads T] [--convolution C] [--inline] [--domain D]
-//                [--seed S]
+//                [--seed S] [--dds-security]
 //
 // 1. Renders N crane-sim scenes (5…10 logs, 640x480) into a scratch directory.
 // 2. Starts graspd (--model DIR, --threads T, and --convolution C where given) over loopback DDS
 //    in domain D, and prints graspd's ready line (it names the convolution); with the default dds
 //    frame source each frame is published on camera/rgbd before its request, as the camera does;
-//    with --inline it travels in the request.
+//    with --inline it travels in the request. --dds-security: graspd and the bench join as
+//    participants of a throwaway cranepick-pki site (docs/security.md), with --inline.
 // 3. e2e: request written to reply taken, measured by the client (DetectClient::Detect), after two
 //    untimed warm-up requests; dds_overhead = e2e − the pipeline time graspd reports for that
 //    request (reply timing.pipeline_ms); instances = instance masks computed per frame.
@@ -182,6 +183,10 @@ struct BenchOptions {
   std::string convolution;
   std::uint32_t domain = 225;
   std::uint64_t seed = 2024;
+  /// DDS Security (docs/security.md): a throwaway site whose graspd and operator (this bench)
+  /// join the domain; inline frames only (the operator role publishes no camera frames).
+  bool dds_security = false;
+  fs::path site;  ///< made by RunBench when dds_security
 };
 
 /// The rendered scenes: their file names under dataset/rgb (and depth, scenes) and the frames.
@@ -235,6 +240,10 @@ std::vector<std::string> GraspdCommand(const BenchOptions& options, const fs::pa
                                       std::to_string(options.threads)};
   if (!options.convolution.empty()) {
     command.insert(command.end(), {"--convolution", options.convolution});
+  }
+  if (options.dds_security) {
+    command.insert(command.end(),
+                   {"--dds-security", (options.site / "participants" / "graspd").string()});
   }
   return command;
 }
@@ -314,11 +323,16 @@ void PrintFrame(std::size_t i, const messaging::DetectReply& reply, double ms, d
 /// Steps 3 and 4: end to end and the PyTorch forward, in turn on each frame: whatever else the
 /// machine does at the time slows both sides alike (one side after the other drifted by 30 %).
 Samples Measure(const BenchOptions& options, const BenchFrames& frames, TorchForward& torch) {
-  const dds::Participant participant(options.domain);
+  const std::optional<dds::ParticipantSecurity> security =
+      options.dds_security ? std::optional(dds::ParticipantSecurity::FromFolder(
+                                 options.site / "participants" / "bench"))
+                           : std::nullopt;
+  const dds::Participant participant(options.domain, security ? &*security : nullptr);
   messaging::DetectClient client(participant);
-  const messaging::CameraPublisher camera(participant);
-  if (!client.WaitForService(60s) ||
-      (!options.inline_frames && !camera.WaitForSubscribers(1, 60s))) {
+  // the dds source only: an operator's identity (--dds-security) may not publish frames
+  std::optional<messaging::CameraPublisher> camera;
+  if (!options.inline_frames) camera.emplace(participant);
+  if (!client.WaitForService(60s) || (camera && !camera->WaitForSubscribers(1, 60s))) {
     throw std::runtime_error("graspd did not match within 60 s");
   }
   // The reply and the client-side time, with the frame at graspd before the clock starts (dds
@@ -332,7 +346,7 @@ Samples Measure(const BenchOptions& options, const BenchFrames& frames, TorchFor
       if (options.inline_frames) {
         request.frame = frame;
       } else {
-        camera.Publish(frame);
+        camera->Publish(frame);
         std::this_thread::sleep_for(150ms);  // the frame reaches graspd before the request
       }
       const auto t0 = Clock::now();
@@ -364,9 +378,28 @@ Samples Measure(const BenchOptions& options, const BenchFrames& frames, TorchFor
   return samples;
 }
 
-int RunBench(const BenchOptions& options) {
+/// A throwaway DDS Security site in `dir` with participants graspd and bench (an operator).
+fs::path MakeSite(const fs::path& dir) {
+  const fs::path tool = fs::path(CRANEPICK_SOURCE_DIR) / "deploy/security/cranepick-pki";
+  const fs::path site = dir / "site";
+  for (const std::vector<std::string>& args :
+       {std::vector<std::string>{tool.string(), "init", site.string(), "--site", "detect-bench"},
+        {tool.string(), "enrol", site.string(), "graspd", "graspd"},
+        {tool.string(), "enrol", site.string(), "bench", "operator"}}) {
+    Child pki(args, dir / "pki.log");
+    if (pki.Wait() != 0)
+      throw std::runtime_error("cranepick-pki failed; see " + (dir / "pki.log").string());
+  }
+  return site;
+}
+
+int RunBench(BenchOptions options) {
   const fs::path model_dir = fs::absolute(options.model);
   const TempDir scratch("detect-bench");
+  if (options.dds_security) {
+    options.site = MakeSite(scratch.path());
+    std::printf("DDS Security on: a site of its own in %s\n", options.site.c_str());
+  }
   const BenchFrames frames = RenderFrames(options, scratch.path());
 
   Child graspd(GraspdCommand(options, model_dir), scratch.path() / "graspd.log");
@@ -417,7 +450,13 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 231))
       ->capture_default_str();
   app.add_option("--seed", options.seed, "crane-sim seed of the scenes")->capture_default_str();
+  app.add_flag("--dds-security", options.dds_security,
+               "graspd and the bench under DDS Security (a site of their own; needs --inline)");
   CLI11_PARSE(app, argc, argv);
+  if (options.dds_security && !options.inline_frames) {
+    std::fprintf(stderr, "detect-bench: --dds-security needs --inline (docs/security.md)\n");
+    return 2;
+  }
 
   if (std::getenv("CYCLONEDDS_URI") == nullptr) {
     std::fprintf(stderr,

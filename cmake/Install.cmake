@@ -31,6 +31,7 @@ set(CRANEPICK_WHATIS_depth-bench "simulated stereo depth against exact depth")
 set(CRANEPICK_WHATIS_ik-bench "cranepick's inverse kinematics against KDL")
 
 install(TARGETS ${CRANEPICK_DAEMON_PROGRAMS} ${CRANEPICK_SIM_PROGRAMS} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(PROGRAMS ${PROJECT_SOURCE_DIR}/deploy/security/cranepick-pki DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # Man pages from each program's --help (help2man), where help2man is installed.
 find_program(CRANEPICK_HELP2MAN help2man)
@@ -45,6 +46,14 @@ if(CRANEPICK_HELP2MAN)
       DEPENDS ${program} VERBATIM)
     list(APPEND pages ${page})
   endforeach()
+  set(page ${CMAKE_BINARY_DIR}/man/cranepick-pki.1)
+  add_custom_command(OUTPUT ${page}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/man
+    COMMAND ${CRANEPICK_HELP2MAN} --no-info --version-string=${PROJECT_VERSION}
+            "--name=a site's DDS Security PKI (identities, permissions, revocation)" --section=1
+            --output=${page} ${PROJECT_SOURCE_DIR}/deploy/security/cranepick-pki
+    DEPENDS ${PROJECT_SOURCE_DIR}/deploy/security/cranepick-pki VERBATIM)
+  list(APPEND pages ${page})
   add_custom_target(cranepick_man ALL DEPENDS ${pages})
   install(FILES ${pages} DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
 endif()
@@ -55,12 +64,17 @@ set(installed ${CMAKE_BINARY_DIR}/installed-config)
 file(READ ${PROJECT_SOURCE_DIR}/deploy/config/graspd.yaml text)
 string(REPLACE "dir: ../../model/weights/default" "dir: ${CMAKE_INSTALL_FULL_DATADIR}/cranepick/model/default"
        text "${text}")
+# secure by default on the crane LAN (docs/security.md): the site's PKI under /etc/cranepick/pki
+string(REPLACE "  security: \"\"               # --dds-security overrides; the installed config names /etc/cranepick/pki/participants/graspd"
+       "  security: ${CRANEPICK_ETC_DIR}/pki/participants/graspd  # cranepick-pki enrol (docs/security.md)" text "${text}")
 file(WRITE ${installed}/graspd.yaml "${text}")
 file(READ ${PROJECT_SOURCE_DIR}/deploy/config/sequencer.yaml text)
 string(REPLACE "  host: 127.0.0.1\n  port: 5020\n"
        "  host: 192.168.10.20      # the crane's PLC on the crane LAN (docs/deploy.md)\n  port: 502\n" text "${text}")
 string(REPLACE "  realtime_priority: 0 " "  realtime_priority: 40" text "${text}")
 string(REPLACE "  lock_memory: false " "  lock_memory: true  " text "${text}")
+string(REPLACE "  security: \"\"              # --dds-security overrides; installed: /etc/cranepick/pki/participants/sequencer"
+       "  security: ${CRANEPICK_ETC_DIR}/pki/participants/sequencer  # cranepick-pki enrol (docs/security.md)" text "${text}")
 file(WRITE ${installed}/sequencer.yaml "${text}")
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
              ${PROJECT_SOURCE_DIR}/deploy/config/graspd.yaml ${PROJECT_SOURCE_DIR}/deploy/config/sequencer.yaml)

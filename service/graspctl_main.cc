@@ -191,6 +191,8 @@ int main(int argc, char** argv) {
   std::string dds_security;
   int timeout_ms = 30000;
   app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 232));
+  app.add_option("--dds-security", dds_security,
+                 "DDS Security participant folder (cranepick-pki enrol; docs/security.md)");
   app.add_option("--timeout-ms", timeout_ms, "how long to wait for graspd")
       ->check(CLI::Range(1, 3600000));
 

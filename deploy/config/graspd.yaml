@@ -6,6 +6,10 @@ dds:
   queue_limit: 64            # requests waiting beyond this are answered ERROR "queue full" at once
   status_period_s: 1.0       # graspd/status
   reply_match_timeout_s: 5.0 # a reply waits this long for the client's reader to match
+  # DDS Security (docs/security.md): this participant's folder (cranepick-pki enrol). Without one,
+  # graspd runs only on a loopback-only DDS profile, unless allow_insecure says it may run open.
+  security: ""               # --dds-security overrides; the installed config names /etc/cranepick/pki/participants/graspd
+  allow_insecure: false
 
 model:
   dir: ../../model/weights/default   # manifest.json + the ONNX graphs it names (docs/model.md)

@@ -79,6 +79,9 @@ plc:
 dds:
   domain: 0
   state_rate_hz: 20         # crane/state publication rate (real time)
+  # DDS Security (docs/security.md), as in graspd.yaml: the folder, or a loopback-only profile
+  security: ""              # --dds-security overrides; installed: /etc/cranepick/pki/participants/sequencer
+  allow_insecure: false
 
 run:
   max_attempts: 0           # picks per run; 0: until detection finds no grasp

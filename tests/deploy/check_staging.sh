@@ -14,7 +14,7 @@ case "$etc" in /*) ;; *) etc=$prefix/$etc ;; esac
 [ "$prefix" = /usr ] && etc=/etc
 fail=0
 need() { [ -e "$stage$1" ] || { echo "check_staging: missing $1"; fail=1; }; }
-for p in graspd graspctl crane-sequencer plc-cli crane-sim plc-emulator; do need "$prefix/bin/$p"; done
+for p in graspd graspctl crane-sequencer plc-cli cranepick-pki crane-sim plc-emulator; do need "$prefix/bin/$p"; done
 for f in graspd.yaml sequencer.yaml crane.yaml camera.yaml cyclonedds.xml; do need "$etc/cranepick/$f"; done
 need /lib/systemd/system/graspd.service
 need /lib/systemd/system/crane-sequencer.service
@@ -22,6 +22,12 @@ need "$prefix/lib/sysusers.d/cranepick.conf"
 need "$prefix/lib/tmpfiles.d/cranepick.conf"
 need "$prefix/share/doc/cranepick/deploy.md"
 need "$prefix/lib/python3/dist-packages/cranepick_model/train.py"
+# secure by default (docs/security.md): each daemon names its participant folder of the site PKI
+for daemon in graspd:graspd sequencer:sequencer; do
+  folder=$(sed -n 's/^  security: *\([^ ]*\).*/\1/p' "$stage$etc/cranepick/${daemon%%:*}.yaml" | head -1)
+  [ "$folder" = "$etc/cranepick/pki/participants/${daemon#*:}" ] ||
+    { echo "check_staging: installed ${daemon%%:*}.yaml dds.security is '$folder', not $etc/cranepick/pki/participants/${daemon#*:}"; fail=1; }
+done
 model=$(sed -n 's/^  dir: *\([^ ]*\).*/\1/p' "$stage$etc/cranepick/graspd.yaml" | head -1)
 [ "$model" = "$prefix/share/cranepick/model/default" ] ||
   { echo "check_staging: installed graspd.yaml model.dir is '$model', not $prefix/share/cranepick/model/default"; fail=1; }

@@ -286,6 +286,40 @@ class SecuredClosedLoop(unittest.TestCase):
             shutil.rmtree(tmp, ignore_errors=True)
 
 
+class PkiTool(unittest.TestCase):
+    def test_renew_issues_a_new_identity_and_revokes_the_old(self):
+        tmp = tempfile.mkdtemp(prefix="cranepick-pki-")
+        try:
+            site = os.path.join(tmp, "site")
+            pki("init", site, "--site", "renewals")
+            pki("enrol", site, "op", "operator")
+            old = os.path.join(tmp, "op-before")
+            shutil.copytree(os.path.join(site, "participants", "op"), old)
+            pki("renew", site, "op", "--days", "30")
+            new = os.path.join(site, "participants", "op")
+            serial = lambda folder: subprocess.run(["openssl", "x509", "-in", os.path.join(folder, "identity.pem"),
+                                                    "-noout", "-serial"], capture_output=True, text=True,
+                                                   check=True).stdout.strip()
+            self.assertNotEqual(serial(old), serial(new))
+            with open(os.path.join(new, "role"), encoding="utf-8") as f:
+                self.assertEqual(f.read().strip(), "operator")
+            crl = subprocess.run(["openssl", "crl", "-in", os.path.join(new, "crl.pem"), "-noout", "-text"],
+                                 capture_output=True, text=True, check=True).stdout
+            self.assertIn("Serial Number: " + serial(old).split("=")[1], crl)
+            # the old folder with the site's new CRL: refused by name; the new one is valid
+            shutil.copy(os.path.join(new, "crl.pem"), os.path.join(old, "crl.pem"))
+            ping = graspctl("ping", "--domain", "186", folder=old, timeout_ms=1000)
+            self.assertEqual(ping.returncode, 2)
+            self.assertIn("is revoked by", ping.stderr)
+            listing = pki("list", site)
+            self.assertRegex(listing, r"op +operator .* valid")
+            bad = subprocess.run([PKI, "enrol", site, "op", "operator"], capture_output=True, text=True, timeout=60)
+            self.assertEqual(bad.returncode, 2)
+            self.assertIn("'op' exists", bad.stderr)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
 class DaemonRefusesOpenLan(unittest.TestCase):
     def test_graspd_refuses_the_crane_lan_profile_without_security(self):
         # refused before any participant exists: nothing is sent on the crane-LAN profile here
