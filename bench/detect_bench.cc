@@ -381,7 +381,7 @@ Samples Measure(const BenchOptions& options, const BenchFrames& frames, TorchFor
 /// A throwaway DDS Security site in `dir` with participants graspd and bench (an operator).
 fs::path MakeSite(const fs::path& dir) {
   const fs::path tool = fs::path(CRANEPICK_SOURCE_DIR) / "deploy/security/cranepick-pki";
-  const fs::path site = dir / "site";
+  fs::path site = dir / "site";
   for (const std::vector<std::string>& args :
        {std::vector<std::string>{tool.string(), "init", site.string(), "--site", "detect-bench"},
         {tool.string(), "enrol", site.string(), "graspd", "graspd"},
