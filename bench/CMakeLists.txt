@@ -4,7 +4,8 @@ target_link_libraries(ik-bench PRIVATE cranepick_kinematics cranepick_kdl CLI11:
 
 add_executable(plc-bench plc_bench.cc)
 cranepick_target(plc-bench)
-target_link_libraries(plc-bench PRIVATE cranepick_sim_crane_plc PkgConfig::MODBUS CLI11::CLI11)
+target_link_libraries(plc-bench PRIVATE cranepick_sim_crane_plc cranepick_process PkgConfig::MODBUS CLI11::CLI11)
+target_compile_definitions(plc-bench PRIVATE CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 # The simulated depth camera against exact depth (docs/sim.md, "Stereo depth").
 add_executable(depth-bench depth_bench.cc)

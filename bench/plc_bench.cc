@@ -2,7 +2,9 @@
 // against the emulated PLC; then a libmodbus client does the same function-23 transaction at the
 // same rate against the same emulator. Before them, in each round, the machine alone: a bare
 // sleep loop at the same rate and a loop that never sleeps, which bound what any client can do
-// on this machine. Prints figures; never passes or fails on time.
+// on this machine. With --tls, cranepick's client runs a third phase each round over Modbus/TCP
+// Security (TLS, certificates from cranepick-pki) against the same emulated PLC. Prints figures;
+// never passes or fails on time.
 
 #include <algorithm>
 #include <chrono>
@@ -15,7 +17,10 @@
 
 #include <CLI/CLI.hpp>
 #include <modbus/modbus.h>
+#include <sys/wait.h>
 
+#include "common/process.h"
+#include "common/temp_dir.h"
 #include "plc/client.h"
 #include "plc/emulator/emulator_server.h"
 #include "plc/emulator/plc_core.h"
@@ -38,9 +43,10 @@ double Percentile(std::vector<double> values, double p) {
 
 /// cranepick's client: RTT of every transaction in µs, and the ticks it missed.
 std::vector<double> RunClient(const PlcConfig& config, std::uint16_t port, double rate,
-                              double seconds, ClientStats& stats) {
+                              double seconds, ClientStats& stats, const TlsSettings& tls = {}) {
   ClientOptions options;
   options.port = port;
+  options.tls = tls;
   options.rate_hz = rate;
   for (int i = 0; i < kNumAxes; ++i) {
     options.min[i] = config.axes[i].min;
@@ -150,6 +156,25 @@ void RunBusyAlone(double rate, double seconds, BusyAlone& result) {
   }
 }
 
+/// Certificates for the TLS phase: a throwaway cranepick-pki site in `dir`.
+void MakeCertificates(const std::filesystem::path& dir) {
+  // the source tree's tool in a build, the installed one (PATH) once packaged
+  const std::filesystem::path source_tool =
+      std::filesystem::path(CRANEPICK_SOURCE_DIR) / "deploy/security/cranepick-pki";
+  const std::filesystem::path tool =
+      std::filesystem::exists(source_tool) ? source_tool : std::filesystem::path("cranepick-pki");
+  for (const std::vector<std::string>& args :
+       {std::vector<std::string>{"init", (dir / "site").string(), "--site", "plc-bench"},
+        {"tls", (dir / "site").string(), "plc", "server", "--ip", "127.0.0.1"},
+        {"tls", (dir / "site").string(), "cranepc", "client"}}) {
+    cranepick::ChildProcess pki(tool, args, dir / "pki.log", {.search_path = true});
+    pki.Wait(std::chrono::minutes(1));
+    if (!WIFEXITED(pki.wait_status()) || WEXITSTATUS(pki.wait_status()) != 0) {
+      throw std::runtime_error("cranepick-pki failed; see " + (dir / "pki.log").string());
+    }
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -160,19 +185,31 @@ int main(int argc, char** argv) {
   app.add_option("--config", config_file, "crane model YAML")->check(CLI::ExistingFile);
   app.add_option("--seconds", seconds, "duration of each phase")->check(CLI::PositiveNumber);
   app.add_option("--rate", rate, "cycle rate, Hz (1 to 1000)")->check(CLI::Range(1.0, 1000.0));
+  bool tls = false;
+  app.add_flag("--tls", tls, "also time the client over Modbus/TCP Security (TLS)");
   CLI11_PARSE(app, argc, argv);
   try {
     const PlcConfig config = cranepick::sim::LoadCranePlcConfig(config_file);
     PlcCore core(config, {0.0, 0.35, -1.05, 0.1, 0.0, 0.1});
     EmulatorServer server(core, "127.0.0.1", 0);
+    const cranepick::TempDir scratch("plc-bench");
+    std::unique_ptr<EmulatorServer> tls_server;
+    if (tls) {
+      MakeCertificates(scratch.path());
+      tls_server = std::make_unique<EmulatorServer>(core, "127.0.0.1", 0,
+                                                    TlsFolder(scratch / "site/tls/plc"));
+    }
     ScanRunner runner(core);
     runner.Start();
     server.Start();
+    if (tls_server) tls_server->Start();
     // The two clients take turns in half-second rounds, so that both see the same load from
     // whatever else runs on the machine.
     const int rounds = std::max(1, static_cast<int>(std::lround(seconds / 0.5)));
     const double round_seconds = seconds / rounds;
     ClientStats stats;
+    ClientStats tls_stats;
+    std::vector<double> over_tls;
     std::vector<double> ours;
     std::vector<double> theirs;
     TimerAlone timer;
@@ -193,7 +230,18 @@ int main(int argc, char** argv) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
       const std::vector<double> b = RunLibmodbus(core, server.port(), rate, round_seconds);
       theirs.insert(theirs.end(), b.begin(), b.end());
+      if (tls_server) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        ClientStats s;
+        const std::vector<double> c = RunClient(config, tls_server->port(), rate, round_seconds, s,
+                                                TlsFolder(scratch / "site/tls/cranepc"));
+        over_tls.insert(over_tls.end(), c.begin(), c.end());
+        tls_stats.cycles += s.cycles;
+        tls_stats.missed += s.missed;
+        tls_stats.timeouts += s.timeouts;
+      }
     }
+    if (tls_server) tls_server->Stop();
     server.Stop();
     runner.Stop();
     std::printf("plc-bench: emulator scans=%llu overruns=%llu client timeouts=%llu\n",
@@ -213,6 +261,15 @@ int main(int argc, char** argv) {
         rate, static_cast<unsigned long long>(stats.cycles),
         static_cast<unsigned long long>(stats.missed), Percentile(ours, 0.5),
         Percentile(ours, 0.99), Percentile(theirs, 0.5), Percentile(theirs, 0.99));
+    if (tls_server) {
+      std::printf(
+          "plc-bench: tls rate_hz=%.0f cycles=%llu missed=%llu timeouts=%llu rtt_p50_us=%.1f "
+          "rtt_p99_us=%.1f (Modbus/TCP Security, same rounds)\n",
+          rate, static_cast<unsigned long long>(tls_stats.cycles),
+          static_cast<unsigned long long>(tls_stats.missed),
+          static_cast<unsigned long long>(tls_stats.timeouts), Percentile(over_tls, 0.5),
+          Percentile(over_tls, 0.99));
+    }
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "plc-bench: %s\n", e.what());

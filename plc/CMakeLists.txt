@@ -1,8 +1,8 @@
 # The PLC link: Modbus/TCP codec and the crane PC's client (no kinematics in here).
-add_library(cranepick_plc modbus.cc registers.cc client.cc)
+add_library(cranepick_plc modbus.cc registers.cc client.cc tls.cc)
 cranepick_target(cranepick_plc)
 target_include_directories(cranepick_plc PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(cranepick_plc PUBLIC cranepick_common Boost::system Threads::Threads)
+target_link_libraries(cranepick_plc PUBLIC cranepick_common Boost::system Threads::Threads OpenSSL::SSL OpenSSL::Crypto)
 
 # The emulated PLC and hydraulic crane; the crane's numbers reach it as AxisSpecs
 # (sim/cell/crane_plc.h composes them from the crane model).

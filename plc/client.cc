@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <future>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -11,6 +12,7 @@
 #include <vector>
 
 #include <boost/asio.hpp>
+#include <boost/asio/ssl.hpp>
 
 #include "plc/modbus.h"
 
@@ -24,6 +26,17 @@ namespace {
 // Cycles the reset bit stays set after Activate(), so that the PLC sees its rising edge even if
 // one transaction is lost.
 constexpr int kResetPulseCycles = 3;
+
+/// An OpenSSL error as the handshake saw it, with the verification failure when there was one.
+std::string TlsErrorText(const boost::system::error_code& e) {
+  std::string text = e.message();
+  if (e.category() == asio::error::get_ssl_category()) {
+    const std::string reason =
+        ERR_reason_error_string(e.value()) != nullptr ? ERR_reason_error_string(e.value()) : "";
+    if (!reason.empty() && text.find(reason) == std::string::npos) text += " (" + reason + ")";
+  }
+  return text;
+}
 
 std::string DescribeFaults(const Feedback& f) {
   std::string reason;
@@ -68,6 +81,7 @@ struct Client::Impl {
             ? std::chrono::duration_cast<SteadyClock::duration>(options.transaction_timeout)
             : std::max<SteadyClock::duration>(period, std::chrono::milliseconds(5));
     backoff = options.reconnect_min;
+    if (options.tls.enabled()) tls_context.emplace(MakeTlsContext(options.tls, TlsSide::kClient));
     request.reserve(modbus::kMaxAduSize);
     response.resize(modbus::kMaxAduSize);
   }
@@ -87,29 +101,55 @@ struct Client::Impl {
     deadline.async_wait([this, e0](const boost::system::error_code& e) {
       if (!e && e0 == epoch) socket.close();  // the pending connect completes with an error
     });
+    tls.reset();
     socket.async_connect(tcp::endpoint(address, options.port),
                          [this, e0](const boost::system::error_code& e) {
                            if (e0 != epoch) return;
-                           deadline.cancel();
                            if (e) {
+                             deadline.cancel();
                              LinkLost("cannot connect to " + options.host + ":" +
                                       std::to_string(options.port) + ": " + e.message());
                              return;
                            }
                            boost::system::error_code ignored;
                            socket.set_option(tcp::no_delay(true), ignored);
-                           connected = true;
-                           backoff = options.reconnect_min;
-                           first_read_done = false;
-                           if (ever_connected) {
-                             const std::lock_guard lock(mutex);
-                             ++stats.reconnects;
+                           if (tls_context) {
+                             Handshake();
+                             return;
                            }
-                           ever_connected = true;
-                           next_tick = SteadyClock::now();
-                           Transaction();  // reads the position before anything is commanded
-                           ScheduleTick();
+                           deadline.cancel();
+                           Connected();
                          });
+  }
+
+  /// Modbus/TCP Security: the TLS handshake, within what is left of the connect deadline.
+  void Handshake() {
+    tls = std::make_unique<asio::ssl::stream<tcp::socket&>>(socket, *tls_context);
+    tls->async_handshake(asio::ssl::stream_base::client,
+                         [this, e0 = epoch](const boost::system::error_code& e) {
+                           if (e0 != epoch) return;
+                           deadline.cancel();
+                           if (e) {
+                             LinkLost("TLS handshake with " + options.host + ":" +
+                                      std::to_string(options.port) + " failed: " + TlsErrorText(e));
+                             return;
+                           }
+                           Connected();
+                         });
+  }
+
+  void Connected() {
+    connected = true;
+    backoff = options.reconnect_min;
+    first_read_done = false;
+    if (ever_connected) {
+      const std::lock_guard lock(mutex);
+      ++stats.reconnects;
+    }
+    ever_connected = true;
+    next_tick = SteadyClock::now();
+    Transaction();  // reads the position before anything is commanded
+    ScheduleTick();
   }
 
   void ScheduleTick() {
@@ -190,43 +230,51 @@ struct Client::Impl {
     });
     // The read is started together with the write: the answer can arrive before the write's
     // completion handler would otherwise have run.
-    asio::async_write(socket, asio::buffer(request),
-                      [this, e0 = epoch](const boost::system::error_code& e, std::size_t /*n*/) {
-                        if (e0 == epoch && e) LinkLost("write to PLC failed: " + e.message());
-                      });
+    const auto written = [this, e0 = epoch](const boost::system::error_code& e, std::size_t /*n*/) {
+      if (e0 == epoch && e) LinkLost("write to PLC failed: " + e.message());
+    };
+    if (tls) {
+      asio::async_write(*tls, asio::buffer(request), written);
+    } else {
+      asio::async_write(socket, asio::buffer(request), written);
+    }
     received = 0;
     ReadSome();
   }
 
   /// Reads until one whole ADU (by its MBAP length) has arrived.
   void ReadSome() {
-    socket.async_read_some(
-        asio::buffer(response.data() + received, response.size() - received),
-        [this, e0 = epoch](const boost::system::error_code& e, std::size_t n) {
-          if (e0 != epoch) return;
-          if (e) {
-            LinkLost("read from PLC failed: " + e.message());
-            return;
-          }
-          received += n;
-          if (received < modbus::kMbapSize) {
-            ReadSome();
-            return;
-          }
-          const modbus::MbapHeader header = modbus::ReadMbap(response);
-          if (header.length < 2 || header.length > 1 + modbus::kMaxPduSize) {
-            LinkLost("PLC sent a frame with MBAP length " + std::to_string(header.length));
-            return;
-          }
-          const std::size_t size = 6u + header.length;
-          if (received < size) {
-            ReadSome();
-          } else if (received > size) {
-            LinkLost("PLC sent more than one answer to one request");
-          } else {
-            Complete(size);
-          }
-        });
+    const auto buffer = asio::buffer(response.data() + received, response.size() - received);
+    const auto got = [this, e0 = epoch](const boost::system::error_code& e, std::size_t n) {
+      if (e0 != epoch) return;
+      if (e) {
+        LinkLost("read from PLC failed: " + e.message());
+        return;
+      }
+      received += n;
+      if (received < modbus::kMbapSize) {
+        ReadSome();
+        return;
+      }
+      const modbus::MbapHeader header = modbus::ReadMbap(response);
+      if (header.length < 2 || header.length > 1 + modbus::kMaxPduSize) {
+        LinkLost("PLC sent a frame with MBAP length " + std::to_string(header.length));
+        return;
+      }
+      const std::size_t size = 6u + header.length;
+      if (received < size) {
+        ReadSome();
+      } else if (received > size) {
+        LinkLost("PLC sent more than one answer to one request");
+      } else {
+        Complete(size);
+      }
+    };
+    if (tls) {
+      tls->async_read_some(buffer, got);
+    } else {
+      socket.async_read_some(buffer, got);
+    }
   }
 
   void Complete(std::size_t size) {
@@ -320,6 +368,8 @@ struct Client::Impl {
   asio::io_context io{BOOST_ASIO_CONCURRENCY_HINT_UNSAFE_IO};
   asio::executor_work_guard<asio::io_context::executor_type> work = asio::make_work_guard(io);
   tcp::socket socket{io};
+  std::optional<asio::ssl::context> tls_context;  ///< Modbus/TCP Security, when options.tls is set
+  std::unique_ptr<asio::ssl::stream<tcp::socket&>> tls;  ///< over `socket`, one per connection
   asio::steady_timer cycle_timer{io};
   asio::steady_timer deadline{io};
   asio::steady_timer reconnect_timer{io};

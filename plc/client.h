@@ -14,6 +14,7 @@
 
 #include "common/realtime.h"
 #include "plc/registers.h"
+#include "plc/tls.h"
 
 namespace cranepick::plc {
 
@@ -22,6 +23,9 @@ using SteadyClock = std::chrono::steady_clock;
 struct ClientOptions {
   std::string host = "127.0.0.1";
   std::uint16_t port = 5020;
+  /// Modbus/TCP Security (plc/tls.h; usually on port 802): set, the link is TLS with mutual
+  /// certificates and a failed handshake is a lost link like a refused connect. Empty: plain.
+  TlsSettings tls;
   std::uint8_t unit_id = 1;
   double rate_hz = 100.0;  ///< cycle rate, 1 to 1000 Hz
   std::chrono::milliseconds connect_timeout{500};
@@ -78,6 +82,8 @@ struct ClientStats {
 /// Thread-safe.
 class Client final {
  public:
+  /// Throws std::invalid_argument for a bad rate, std::runtime_error naming a TLS file that
+  /// cannot be used.
   explicit Client(ClientOptions options);
   ~Client();
   Client(const Client&) = delete;

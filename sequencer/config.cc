@@ -92,10 +92,14 @@ RecoverySettings ParseRecovery(const ConfigNode& node) {
   return r;
 }
 
-PlcLinkSettings ParsePlc(const ConfigNode& node) {
+PlcLinkSettings ParsePlc(const ConfigNode& node, const std::filesystem::path& base_dir) {
   node.ExpectOnlyKeys({"host", "port", "rate_hz", "transaction_timeout_ms", "connect_timeout_ms",
-                       "activate_timeout_ms", "realtime_priority", "lock_memory"});
+                       "activate_timeout_ms", "realtime_priority", "lock_memory", "tls"});
   PlcLinkSettings p;
+  if (node.Has("tls") && !node.String("tls").empty()) {
+    p.tls =
+        plc::TlsFolder(std::filesystem::absolute(base_dir / node.String("tls")).lexically_normal());
+  }
   p.host = node.String("host");
   p.port = static_cast<std::uint16_t>(node.Integer("port", 1, 65535));
   p.rate_hz = node.NumberIn("rate_hz", 1.0, 1000.0);
@@ -157,7 +161,7 @@ SequencerConfig ParseSequencerConfig(const ConfigNode& root, const kinematics::C
   config.detect = ParseDetect(root.Child("detect"));
   config.grip = ParseGrip(root.Child("grip"));
   config.recovery = ParseRecovery(root.Child("recovery"));
-  config.plc = ParsePlc(root.Child("plc"));
+  config.plc = ParsePlc(root.Child("plc"), base_dir);
   config.dds = ParseDds(root.Child("dds"), base_dir);
   const ConfigNode run = root.Child("run");
   run.ExpectOnlyKeys({"max_attempts", "speed"});
@@ -181,6 +185,7 @@ plc::ClientOptions MakeClientOptions(const SequencerConfig& config,
   plc::ClientOptions options;
   options.host = config.plc.host;
   options.port = config.plc.port;
+  options.tls = config.plc.tls;
   options.rate_hz = std::min(1000.0, config.plc.rate_hz * config.speed);
   options.connect_timeout = config.plc.connect_timeout;
   options.transaction_timeout = config.plc.transaction_timeout;

@@ -87,6 +87,9 @@ struct PlcLinkSettings {
   std::chrono::milliseconds activate_timeout{2000};
   int realtime_priority = 0;  ///< SCHED_FIFO priority of the PLC cycle thread, 0: ordinary
   bool lock_memory = false;   ///< mlockall the process (no page faults in the cycle)
+  /// plc.tls: Modbus/TCP Security with the files of this cranepick-pki tls folder (relative to
+  /// the config); absent or "": plain Modbus/TCP.
+  plc::TlsSettings tls;
 };
 
 struct DdsSettings {

@@ -75,6 +75,9 @@ plc:
   activate_timeout_ms: 2000    # real
   realtime_priority: 0      # SCHED_FIFO priority of the PLC cycle thread (1..99), 0: ordinary (the installed config: 40)
   lock_memory: false        # mlockall, so no page fault stalls a cycle (the installed config: true)
+  # Modbus/TCP Security (docs/security.md): a folder made by `cranepick-pki tls SITE NAME client`
+  # (ca.pem, cert.pem, key.pem); the PLC then serves TLS, usually on port 802. "": plain Modbus/TCP.
+  tls: ""
 
 dds:
   domain: 0

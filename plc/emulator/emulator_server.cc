@@ -3,11 +3,13 @@
 // Boost 1.74's asio uses std::exchange without including <utility>.
 #include <array>
 #include <chrono>
+#include <optional>
 #include <stdexcept>
 #include <utility>
 #include <vector>
 
 #include <boost/asio.hpp>
+#include <boost/asio/ssl.hpp>
 
 namespace cranepick::plc {
 
@@ -17,10 +19,12 @@ using asio::ip::tcp;
 namespace {
 
 /// One client connection: read, split into ADUs, serve each, write the answers, read again.
-class Session : public std::enable_shared_from_this<Session> {
+/// `Stream` is a tcp::socket, or an ssl::stream over one whose handshake has completed.
+template <typename Stream>
+class Session : public std::enable_shared_from_this<Session<Stream>> {
  public:
-  Session(tcp::socket socket, PlcCore& core, int id, std::atomic<int>& connections)
-      : socket_(std::move(socket)), core_(core), id_(id), connections_(connections) {
+  Session(Stream stream, PlcCore& core, int id, std::atomic<int>& connections)
+      : socket_(std::move(stream)), core_(core), id_(id), connections_(connections) {
     ++connections_;
   }
   ~Session() {
@@ -32,22 +36,22 @@ class Session : public std::enable_shared_from_this<Session> {
 
   void Start() {
     boost::system::error_code ignored;
-    socket_.set_option(tcp::no_delay(true), ignored);
+    socket_.lowest_layer().set_option(tcp::no_delay(true), ignored);
     Read();
   }
   void Close() {
     boost::system::error_code ignored;
-    socket_.close(ignored);
+    socket_.lowest_layer().close(ignored);
   }
 
  private:
   void Read() {
-    socket_.async_read_some(
-        asio::buffer(input_),
-        [self = shared_from_this()](const boost::system::error_code& error, std::size_t size) {
-          if (error) return;  // closed or reset: the session ends
-          self->Serve(size);
-        });
+    socket_.async_read_some(asio::buffer(input_),
+                            [self = this->shared_from_this()](
+                                const boost::system::error_code& error, std::size_t size) {
+                              if (error) return;  // closed or reset: the session ends
+                              self->Serve(size);
+                            });
   }
 
   void Serve(std::size_t size) {
@@ -73,14 +77,14 @@ class Session : public std::enable_shared_from_this<Session> {
       Read();
       return;
     }
-    asio::async_write(
-        socket_, asio::buffer(output_),
-        [self = shared_from_this()](const boost::system::error_code& error, std::size_t /*size*/) {
-          if (!error) self->Read();
-        });
+    asio::async_write(socket_, asio::buffer(output_),
+                      [self = this->shared_from_this()](const boost::system::error_code& error,
+                                                        std::size_t /*size*/) {
+                        if (!error) self->Read();
+                      });
   }
 
-  tcp::socket socket_;
+  Stream socket_;
   PlcCore& core_;
   const int id_;
   std::atomic<int>& connections_;
@@ -91,8 +95,17 @@ class Session : public std::enable_shared_from_this<Session> {
 
 }  // namespace
 
+using TlsStream = asio::ssl::stream<tcp::socket>;
+
+// How long a TLS client may take for its handshake before the connection is dropped (a
+// plaintext client, or one that stalls, must not hold a session).
+constexpr std::chrono::seconds kHandshakeTimeout{5};
+
 struct EmulatorServer::Impl {
-  Impl(PlcCore& plc, const std::string& address, std::uint16_t requested_port) : core(plc) {
+  Impl(PlcCore& plc, const std::string& address, std::uint16_t requested_port,
+       const TlsSettings& tls_settings)
+      : core(plc) {
+    if (tls_settings.enabled()) tls.emplace(MakeTlsContext(tls_settings, TlsSide::kServer));
     boost::system::error_code error;
     const auto ip = asio::ip::make_address(address, error);
     if (error) throw std::runtime_error("plc-emulator: bad listen address '" + address + "'");
@@ -112,26 +125,71 @@ struct EmulatorServer::Impl {
     acceptor.async_accept(
         [this, &connections](const boost::system::error_code& error, tcp::socket socket) {
           if (error) return;  // acceptor closed
-          auto session = std::make_shared<Session>(std::move(socket), core, next_id++, connections);
-          std::erase_if(sessions, [](const auto& weak) { return weak.expired(); });
-          sessions.push_back(session);
-          session->Start();
+          if (tls) {
+            Handshake(std::move(socket), connections);
+          } else {
+            Serve(std::make_shared<Session<tcp::socket>>(std::move(socket), core, next_id++,
+                                                         connections));
+          }
           Accept(connections);
         });
   }
 
+  template <typename S>
+  void Serve(const std::shared_ptr<S>& session) {
+    std::erase_if(sessions, [](const auto& entry) { return entry.first.expired(); });
+    sessions.emplace_back(session, [weak = std::weak_ptr<S>(session)] {
+      if (auto s = weak.lock()) s->Close();
+    });
+    session->Start();
+  }
+
+  // Modbus/TCP Security: the session starts only after a handshake that verified the client's
+  // certificate; anything else is counted, told to the log, and closed.
+  void Handshake(tcp::socket socket, std::atomic<int>& connections) {
+    auto stream = std::make_shared<TlsStream>(std::move(socket), *tls);
+    auto timer = std::make_shared<asio::steady_timer>(io, kHandshakeTimeout);
+    timer->async_wait([stream](const boost::system::error_code& e) {
+      boost::system::error_code ignored;
+      if (!e) stream->lowest_layer().close(ignored);
+    });
+    pending_handshakes.push_back(stream);
+    stream->async_handshake(
+        asio::ssl::stream_base::server,
+        [this, stream, timer, &connections](const boost::system::error_code& e) {
+          timer->cancel();
+          std::erase_if(pending_handshakes, [&](const auto& p) { return p == stream; });
+          if (e) {
+            ++refused;
+            if (log) log("refused a TLS client: " + e.message());
+            boost::system::error_code ignored;
+            stream->lowest_layer().close(ignored);
+            return;
+          }
+          if (log) log("TLS client " + PeerSubject(stream->native_handle()));
+          Serve(std::make_shared<Session<TlsStream>>(std::move(*stream), core, next_id++,
+                                                     connections));
+        });
+  }
+
   PlcCore& core;
+  std::optional<asio::ssl::context> tls;
+  std::function<void(const std::string&)> log;
+  std::atomic<int> refused{0};
   // One thread runs all socket and timer operations: the reactor needs no locking.
   asio::io_context io{BOOST_ASIO_CONCURRENCY_HINT_UNSAFE_IO};
   tcp::acceptor acceptor{io};
-  std::vector<std::weak_ptr<Session>> sessions;
+  /// Every session (expired or not) with what closes it.
+  std::vector<std::pair<std::weak_ptr<void>, std::function<void()>>> sessions;
+  std::vector<std::shared_ptr<TlsStream>> pending_handshakes;
   int next_id = 1;
   std::uint16_t port = 0;
   std::thread thread;
 };
 
-EmulatorServer::EmulatorServer(PlcCore& core, const std::string& address, std::uint16_t port)
-    : impl_(std::make_unique<Impl>(core, address, port)) {}
+EmulatorServer::EmulatorServer(PlcCore& core, const std::string& address, std::uint16_t port,
+                               const TlsSettings& tls)
+    : impl_(std::make_unique<Impl>(core, address, port, tls)) {}
 
 EmulatorServer::~EmulatorServer() { Stop(); }
 
@@ -145,14 +203,23 @@ void EmulatorServer::Stop() {
   asio::post(impl_->io, [this] {
     boost::system::error_code ignored;
     impl_->acceptor.close(ignored);
-    for (auto& weak : impl_->sessions) {
-      if (auto session = weak.lock()) session->Close();
+    for (auto& [weak, close] : impl_->sessions) {
+      if (!weak.expired()) close();
     }
+    for (auto& stream : impl_->pending_handshakes) stream->lowest_layer().close(ignored);
   });
   impl_->thread.join();
 }
 
 std::uint16_t EmulatorServer::port() const { return impl_->port; }
+
+bool EmulatorServer::tls() const { return impl_->tls.has_value(); }
+
+int EmulatorServer::refused_handshakes() const { return impl_->refused.load(); }
+
+void EmulatorServer::SetLog(std::function<void(const std::string&)> log) {
+  impl_->log = std::move(log);
+}
 
 ScanRunner::ScanRunner(PlcCore& core, double speed) : core_(core), speed_(speed) {
   if (!(speed > 0.0)) throw std::invalid_argument("scan runner speed must be positive");

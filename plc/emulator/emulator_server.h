@@ -6,11 +6,13 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <thread>
 
 #include "plc/emulator/plc_core.h"
+#include "plc/tls.h"
 
 namespace cranepick::plc {
 
@@ -19,9 +21,12 @@ namespace cranepick::plc {
 /// Runs its io_context on its own thread from Start() until Stop() or destruction.
 class EmulatorServer final {
  public:
-  /// Binds to `address`:`port` (port 0 picks a free one). Throws std::runtime_error naming the
-  /// address when it cannot bind.
-  EmulatorServer(PlcCore& core, const std::string& address, std::uint16_t port);
+  /// Binds to `address`:`port` (port 0 picks a free one); with `tls` set, serves Modbus/TCP
+  /// Security only (plc/tls.h): a client must complete a TLS handshake with a certificate of
+  /// tls.ca_file within 5 s before any request is read. Throws std::runtime_error naming the
+  /// address when it cannot bind, or the TLS file that cannot be used.
+  EmulatorServer(PlcCore& core, const std::string& address, std::uint16_t port,
+                 const TlsSettings& tls = {});
   ~EmulatorServer();
   EmulatorServer(const EmulatorServer&) = delete;
   EmulatorServer& operator=(const EmulatorServer&) = delete;
@@ -31,6 +36,12 @@ class EmulatorServer final {
   void Stop();
   std::uint16_t port() const;
   int connections() const { return connections_.load(); }
+  bool tls() const;
+  /// TLS clients refused so far (failed or timed-out handshakes).
+  int refused_handshakes() const;
+  /// Called on the server's thread with one line per TLS client accepted or refused. Set
+  /// before Start().
+  void SetLog(std::function<void(const std::string&)> log);
 
  private:
   struct Impl;

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstdio>
 #include <exception>
+#include <string>
 #include <vector>
 
 #include <CLI/CLI.hpp>
@@ -27,6 +28,10 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   app.add_option("--listen", listen, "address to listen on (loopback unless told otherwise)");
   app.add_option("--port", port, "TCP port (0: any free port, printed at start)");
+  std::string tls;
+  app.add_option("--tls", tls,
+                 "Modbus/TCP Security: serve TLS only, with ca.pem, cert.pem, key.pem of this "
+                 "folder (cranepick-pki tls ... server; docs/security.md)");
   app.add_option("--speed", speed, "simulated time per real time")->check(CLI::PositiveNumber);
   app.add_option("--initial", initial,
                  "initial slew_deg boom_deg jib_deg telescope_m rotator_deg grapple_m")
@@ -38,12 +43,19 @@ int main(int argc, char** argv) {
                                               Radians(initial[2]), initial[3],
                                               Radians(initial[4]), initial[5]};
     cranepick::plc::PlcCore core(cranepick::sim::LoadCranePlcConfig(config), start);
-    cranepick::plc::EmulatorServer server(core, listen, port);
+    cranepick::plc::EmulatorServer server(
+        core, listen, port,
+        tls.empty() ? cranepick::plc::TlsSettings{} : cranepick::plc::TlsFolder(tls));
+    server.SetLog([](const std::string& line) {
+      std::printf("plc-emulator: %s\n", line.c_str());
+      std::fflush(stdout);
+    });
     cranepick::plc::ScanRunner runner(core, speed);
     runner.Start();
     server.Start();
-    std::printf("plc-emulator: listening on %s:%u, scan %.0f Hz, speed %.2f\n", listen.c_str(),
-                server.port(), 1.0 / core.config().scan_period, speed);
+    std::printf("plc-emulator: listening on %s:%u (%s), scan %.0f Hz, speed %.2f\n", listen.c_str(),
+                server.port(), server.tls() ? "Modbus/TCP Security, TLS" : "plain Modbus/TCP",
+                1.0 / core.config().scan_period, speed);
     std::fflush(stdout);
     cranepick::WaitForTerminationSignal(signals, std::chrono::milliseconds(200),
                                         [] { return true; });

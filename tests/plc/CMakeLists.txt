@@ -18,3 +18,11 @@ if(TARGET modbus-fuzz)
   set_tests_properties(modbus_fuzz_bounded PROPERTIES ENVIRONMENT "${CRANEPICK_TEST_ENV}"
                        TIMEOUT 120)
 endif()
+
+# Modbus/TCP Security: client and emulator over TLS, certificates from cranepick-pki.
+cranepick_gtest(plc_tls_test SOURCES plc_tls_test.cc LIBS cranepick_sim_crane_plc)
+
+# Modbus/TCP Security against an independent TLS client: Debian's pymodbus.
+add_test(NAME plc.modbus_tls_interop
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/modbus_tls_interop.py ${CMAKE_BINARY_DIR}/bin)
+set_tests_properties(plc.modbus_tls_interop PROPERTIES TIMEOUT 300)
