@@ -41,7 +41,12 @@ class Certificates {
   }
   fs::path Site() const { return dir_ / "site"; }
   TlsSettings Ours(const std::string& name) const { return TlsFolder(Site() / "tls" / name); }
-  TlsSettings Stranger() const { return TlsFolder(dir_ / "other" / "tls" / "cranepc"); }
+  // A stranger who trusts our CA (its certificate is public): only the PLC's check stops it.
+  TlsSettings Stranger() const {
+    TlsSettings stranger = TlsFolder(dir_ / "other" / "tls" / "cranepc");
+    stranger.ca_file = Site() / "tls" / "plc" / "ca.pem";
+    return stranger;
+  }
 
  private:
   void Pki(const std::vector<std::string>& args) {
@@ -116,7 +121,7 @@ TEST_F(PlcTlsTest, TheCranePcsCertificateDrivesTheCrane) {
 TEST_F(PlcTlsTest, AStrangersCertificateIsRefusedAndWritesNothing) {
   Client client(Options(Certs().Stranger()));
   const std::string why = client.Configure(3s);
-  EXPECT_THAT(why, HasSubstr("TLS handshake with 127.0.0.1:"));
+  EXPECT_THAT(why, HasSubstr("unknown ca"));  // TLS 1.3: the PLC's alert comes with the first read
   EXPECT_TRUE(
       cranepick::testing::WaitFor([&] { return emulator_.server.refused_handshakes() >= 1; }, 5s));
   ExpectNothingWritten();
