@@ -334,6 +334,16 @@ class DaemonRefusesOpenLan(unittest.TestCase):
         self.assertEqual(done.returncode, 2, done.stdout + done.stderr)
         self.assertIn("graspd refuses to run without DDS Security on the DDS profile", done.stdout + done.stderr)
 
+    def test_sequencer_refuses_the_crane_lan_profile_without_security(self):
+        lan = "file://" + os.path.join(REPO, "deploy", "cyclonedds", "crane-lan.xml")
+        done = subprocess.run([os.path.join(BIN, "crane-sequencer"),
+                               "--config", os.path.join(REPO, "deploy", "config", "sequencer.yaml"),
+                               "--crane", os.path.join(REPO, "deploy", "config", "crane.yaml"), "--domain", "184"],
+                              capture_output=True, text=True, timeout=TIMEOUT_S, env=dict(os.environ, CYCLONEDDS_URI=lan))
+        self.assertEqual(done.returncode, 2, done.stdout + done.stderr)
+        self.assertIn("crane-sequencer refuses to run without DDS Security on the DDS profile",
+                      done.stdout + done.stderr)
+
 
 # --- the wire --------------------------------------------------------------------------------
 
