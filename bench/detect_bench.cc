@@ -46,6 +46,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "bench/pki_site.h"
 #include "common/process.h"
 #include "common/temp_dir.h"
 #include "messaging/camera_topic.h"
@@ -380,16 +381,11 @@ Samples Measure(const BenchOptions& options, const BenchFrames& frames, TorchFor
 
 /// A throwaway DDS Security site in `dir` with participants graspd and bench (an operator).
 fs::path MakeSite(const fs::path& dir) {
-  const fs::path tool = fs::path(CRANEPICK_SOURCE_DIR) / "deploy/security/cranepick-pki";
   fs::path site = dir / "site";
-  for (const std::vector<std::string>& args :
-       {std::vector<std::string>{tool.string(), "init", site.string(), "--site", "detect-bench"},
-        {tool.string(), "enrol", site.string(), "graspd", "graspd"},
-        {tool.string(), "enrol", site.string(), "bench", "operator"}}) {
-    Child pki(args, dir / "pki.log");
-    if (pki.Wait() != 0)
-      throw std::runtime_error("cranepick-pki failed; see " + (dir / "pki.log").string());
-  }
+  RunPki({{"init", site.string(), "--site", "detect-bench"},
+          {"enrol", site.string(), "graspd", "graspd"},
+          {"enrol", site.string(), "bench", "operator"}},
+         dir / "pki.log");
   return site;
 }
 

@@ -17,9 +17,8 @@
 
 #include <CLI/CLI.hpp>
 #include <modbus/modbus.h>
-#include <sys/wait.h>
 
-#include "common/process.h"
+#include "bench/pki_site.h"
 #include "common/temp_dir.h"
 #include "plc/client.h"
 #include "plc/emulator/emulator_server.h"
@@ -158,21 +157,11 @@ void RunBusyAlone(double rate, double seconds, BusyAlone& result) {
 
 /// Certificates for the TLS phase: a throwaway cranepick-pki site in `dir`.
 void MakeCertificates(const std::filesystem::path& dir) {
-  // the source tree's tool in a build, the installed one (PATH) once packaged
-  const std::filesystem::path source_tool =
-      std::filesystem::path(CRANEPICK_SOURCE_DIR) / "deploy/security/cranepick-pki";
-  const std::filesystem::path tool =
-      std::filesystem::exists(source_tool) ? source_tool : std::filesystem::path("cranepick-pki");
-  for (const std::vector<std::string>& args :
-       {std::vector<std::string>{"init", (dir / "site").string(), "--site", "plc-bench"},
-        {"tls", (dir / "site").string(), "plc", "server", "--ip", "127.0.0.1"},
-        {"tls", (dir / "site").string(), "cranepc", "client"}}) {
-    cranepick::ChildProcess pki(tool, args, dir / "pki.log", {.search_path = true});
-    pki.Wait(std::chrono::minutes(1));
-    if (!WIFEXITED(pki.wait_status()) || WEXITSTATUS(pki.wait_status()) != 0) {
-      throw std::runtime_error("cranepick-pki failed; see " + (dir / "pki.log").string());
-    }
-  }
+  const std::string site = (dir / "site").string();
+  cranepick::RunPki({{"init", site, "--site", "plc-bench"},
+                     {"tls", site, "plc", "server", "--ip", "127.0.0.1"},
+                     {"tls", site, "cranepc", "client"}},
+                    dir / "pki.log");
 }
 
 }  // namespace

@@ -1,11 +1,12 @@
 #include "messaging/dds_security.h"
 
+#include <cstdlib>
 #include <ctime>
 #include <fstream>
 #include <memory>
 #include <regex>
-#include <sstream>
 #include <system_error>
+#include <vector>
 
 #include <openssl/bio.h>
 #include <openssl/err.h>
@@ -316,6 +317,21 @@ std::optional<ParticipantSecurity> DaemonSecurity(const SecuritySettings& settin
                       "', which is not loopback-only: set dds.security to this participant's "
                       "folder (cranepick-pki enrol; docs/security.md), or dds.allow_insecure: "
                       "true to run open on purpose");
+}
+
+std::optional<ParticipantSecurity> DaemonSecurity(const SecuritySettings& settings,
+                                                  std::string_view program) {
+  const char* uri = std::getenv("CYCLONEDDS_URI");
+  return DaemonSecurity(settings, program, uri != nullptr ? uri : "");
+}
+
+std::string SecurityLogLine(const std::optional<ParticipantSecurity>& security,
+                            const SecuritySettings& settings) {
+  if (security) return security->Describe();
+  return settings.allow_insecure
+             ? "warning: DDS Security off (dds.allow_insecure): anyone on this DDS network can "
+               "join the domain"
+             : "DDS Security off (a loopback-only DDS profile)";
 }
 
 }  // namespace cranepick::dds

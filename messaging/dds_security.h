@@ -17,7 +17,6 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
-#include <vector>
 
 #include <dds/dds.h>
 
@@ -98,6 +97,14 @@ bool LoopbackOnlyProfile(std::string_view cyclonedds_uri);
 std::optional<ParticipantSecurity> DaemonSecurity(const SecuritySettings& settings,
                                                   std::string_view program,
                                                   std::string_view cyclonedds_uri);
+/// DaemonSecurity on this process's CYCLONEDDS_URI.
+std::optional<ParticipantSecurity> DaemonSecurity(const SecuritySettings& settings,
+                                                  std::string_view program);
+
+/// The log line that says what a program joins DDS with: `security`'s Describe(), or that
+/// security is off, and why (`settings`).
+std::string SecurityLogLine(const std::optional<ParticipantSecurity>& security,
+                            const SecuritySettings& settings);
 
 /// "YYYY-mm-dd HH:MM:SS UTC".
 std::string FormatUtc(std::chrono::system_clock::time_point t);

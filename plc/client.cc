@@ -27,17 +27,6 @@ namespace {
 // one transaction is lost.
 constexpr int kResetPulseCycles = 3;
 
-/// An OpenSSL error as the handshake saw it, with the verification failure when there was one.
-std::string TlsErrorText(const boost::system::error_code& e) {
-  std::string text = e.message();
-  if (e.category() == asio::error::get_ssl_category()) {
-    const std::string reason =
-        ERR_reason_error_string(e.value()) != nullptr ? ERR_reason_error_string(e.value()) : "";
-    if (!reason.empty() && text.find(reason) == std::string::npos) text += " (" + reason + ")";
-  }
-  return text;
-}
-
 std::string DescribeFaults(const Feedback& f) {
   std::string reason;
   const auto add = [&reason](const std::string& text) {
@@ -131,7 +120,7 @@ struct Client::Impl {
                            deadline.cancel();
                            if (e) {
                              LinkLost("TLS handshake with " + options.host + ":" +
-                                      std::to_string(options.port) + " failed: " + TlsErrorText(e));
+                                      std::to_string(options.port) + " failed: " + e.message());
                              return;
                            }
                            Connected();

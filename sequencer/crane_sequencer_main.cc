@@ -14,7 +14,6 @@
 #include <atomic>
 #include <chrono>
 #include <cstdio>
-#include <cstdlib>
 #include <ctime>
 #include <exception>
 #include <fstream>
@@ -154,11 +153,8 @@ int main(int argc, char** argv) {
     if (max_attempts) config.max_attempts = *max_attempts;
     if (no_sanity_checks) config.detect.sanity_checks = false;
     if (!dds_security.empty()) config.dds.security.folder = dds_security;
-    const char* uri = std::getenv("CYCLONEDDS_URI");
-    security = cranepick::dds::DaemonSecurity(config.dds.security, "crane-sequencer",
-                                              uri != nullptr ? uri : "");
-    Say(security ? security->Describe()
-                 : std::string("DDS Security off (loopback-only profile or dds.allow_insecure)"));
+    security = cranepick::dds::DaemonSecurity(config.dds.security, "crane-sequencer");
+    Say(cranepick::dds::SecurityLogLine(security, config.dds.security));
   } catch (const CLI::ValidationError& e) {
     Say(e.what());
     return 2;

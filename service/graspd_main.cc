@@ -10,7 +10,6 @@
 
 #include <chrono>
 #include <cstdio>
-#include <cstdlib>
 #include <ctime>
 #include <optional>
 #include <string>
@@ -111,12 +110,9 @@ int main(int argc, char** argv) {
       throw std::invalid_argument("the files source needs frames.directory or --frames-dir");
     }
     if (!dds_security.empty()) config.security_settings.folder = dds_security;
-    const char* uri = std::getenv("CYCLONEDDS_URI");
-    config.security = cranepick::dds::DaemonSecurity(config.security_settings, "graspd",
-                                                     uri != nullptr ? uri : "");
-    Log(LogPriority::kNotice, config.security ? config.security->Describe()
-                                              : std::string("DDS Security off (loopback-only "
-                                                            "profile or dds.allow_insecure)"));
+    config.security = cranepick::dds::DaemonSecurity(config.security_settings, "graspd");
+    Log(LogPriority::kNotice,
+        cranepick::dds::SecurityLogLine(config.security, config.security_settings));
   } catch (const std::exception& e) {
     Log(LogPriority::kError, e.what());
     return 2;

@@ -18,16 +18,23 @@ using asio::ip::tcp;
 
 namespace {
 
+/// What the server keeps of a session, whatever its stream: a way to close it.
+class SessionBase {
+ public:
+  virtual ~SessionBase() = default;
+  virtual void Close() = 0;
+};
+
 /// One client connection: read, split into ADUs, serve each, write the answers, read again.
 /// `Stream` is a tcp::socket, or an ssl::stream over one whose handshake has completed.
 template <typename Stream>
-class Session : public std::enable_shared_from_this<Session<Stream>> {
+class Session final : public SessionBase, public std::enable_shared_from_this<Session<Stream>> {
  public:
   Session(Stream stream, PlcCore& core, int id, std::atomic<int>& connections)
       : socket_(std::move(stream)), core_(core), id_(id), connections_(connections) {
     ++connections_;
   }
-  ~Session() {
+  ~Session() override {
     core_.Disconnected(id_);
     --connections_;
   }
@@ -39,7 +46,7 @@ class Session : public std::enable_shared_from_this<Session<Stream>> {
     socket_.lowest_layer().set_option(tcp::no_delay(true), ignored);
     Read();
   }
-  void Close() {
+  void Close() override {
     boost::system::error_code ignored;
     socket_.lowest_layer().close(ignored);
   }
@@ -137,10 +144,8 @@ struct EmulatorServer::Impl {
 
   template <typename S>
   void Serve(const std::shared_ptr<S>& session) {
-    std::erase_if(sessions, [](const auto& entry) { return entry.first.expired(); });
-    sessions.emplace_back(session, [weak = std::weak_ptr<S>(session)] {
-      if (auto s = weak.lock()) s->Close();
-    });
+    std::erase_if(sessions, [](const auto& weak) { return weak.expired(); });
+    sessions.push_back(session);
     session->Start();
   }
 
@@ -179,8 +184,7 @@ struct EmulatorServer::Impl {
   // One thread runs all socket and timer operations: the reactor needs no locking.
   asio::io_context io{BOOST_ASIO_CONCURRENCY_HINT_UNSAFE_IO};
   tcp::acceptor acceptor{io};
-  /// Every session (expired or not) with what closes it.
-  std::vector<std::pair<std::weak_ptr<void>, std::function<void()>>> sessions;
+  std::vector<std::weak_ptr<SessionBase>> sessions;
   std::vector<std::shared_ptr<TlsStream>> pending_handshakes;
   int next_id = 1;
   std::uint16_t port = 0;
@@ -203,8 +207,8 @@ void EmulatorServer::Stop() {
   asio::post(impl_->io, [this] {
     boost::system::error_code ignored;
     impl_->acceptor.close(ignored);
-    for (auto& [weak, close] : impl_->sessions) {
-      if (!weak.expired()) close();
+    for (auto& weak : impl_->sessions) {
+      if (auto session = weak.lock()) session->Close();
     }
     for (auto& stream : impl_->pending_handshakes) stream->lowest_layer().close(ignored);
   });

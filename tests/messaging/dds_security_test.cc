@@ -9,8 +9,8 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
+#include "bench/pki_site.h"
 #include "tests/test_support.h"
 
 namespace cranepick::dds {
@@ -26,16 +26,11 @@ class IdentityFolder : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new cranepick::testing::TempDir();
-    const fs::path tool = cranepick::testing::RepoFile("deploy/security/cranepick-pki");
-    for (const std::vector<std::string>& args :
-         {std::vector<std::string>{"init", (*dir_ / "site").string(), "--site", "unit"},
-          {"enrol", (*dir_ / "site").string(), "a", "graspd"},
-          {"enrol", (*dir_ / "site").string(), "b", "operator"}}) {
-      cranepick::testing::ChildProcess pki(tool, args, *dir_ / "pki.log");
-      const int status = pki.Wait();
-      ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
-          << cranepick::testing::ReadFile(*dir_ / "pki.log");
-    }
+    const std::string site = (*dir_ / "site").string();
+    ASSERT_NO_THROW(RunPki({{"init", site, "--site", "unit"},
+                            {"enrol", site, "a", "graspd"},
+                            {"enrol", site, "b", "operator"}},
+                           *dir_ / "pki.log"));
   }
   static void TearDownTestSuite() {
     delete dir_;

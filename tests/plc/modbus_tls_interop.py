@@ -125,35 +125,43 @@ class PymodbusTls(unittest.TestCase):
             client.close()
         self.assertIn("TLS client CN=pymodbus,O=interop", self.emulator_log())
 
+    def refusals(self):
+        return self.emulator_log().count("refused a TLS client")
+
     def test_a_strangers_certificate_reads_nothing(self):
+        before = self.refusals()
         client = self.client(self.stranger)
-        connected = client.connect()
-        if connected:
-            try:
-                answer = client.read_input_registers(0, 56, slave=1)
-                self.assertTrue(answer.isError(), "a stranger read the PLC over TLS")
-            except Exception:  # pymodbus raises on a connection closed under it: refused
-                pass
-            finally:
-                client.close()
+        self.assertFalse(answered(client), "a stranger read the PLC over TLS")
         end = time.time() + 10
-        while time.time() < end and "refused a TLS client" not in self.emulator_log():
+        while time.time() < end and self.refusals() == before:
             time.sleep(0.1)
-        self.assertIn("refused a TLS client", self.emulator_log())
+        self.assertGreater(self.refusals(), before, self.emulator_log())
 
     def test_plaintext_modbus_gets_no_answer_on_the_tls_port(self):
         from pymodbus.client import ModbusTcpClient
 
+        before = self.refusals()
         client = ModbusTcpClient("127.0.0.1", port=self.port, timeout=3, retries=0)
-        self.assertTrue(client.connect())
-        try:
-            answer = client.read_input_registers(0, 56, slave=1)
-            self.assertTrue(answer.isError(), "the TLS port answered plaintext Modbus")
-        except Exception:
-            pass  # closed under it: no answer
-        finally:
-            client.close()
+        self.assertFalse(answered(client), "the TLS port answered plaintext Modbus")
+        end = time.time() + 10
+        while time.time() < end and self.refusals() == before:
+            time.sleep(0.1)
+        self.assertIn("wrong version number", self.emulator_log())
 
+
+def answered(client):
+    """Whether `client` got registers back from the PLC: False when it could not connect, when
+    the connection was closed under it (pymodbus raises), or when the answer was an error."""
+    from pymodbus.exceptions import ModbusException
+
+    try:
+        if not client.connect():
+            return False
+        return not client.read_input_registers(0, 56, slave=1).isError()
+    except (ModbusException, OSError):
+        return False
+    finally:
+        client.close()
 
 def main():
     global BIN

@@ -11,8 +11,8 @@
 #include <boost/asio.hpp>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
+#include "bench/pki_site.h"
 #include "plc/client.h"
 #include "plc/emulator/emulator_server.h"
 #include "plc/emulator/plc_core.h"
@@ -33,11 +33,14 @@ namespace fs = std::filesystem;
 class Certificates {
  public:
   Certificates() {
-    Pki({"init", Site().string(), "--site", "tls test"});
-    Pki({"tls", Site().string(), "plc", "server", "--ip", "127.0.0.1"});
-    Pki({"tls", Site().string(), "cranepc", "client"});
-    Pki({"init", (dir_ / "other").string(), "--site", "stranger"});
-    Pki({"tls", (dir_ / "other").string(), "cranepc", "client"});
+    const std::string ours = Site().string();
+    const std::string other = (dir_ / "other").string();
+    RunPki({{"init", ours, "--site", "tls test"},
+            {"tls", ours, "plc", "server", "--ip", "127.0.0.1"},
+            {"tls", ours, "cranepc", "client"},
+            {"init", other, "--site", "stranger"},
+            {"tls", other, "cranepc", "client"}},
+           dir_ / "pki.log");
   }
   fs::path Site() const { return dir_ / "site"; }
   TlsSettings Ours(const std::string& name) const { return TlsFolder(Site() / "tls" / name); }
@@ -49,15 +52,6 @@ class Certificates {
   }
 
  private:
-  void Pki(const std::vector<std::string>& args) {
-    cranepick::testing::ChildProcess pki(
-        cranepick::testing::RepoFile("deploy/security/cranepick-pki"), args, dir_ / "pki.log");
-    const int status = pki.Wait();
-    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-      throw std::runtime_error("cranepick-pki failed: " +
-                               cranepick::testing::ReadFile(dir_ / "pki.log"));
-    }
-  }
   cranepick::testing::TempDir dir_;
 };
 

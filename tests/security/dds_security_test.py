@@ -254,7 +254,6 @@ class SecuredDomain(unittest.TestCase):
         self.assertTrue(self.graspd_log_grows_with("certificate revoked; subject: /CN=rev/O=test crane site"),
                         self.graspd.text()[-2000:])
         # with the site's current CRL the revoked folder is refused at once, by name
-        shutil.copy(os.path.join(self.site.dir, "crl.pem"), os.path.join(self.tmp, "crl-now.pem"))
         stolen = os.path.join(self.tmp, "rev-with-new-crl")
         shutil.copytree(self.site.revoked, stolen)
         shutil.copy(os.path.join(self.site.dir, "crl.pem"), os.path.join(stolen, "crl.pem"))
