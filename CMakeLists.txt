@@ -31,7 +31,10 @@ endif()
 include(cmake/Dependencies.cmake)
 include(cmake/CranepickTargets.cmake)
 
-enable_testing()
+# Every test is bounded: a test without its own TIMEOUT property gets this one (DartConfiguration's
+# TimeOut, which plain `ctest` reads), so a hang fails in minutes instead of holding CI.
+set(DART_TESTING_TIMEOUT 300 CACHE STRING "default CTest timeout of a test without its own, s")
+include(CTest)
 
 # Libraries first, in dependency order (idl, kinematics, plc and detection know nothing of each
 # other; service, sequencer and sim compose them), then benches and tests.

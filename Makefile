@@ -13,7 +13,7 @@ build: bootstrap
 	@cmake --build $(BUILD_DIR) -j $(JOBS)
 
 test: build
-	@cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS) --timeout 600
+	@cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS)
 	@/usr/bin/python3 -m pytest -q model/tests
 
 demo: build

@@ -338,12 +338,16 @@ Samples Measure(const BenchOptions& options, const BenchFrames& frames, TorchFor
   }
   // The reply and the client-side time, with the frame at graspd before the clock starts (dds
   // source) or in the request (inline).
+  // Each frame is stamped with the wall clock (graspd refuses frames whose stamp is far from its
+  // own, frames.max_stamp_skew_s), one stamp per send, so the reply's stamp names the frame.
+  double last_stamp = 0.0;
   const auto detect =
-      [&](detection::RgbdFrame frame,
-          double stamp) -> std::optional<std::pair<messaging::DetectReply, double>> {
-    frame.stamp_s = stamp;
+      [&](detection::RgbdFrame frame) -> std::optional<std::pair<messaging::DetectReply, double>> {
     messaging::DetectRequest request;
     for (int attempt = 0; attempt < 5; ++attempt) {
+      const double stamp = std::max(service::WallClockSeconds(), last_stamp + 1e-3);
+      last_stamp = stamp;
+      frame.stamp_s = stamp;
       if (options.inline_frames) {
         request.frame = frame;
       } else {
@@ -358,13 +362,13 @@ Samples Measure(const BenchOptions& options, const BenchFrames& frames, TorchFor
     return std::nullopt;
   };
   for (int warm = 0; warm < 2; ++warm) {
-    if (const auto result = detect(frames.rgbd[0], -1.0 - warm)) {
+    if (const auto result = detect(frames.rgbd[0])) {
       torch.MsOn(frames, 0, result->first.candidates.size());
     }
   }
   Samples samples;
   for (std::size_t i = 0; i < frames.rgbd.size(); ++i) {
-    const auto result = detect(frames.rgbd[i], 1.0 + static_cast<double>(i));
+    const auto result = detect(frames.rgbd[i]);
     if (!result) {
       std::fprintf(stderr, "detect-bench: frame %zu: graspd never detected on it\n", i);
       continue;

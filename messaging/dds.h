@@ -146,6 +146,12 @@ class Writer final : public Entity {
     return WaitForMatch(handle(), DDS_PUBLICATION_MATCHED_STATUS_ID, count, timeout);
   }
 
+  /// Waits until every matched reliable reader has acknowledged every sample written so far;
+  /// false after `timeout` (a reader gone without unmatching, a stalled peer).
+  bool WaitForAcks(std::chrono::milliseconds timeout) const {
+    return dds_wait_for_acks(handle(), DDS_MSECS(timeout.count())) == DDS_RETCODE_OK;
+  }
+
   const std::string& topic_name() const { return topic_name_; }
 
  private:

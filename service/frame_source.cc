@@ -29,6 +29,28 @@ std::string FormatSeconds(double s) {
 
 }  // namespace
 
+std::optional<FrameRefusal> CheckCameraFrame(const detection::RgbdFrame& frame,
+                                             const std::string& frame_id,
+                                             std::chrono::milliseconds max_skew, double now_s) {
+  if (!frame_id.empty() && frame.frame_id != frame_id) {
+    return FrameRefusal{"frames.frame_id", "frame from camera '" + frame.frame_id +
+                                               "', not from '" + frame_id + "' (frames.frame_id)"};
+  }
+  if (max_skew.count() > 0) {
+    const double skew_s = now_s - frame.stamp_s;
+    const double limit_s = std::chrono::duration<double>(max_skew).count();
+    if (!std::isfinite(frame.stamp_s) || std::abs(skew_s) > limit_s) {
+      char text[160];
+      std::snprintf(text, sizeof text,
+                    "frame stamped %.3f s, %s graspd's clock by more than %.3f s "
+                    "(frames.max_stamp_skew_s)",
+                    frame.stamp_s, skew_s >= 0.0 ? "behind" : "ahead of", limit_s);
+      return FrameRefusal{"frames.max_stamp_skew_s", text};
+    }
+  }
+  return std::nullopt;
+}
+
 LatestFrameSource::LatestFrameSource(std::chrono::milliseconds max_age,
                                      std::chrono::milliseconds wait)
     : max_age_(max_age), wait_(wait) {}

@@ -26,6 +26,19 @@ class NoFrameError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// Why a frame that arrived on `camera/rgbd` must not be detected on.
+struct FrameRefusal {
+  const char* check;   ///< the graspd.yaml key that refused it: "frames.frame_id", ...
+  std::string reason;  ///< names the camera or the stamp, the limit and the key
+};
+
+/// The refusal of a frame from another camera than `frame_id` (unless that is empty), or one
+/// whose stamp lies more than `max_skew` before or after `now_s` (unless that is 0); nullopt when
+/// it may be detected on.
+std::optional<FrameRefusal> CheckCameraFrame(const detection::RgbdFrame& frame,
+                                             const std::string& frame_id,
+                                             std::chrono::milliseconds max_skew, double now_s);
+
 /// A source of frames for requests without an inline frame. Next() runs on graspd's worker
 /// thread only; implementations say what else is thread-safe.
 class FrameSource {

@@ -4,6 +4,7 @@
 //                   [--image F] [--max-candidates K] [--timeout-ms T] [--domain N]
 //                   [--dds-security DIR]
 //   graspctl ping [--timeout-ms T] [--domain N] [--dds-security DIR]
+//   graspctl watch [--count N] [--interval-ms I] [--timeout-ms T] [--domain N] [--dds-security DIR]
 //
 // detect sends the RGB-D pair given by --rgb/--depth inline, or asks for graspd's newest frame,
 // and prints the reply (a table, or JSON with --json). --overlay draws the reply on the frame:
@@ -12,6 +13,12 @@
 //
 // ping waits until graspd's request and reply topics match and one graspd/status arrives, and
 // prints it.
+//
+// watch is one long-lived client, as crane-sequencer is: every I ms (or at once after a reply)
+// it asks graspd to detect on its newest frame and prints one line per request, `t=S seq=K
+// OK|NO_GRASP|ERROR|TIMEOUT ms=M [message]`, t counted from the start; N requests (0: until
+// SIGINT). It shows a link or a graspd going away and coming back, and how long discovery takes
+// to recover. Exit 0 when the last request was answered, 4 otherwise.
 
 #include <chrono>
 #include <cstdio>
@@ -19,6 +26,7 @@
 #include <iostream>
 #include <optional>
 #include <string>
+#include <thread>
 
 #include <CLI/CLI.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -182,6 +190,40 @@ int Ping(const DdsLink& link, std::chrono::milliseconds timeout) {
   return kExitTimeout;
 }
 
+int Watch(const DdsLink& link, int count, std::chrono::milliseconds interval,
+          std::chrono::milliseconds timeout) {
+  using Clock = std::chrono::steady_clock;
+  const dds::Participant participant(link.domain, link.identity());
+  messaging::DetectClient client(participant);
+  const auto start = Clock::now();
+  const auto seconds_since = [](Clock::time_point t) {
+    return std::chrono::duration<double>(Clock::now() - t).count();
+  };
+  bool answered = false;
+  for (int k = 1; count == 0 || k <= count; ++k) {
+    const auto sent = Clock::now();
+    const double t = seconds_since(start);
+    std::string outcome;
+    std::string message;
+    try {
+      const messaging::DetectReply reply = client.Detect(messaging::DetectRequest{}, timeout);
+      outcome = messaging::ToString(reply.status);
+      if (reply.status == messaging::DetectStatus::kError) message = " " + reply.message;
+      answered = true;
+    } catch (const messaging::DetectTimeout& e) {
+      outcome = "TIMEOUT";
+      message = std::string(" ") + e.what();
+      answered = false;
+    }
+    std::printf("t=%.3f seq=%d %s ms=%.1f%s\n", t, k, outcome.c_str(), 1000.0 * seconds_since(sent),
+                message.c_str());
+    std::fflush(stdout);
+    const auto next = sent + interval;
+    if (Clock::now() < next) std::this_thread::sleep_for(next - Clock::now());
+  }
+  return answered ? kExitOk : kExitTimeout;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -210,7 +252,17 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
   detect->add_flag("--json", args.json, "print the reply as JSON");
-  for (CLI::App* sub : {detect, app.add_subcommand("ping", "is graspd there?")}) {
+  int watch_count = 0;
+  int interval_ms = 1000;
+  CLI::App* watch = app.add_subcommand(
+      "watch", "one long-lived client: a detect request every --interval-ms, one line each");
+  watch->add_option("--count", watch_count, "requests (0: until stopped)")
+      ->check(CLI::Range(0, 100000000))
+      ->capture_default_str();
+  watch->add_option("--interval-ms", interval_ms, "from one request to the next")
+      ->check(CLI::Range(1, 3600000))
+      ->capture_default_str();
+  for (CLI::App* sub : {detect, app.add_subcommand("ping", "is graspd there?"), watch}) {
     sub->add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 232));
     sub->add_option("--dds-security", dds_security,
                     "DDS Security participant folder (cranepick-pki enrol; docs/security.md)");
@@ -224,6 +276,9 @@ int main(int argc, char** argv) {
     DdsLink link{domain, std::nullopt};
     if (!dds_security.empty()) link.security = dds::ParticipantSecurity::FromFolder(dds_security);
     if (app.got_subcommand("detect")) return Detect(args, link, timeout);
+    if (app.got_subcommand("watch")) {
+      return Watch(link, watch_count, std::chrono::milliseconds(interval_ms), timeout);
+    }
     return Ping(link, timeout);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "graspctl: %s\n", e.what());

@@ -48,6 +48,8 @@ enum WaitsetArgument : dds_attach_t { kRequests = 1, kFrames = 2, kStop = 3 };
 /// Depth of the request reader's history: requests are taken as they arrive, so this only has to
 /// hold a burst between two wake-ups of the serving loop.
 constexpr int kRequestHistory = 256;
+// How long stopping waits for the last replies to be acknowledged.
+constexpr std::chrono::milliseconds kReplyFlushTimeout{2000};
 
 }  // namespace
 
@@ -123,6 +125,12 @@ void GraspServer::Stop() {
 void GraspServer::Wait() {
   if (serve_thread_.joinable()) serve_thread_.join();
   if (work_thread_.joinable()) work_thread_.join();
+  // The last replies (the request that was running, the refusals of those queued) must reach
+  // their clients before the participant goes: deleting it drops what is not acknowledged yet.
+  if (!reply_writer_.WaitForAcks(kReplyFlushTimeout)) {
+    Log(LogPriority::kWarning, "stopping: a client did not acknowledge its reply within " +
+                                   std::to_string(kReplyFlushTimeout.count()) + " ms");
+  }
   const std::lock_guard lock(failure_mutex_);
   if (failure_) std::rethrow_exception(std::exchange(failure_, nullptr));
 }
@@ -176,7 +184,9 @@ void GraspServer::ServeLoop() {
     if (camera_) TakeFrames();
   }
 
-  // Stopping: whatever is queued gets an answer now rather than a timeout at the client.
+  // Stopping: whatever is queued gets an answer now rather than a timeout at the client, those
+  // still in the request reader included.
+  TakeRequests();
   std::deque<Job> left;
   {
     const std::lock_guard lock(queue_mutex_);
@@ -205,7 +215,7 @@ void GraspServer::TakeRequests() {
         std::unique_lock lock(queue_mutex_);
         if (queue_.size() >= static_cast<std::size_t>(config_.queue_limit)) {
           lock.unlock();
-          Reject(job, "queue full: " + std::to_string(config_.queue_limit) +
+          Reject(job, "busy: queue full: " + std::to_string(config_.queue_limit) +
                           " requests are waiting (dds.queue_limit)");
           return;
         }
@@ -219,6 +229,19 @@ void GraspServer::TakeRequests() {
 void GraspServer::TakeFrames() {
   try {
     if (std::optional<detection::RgbdFrame> frame = camera_->TakeNewest()) {
+      if (const std::optional<FrameRefusal> refusal = CheckCameraFrame(
+              *frame, config_.frame_id, config_.max_stamp_skew, WallClockSeconds())) {
+        // Refused, not skipped: a request that finds it the newest is answered with the reason,
+        // so frames from the wrong camera never stand in for the missing right ones. Logged once
+        // a run of refusals by the same check, not at frame rate.
+        if (refusal->check != last_frame_refusal_) {
+          Log(LogPriority::kWarning, "camera/rgbd: " + refusal->reason);
+        }
+        last_frame_refusal_ = refusal->check;
+        latest_->OfferError(refusal->reason);
+        return;
+      }
+      last_frame_refusal_.clear();
       latest_->Offer(std::move(*frame));
     }
   } catch (const detection::FrameError& e) {
@@ -273,6 +296,14 @@ messaging::DetectReply GraspServer::Process(const Job& job) {
     return reply;
   }
   const messaging::DetectRequest& request = *job.request;
+  // The watchdog counts from here: a frame read that hangs (a files source on a dead mount) is as
+  // stuck as a pipeline that never returns. The DDS source's own wait is bounded by frames.wait_s,
+  // which the config keeps below watchdog.stuck_after_s.
+  busy_since_ns_ = Nanoseconds(start);
+  struct Idle {
+    std::atomic<std::int64_t>& busy;
+    ~Idle() { busy = 0; }
+  } idle{busy_since_ns_};
   try {
     detection::RgbdFrame frame = request.frame ? *request.frame : source_->Next();
     reply.frame_stamp_s = frame.stamp_s;
@@ -284,15 +315,7 @@ messaging::DetectReply GraspServer::Process(const Job& job) {
     options.roi = request.roi;
     // A recorded overlay shows the masks even when the client did not ask for them.
     options.return_masks = request.return_masks || !config_.record_dir.empty();
-    busy_since_ns_ = Nanoseconds(detect_start);
-    detection::DetectionResult result;
-    try {
-      result = pipeline_.Detect(frame, options);
-    } catch (...) {
-      busy_since_ns_ = 0;
-      throw;
-    }
-    busy_since_ns_ = 0;
+    detection::DetectionResult result = pipeline_.Detect(frame, options);
     last_pipeline_ms_ = result.timing.total_ms;
     reply.timing.pipeline = result.timing;
     reply.foreground_fraction = result.foreground_fraction;

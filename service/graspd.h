@@ -112,6 +112,7 @@ class GraspServer final {
   dds::GuardCondition stop_;
   dds::WaitSet waitset_;
 
+  std::string last_frame_refusal_;  // the check of the last refused frame; serving thread only
   mutable std::mutex queue_mutex_;
   std::condition_variable queue_changed_;
   std::deque<Job> queue_;

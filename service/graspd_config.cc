@@ -77,7 +77,8 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   }
 
   const ConfigNode frames = root.Child("frames");
-  frames.ExpectOnlyKeys({"source", "max_age_s", "wait_s", "directory", "camera"});
+  frames.ExpectOnlyKeys(
+      {"source", "max_age_s", "wait_s", "frame_id", "max_stamp_skew_s", "directory", "camera"});
   try {
     config.source = ParseFrameSourceKind(frames.String("source"));
   } catch (const std::invalid_argument&) {
@@ -86,6 +87,11 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   }
   config.max_frame_age = Milliseconds(frames, "max_age_s", 0.001, 3600.0);
   config.frame_wait = Milliseconds(frames, "wait_s", 0.0, 3600.0);
+  // Optional (older configs accept every camera and every stamp).
+  if (frames.Has("frame_id")) config.frame_id = frames.String("frame_id");
+  if (frames.Has("max_stamp_skew_s")) {
+    config.max_stamp_skew = Milliseconds(frames, "max_stamp_skew_s", 0.0, 3600.0);
+  }
   if (frames.Has("directory")) config.frames_dir = PathAt(frames, "directory", base_dir);
   config.camera_file = PathAt(frames, "camera", base_dir);
   if (config.source == FrameSourceKind::kFiles && config.frames_dir.empty()) {
@@ -150,6 +156,11 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   const ConfigNode watchdog = root.Child("watchdog");
   watchdog.ExpectOnlyKeys({"stuck_after_s"});
   config.stuck_after = Milliseconds(watchdog, "stuck_after_s", 1.0, 3600.0);
+  if (config.stuck_after <= config.frame_wait) {
+    watchdog.Fail("stuck_after_s", "must be longer than frames.wait_s (" +
+                                       std::to_string(config.frame_wait.count()) +
+                                       " ms): a request may wait that long for a frame");
+  }
   return config;
 }
 

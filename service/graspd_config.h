@@ -41,7 +41,13 @@ struct GraspdConfig {
   FrameSourceKind source = FrameSourceKind::kDds;
   std::chrono::milliseconds max_frame_age{1000};  ///< dds: by arrival at graspd
   std::chrono::milliseconds frame_wait{2000};  ///< dds: how long a request waits for a fresh frame
-  std::filesystem::path frames_dir;            ///< files: the directory
+  /// dds: the only camera whose frames count (its frame_id); empty: any. A frame from another
+  /// camera is refused by name (a mis-wired or second camera must not steer the crane).
+  std::string frame_id;
+  /// dds: a frame stamped more than this before (or after) graspd's clock is refused by name
+  /// (a replayed or buffered frame, or a camera whose clock is not synchronised); 0: not checked.
+  std::chrono::milliseconds max_stamp_skew{0};
+  std::filesystem::path frames_dir;   ///< files: the directory
   std::filesystem::path camera_file;  ///< files: camera.yaml for pairs without a scene.json
 
   /// When set, every answered detection is recorded here as `request-NNNNNN.png` (the overlay,

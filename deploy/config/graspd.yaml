@@ -20,6 +20,9 @@ frames:
   source: dds                # dds | files | inline; --source overrides
   max_age_s: 1.0             # dds: the newest frame on camera/rgbd counts if it arrived this recently
   wait_s: 2.0                # dds: a request waits this long for a fresh frame before ERROR
+  frame_id: zed-ceiling      # dds: frames from any other camera are refused by name ("": any)
+  max_stamp_skew_s: 5.0      # dds: a frame stamped this far from graspd's clock is refused (0: off;
+                             # cameras and graspd need one clock: NTP/PTP on the crane LAN)
   # directory: /var/lib/cranepick/frames   # files: RGB-D pairs as crane-sim writes them
   camera: camera.yaml        # files: intrinsics and X_WC of pairs that bring no scene.json
 

@@ -410,7 +410,12 @@ int main(int argc, char** argv) {
   world->add_option("--speed", world_options.speed, "simulated time per real time")
       ->check(CLI::Range(0.01, 100.0))
       ->capture_default_str();
-  world->add_option("--port", world_options.port, "Modbus/TCP port on 127.0.0.1 (0: any free)")
+  world->add_option("--port", world_options.port, "Modbus/TCP port (0: any free)")
+      ->capture_default_str();
+  world
+      ->add_option("--listen", world_options.address,
+                   "address the PLC's Modbus/TCP server binds (loopback unless told otherwise: "
+                   "another only inside a test's network namespace or on the crane LAN)")
       ->capture_default_str();
   std::string world_dds_security;
   world->add_option("--dds-security", world_dds_security,

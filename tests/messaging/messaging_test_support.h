@@ -39,6 +39,10 @@ enum Domain : std::uint32_t {
   kDomainSigterm = 210,
   kDomainNotify = 211,
   kDomainBadConfig = 212,
+  kDomainQueueFull = 213,
+  kDomainSigtermQueued = 214,
+  kDomainStuck = 215,
+  kDomainBadFrames = 216,
 };
 
 /// A small frame with a gradient image, a tilted depth plane with a few invalid pixels, and a

@@ -13,3 +13,11 @@ cranepick_gtest(graspd_test
   LIBS cranepick_graspd opencv_imgcodecs
   PREFIX "service.")
 add_dependencies(graspd_test graspd graspctl crane-sim)
+
+# graspd under faults (docs/reliability.md): queue full, SIGTERM with requests queued, a stuck
+# frame read against the watchdog, frames from the wrong camera, stale or stopped.
+cranepick_gtest(graspd_fault_test
+  SOURCES graspd_fault_test.cc
+  LIBS cranepick_graspd opencv_imgcodecs
+  PREFIX "service.")
+add_dependencies(graspd_fault_test graspd crane-sim)

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <thread>
 
 #include <gmock/gmock.h>
@@ -91,6 +92,11 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_THAT(
       error("convolution: auto", "convolution: avx512"),
       HasSubstr("graspd.yaml: model.convolution: 'avx512' is not one of auto, opencv, fast"));
+  EXPECT_THAT(error("stuck_after_s: 60", "stuck_after_s: 2"),
+              HasSubstr("graspd.yaml: watchdog.stuck_after_s: must be longer than frames.wait_s "
+                        "(2000 ms)"));
+  EXPECT_THAT(error("max_stamp_skew_s: 5.0", "max_stamp_skew_s: -1"),
+              HasSubstr("graspd.yaml: frames.max_stamp_skew_s:"));
   const auto convolution = [&](const std::string& value) {
     std::string changed = text;
     changed.replace(changed.find("convolution: auto"), 17, "convolution: " + value);
@@ -105,7 +111,7 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
        {"  covered_ring_m: 0.02", "  landing_zone_gap_m: 0.01", "  trace_tolerance_m: 0.02",
         "  max_centroid_moment_m3: 0.0007", "  covered_band_diameters: 0.5",
         "  covered_free_near_grasp_m: 0.20", "  require_trace: true", "  trace_from_grasp: true",
-        "  convolution: auto"}) {
+        "  convolution: auto", "  frame_id: zed-ceiling", "  max_stamp_skew_s: 5.0"}) {
     const std::size_t at = older.find(key);
     ASSERT_NE(at, std::string::npos) << key;
     older.erase(at, older.find('\n', at) + 1 - at);
@@ -121,8 +127,32 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_FALSE(defaults.pipeline.require_trace);
   EXPECT_FALSE(defaults.pipeline.trace_from_grasp);
   EXPECT_EQ(defaults.pipeline.convolution, detection::Convolution::kAuto);
+  EXPECT_EQ(defaults.frame_id, "");
+  EXPECT_EQ(defaults.max_stamp_skew.count(), 0);
   EXPECT_EQ(ParseFrameSourceKind("inline"), FrameSourceKind::kInline);
   EXPECT_THROW(ParseFrameSourceKind("dds "), std::invalid_argument);
+}
+
+TEST(FrameSources, CameraFramesFromAnotherCameraOrFarFromTheClockAreRefused) {
+  detection::RgbdFrame frame;
+  frame.frame_id = "zed-ceiling";
+  frame.stamp_s = 1000.0;
+  EXPECT_FALSE(CheckCameraFrame(frame, "zed-ceiling", 5000ms, 1004.9));
+  EXPECT_FALSE(CheckCameraFrame(frame, "", 0ms, 1.0e9)) << "no checks configured";
+  const std::optional<FrameRefusal> other = CheckCameraFrame(frame, "zed-2", 0ms, 0.0);
+  ASSERT_TRUE(other);
+  EXPECT_STREQ(other->check, "frames.frame_id");
+  EXPECT_EQ(other->reason, "frame from camera 'zed-ceiling', not from 'zed-2' (frames.frame_id)");
+  const std::optional<FrameRefusal> old = CheckCameraFrame(frame, "zed-ceiling", 5000ms, 1005.5);
+  ASSERT_TRUE(old);
+  EXPECT_STREQ(old->check, "frames.max_stamp_skew_s");
+  EXPECT_THAT(old->reason, HasSubstr("frame stamped 1000.000 s, behind graspd's clock by more "
+                                     "than 5.000 s"));
+  const std::optional<FrameRefusal> ahead = CheckCameraFrame(frame, "", 5000ms, 990.0);
+  ASSERT_TRUE(ahead);
+  EXPECT_THAT(ahead->reason, HasSubstr("ahead of graspd's clock"));
+  frame.stamp_s = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(CheckCameraFrame(frame, "", 5000ms, 990.0)) << "a NaN stamp is never fresh";
 }
 
 TEST(FrameSources, LatestFrameIsUsedWhileFreshAndRefusedWhenStale) {

@@ -15,10 +15,6 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
-#include <poll.h>
-#include <sys/socket.h>
-#include <sys/un.h>
-#include <unistd.h>
 
 #include "idl/topics.h"
 #include "messaging/camera_topic.h"
@@ -35,46 +31,6 @@ using namespace testing;
 using namespace messaging::testing;  // the DDS domains of every test, in one list
 using cranepick::testing::BinDir;
 using cranepick::testing::WaitFor;
-
-using Request = cranepick_srv_dds__DetectGrasps_Request_;
-using Response = cranepick_srv_dds__DetectGrasps_Response_;
-
-/// A client that writes request samples as they are (to send what messaging::DetectClient would
-/// refuse).
-class RawRequester {
- public:
-  explicit RawRequester(const dds::Participant& participant)
-      : request_topic_(participant, cranepick_srv_dds__DetectGrasps_Request__desc,
-                       idl::kDetectRequestTopic),
-        reply_topic_(participant, cranepick_srv_dds__DetectGrasps_Response__desc,
-                     idl::kDetectReplyTopic),
-        writer_(participant, request_topic_, dds::ReliableQos()),
-        reader_(participant, reply_topic_, dds::ReliableQos()) {}
-
-  /// Sends `sample` with `guid`/`seq` and returns the reply to it.
-  std::optional<messaging::DetectReply> Ask(Request sample, std::uint64_t guid, std::int64_t seq) {
-    if (!writer_.WaitForReaders(1, 30s) || !reader_.WaitForWriters(1, 30s)) return std::nullopt;
-    sample.guid = guid;
-    sample.seq = seq;
-    writer_.Write(sample);
-    std::optional<messaging::DetectReply> reply;
-    WaitFor(
-        [&] {
-          reader_.TakeEach([&](const Response& r, const dds_sample_info_t&) {
-            if (r.guid == guid && r.seq == seq) reply = messaging::DecodeReply(r);
-          });
-          return reply.has_value();
-        },
-        120s);
-    return reply;
-  }
-
- private:
-  dds::Topic request_topic_;
-  dds::Topic reply_topic_;
-  dds::Writer<Request> writer_;
-  dds::Reader<Response> reader_;
-};
 
 /// A frame read from a rendered scene, as graspctl --rgb/--depth reads it.
 detection::RgbdFrame SceneFrame(const fs::path& dir) {
@@ -378,10 +334,12 @@ TEST(Graspd, DdsFrameSourceUsesTheNewestCameraFrame) {
   ASSERT_TRUE(camera.WaitForSubscribers(1, 30s));
   std::atomic<bool> stop{false};
   std::atomic<int> published{0};
+  // Stamped by the wall clock, as a camera does (graspd refuses stamps far from its own clock).
+  const double first_stamp = WallClockSeconds();
   std::thread publisher([&] {
     detection::RgbdFrame f = frame;
     while (!stop) {
-      f.stamp_s = 5000.0 + published.load();
+      f.stamp_s = first_stamp + 0.001 * published.load();
       camera.Publish(f);
       ++published;
       std::this_thread::sleep_for(100ms);
@@ -391,8 +349,8 @@ TEST(Graspd, DdsFrameSourceUsesTheNewestCameraFrame) {
   stop = true;
   publisher.join();
   ExpectPlausibleOkReply(reply);
-  EXPECT_GE(reply.frame_stamp_s, 5000.0);
-  EXPECT_LT(reply.frame_stamp_s, 5000.0 + published.load());
+  EXPECT_GE(reply.frame_stamp_s, first_stamp);
+  EXPECT_LT(reply.frame_stamp_s, first_stamp + 0.001 * published.load());
   EXPECT_EQ(reply.frame_id, "zed-ceiling");
 }
 
@@ -405,46 +363,6 @@ TEST(Graspd, SigtermStopsCleanlyWithExitCodeZero) {
   EXPECT_THAT(graspd.Log(), HasSubstr("SIGTERM: stopping"));
   EXPECT_THAT(graspd.Log(), HasSubstr("stopped after 0 replies"));
 }
-
-/// A unix datagram socket at a fresh path, as systemd's NOTIFY_SOCKET.
-class NotifySocket {
- public:
-  explicit NotifySocket(const fs::path& path) : path_(path) {
-    fd_ = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
-    if (fd_ < 0) throw std::runtime_error("socket failed");
-    sockaddr_un address{};
-    address.sun_family = AF_UNIX;
-    std::snprintf(address.sun_path, sizeof address.sun_path, "%s", path.c_str());
-    if (bind(fd_, reinterpret_cast<const sockaddr*>(&address), sizeof address) != 0) {
-      throw std::runtime_error("bind failed");
-    }
-  }
-  ~NotifySocket() { close(fd_); }
-  NotifySocket(const NotifySocket&) = delete;
-  NotifySocket& operator=(const NotifySocket&) = delete;
-
-  /// Receives datagrams until one contains `what`; false after `timeout`.
-  bool WaitFor(const std::string& what, std::chrono::milliseconds timeout) {
-    const auto deadline = std::chrono::steady_clock::now() + timeout;
-    for (;;) {
-      if (received_.find(what) != std::string::npos) return true;
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
-          deadline - std::chrono::steady_clock::now());
-      if (left.count() <= 0) return false;
-      pollfd p{fd_, POLLIN, 0};
-      if (poll(&p, 1, static_cast<int>(left.count())) <= 0) continue;
-      char buffer[4096];
-      const ssize_t n = recv(fd_, buffer, sizeof buffer, 0);
-      if (n > 0) received_ += std::string(buffer, static_cast<std::size_t>(n)) + "\n";
-    }
-  }
-  const std::string& received() const { return received_; }
-
- private:
-  fs::path path_;
-  int fd_ = -1;
-  std::string received_;
-};
 
 TEST(Graspd, NotifiesSystemdReadyWatchdogAndStopping) {
   TempDir dir;
