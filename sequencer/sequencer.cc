@@ -189,6 +189,11 @@ std::optional<Detection> Sequencer::DetectWithRetries(double parked_s, Detection
     } catch (const std::exception& e) {
       failure = std::string("detection request failed: ") + e.what();
     }
+    if (request < config_.detect.retries) {
+      // Said as it happens: a graspd that went away and came back shows here, not only at the end.
+      Emit(0, "detect", std::nullopt,
+           "request " + std::to_string(request + 1) + " failed: " + failure + "; retrying");
+    }
   }
   failure += " (after " + std::to_string(record.requests) + " requests)";
   return std::nullopt;

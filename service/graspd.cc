@@ -5,6 +5,7 @@
 #include <string>
 
 #include <opencv2/imgcodecs.hpp>
+#include <pthread.h>
 #include <unistd.h>
 
 #include "common/clock.h"
@@ -105,6 +106,9 @@ void GraspServer::Start() {
   };
   serve_thread_ = std::thread(guarded, &GraspServer::ServeLoop);
   work_thread_ = std::thread(guarded, &GraspServer::WorkLoop);
+  // Named for top -H, perf and the fault tests (which kill graspd while its worker is on a core).
+  pthread_setname_np(serve_thread_.native_handle(), "graspd-serve");
+  pthread_setname_np(work_thread_.native_handle(), "graspd-worker");
 }
 
 void GraspServer::Stop() {

@@ -16,6 +16,7 @@ and is ended by its PID; every wait is bounded. Needs root (namespaces); skips, 
 without it.
 """
 
+import json
 import os
 import re
 import shutil
@@ -254,6 +255,57 @@ class MultiHost(unittest.TestCase):
               f"; {timeouts} requests timed out meanwhile", file=sys.stderr)
         self.assertGreater(timeouts, 0, "the cut did not stop the replies")
         self.assertTrue(graspd.proc.poll() is None and world.proc.poll() is None)
+
+    def test_graspd_killed_while_its_pipeline_runs_the_run_completes_without_a_double_pick(self):
+        """graspd SIGKILLed while its worker thread is on a core (a request in the pipeline), then
+        started again: the sequencer's request times out, is retried, the run goes on to its end,
+        and no attempt is picked twice."""
+        tmp = self.scratch()
+        graspd = self.start_graspd(tmp)
+        world = self.start_world(tmp, seed=10, logs=3)
+        time.sleep(3)
+        sequencer = self.start_sequencer(tmp, os.path.join(tmp, "report.json"))
+        world.wait_for(r"world-event kind=release", 300)  # one pick done: kill during a later detection
+        worker = None
+        for tid in os.listdir(f"/proc/{graspd.proc.pid}/task"):
+            with open(f"/proc/{graspd.proc.pid}/task/{tid}/comm", encoding="utf-8") as f:
+                if f.read().strip() == "graspd-worker":
+                    worker = tid
+        self.assertIsNotNone(worker, "graspd has no thread named graspd-worker")
+
+        def cpu_ticks():
+            with open(f"/proc/{graspd.proc.pid}/task/{worker}/stat", encoding="utf-8") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            return int(fields[11]) + int(fields[12])  # utime + stime
+
+        before = cpu_ticks()
+        end = time.monotonic() + 120
+        while time.monotonic() < end and cpu_ticks() == before:
+            time.sleep(0.005)
+        self.assertNotEqual(cpu_ticks(), before, "graspd's worker never ran")
+        graspd.proc.kill()
+        graspd.proc.wait(timeout=10)
+        replies_before = len(re.findall(r"seq=\d+: (OK|NO_GRASP|ERROR)", graspd.text()))
+        killed = time.monotonic()
+        graspd = self.start_graspd(tmp)
+        restarted = time.monotonic() - killed
+        code = sequencer.wait(420)
+        time.sleep(0.5)
+        world.stop()
+        events = world_events(world.text())
+        grasps = [e["attempt"] for e in events if e.get("kind") == "grasp"]
+        delivered = [e for e in events if e.get("kind") == "release" and e.get("place") == "container"]
+        text = sequencer.text()
+        print(f"multihost: graspd killed in its pipeline after {replies_before} replies, ready again after "
+              f"{restarted:.1f} s; sequencer exit {code}; {len(delivered)} of 3 logs in the container; "
+              f"{text.strip().splitlines()[-1]}", file=sys.stderr)
+        self.assertEqual(code, 0, text[-3000:])
+        self.assertEqual(len(grasps), len(set(grasps)), f"an attempt grasped twice: {grasps}")
+        self.assertRegex(text, r"detect: request 1 failed: .*; retrying", "the killed graspd's request was not retried")
+        with open(os.path.join(tmp, "report.json"), encoding="utf-8") as f:
+            report = json.load(f)
+        self.assertTrue(any(d["requests"] > 1 for d in report["detections"]), report["detections"])
+        self.assertGreaterEqual(len(delivered), 2, world.text()[-3000:])
 
     def test_plc_cable_pulled_mid_motion_holds_the_crane_and_loses_no_log(self):
         """The PLC cable pulled while the crane carries a log, put back a second later: the PLC's
