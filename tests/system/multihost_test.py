@@ -307,40 +307,59 @@ class MultiHost(unittest.TestCase):
         self.assertTrue(any(d["requests"] > 1 for d in report["detections"]), report["detections"])
         self.assertGreaterEqual(len(delivered), 2, world.text()[-3000:])
 
-    def test_plc_cable_pulled_mid_motion_holds_the_crane_and_loses_no_log(self):
-        """The PLC cable pulled while the crane carries a log, put back a second later: the PLC's
-        watchdog holds the crane, the sequencer notices and stops safely (recovery: it raises to the
-        safe height once the link is back), and the log is not dropped outside the container."""
+    def fault_mid_motion(self, seed, label, begin, finish):
+        """Runs a pile until the crane carries a log, calls `begin(world)`, and `finish(world)` a
+        second later; returns (sequencer text, exit code, seconds until the sequencer said so,
+        releases outside the container after the fault)."""
         tmp = self.scratch()
         self.start_graspd(tmp)
-        world = self.start_world(tmp, seed=9, logs=3)
+        world = self.start_world(tmp, seed=seed, logs=3)
         time.sleep(3)
         sequencer = self.start_sequencer(tmp, os.path.join(tmp, "report.json"))
         world.wait_for(r"world-event kind=grasp .*outcome=held", 240)
         time.sleep(0.5)  # lifting and swinging towards the container
         held_events = len(world_events(world.text()))
+        lines_before = len(sequencer.text().splitlines())
         cut = time.monotonic()
-        self.cell.link("world", "plc0", False)
+        begin(world)
         noticed = None
         while time.monotonic() - cut < 10 and noticed is None:
-            if re.search(r"(?i)plc|link", sequencer.text().split("PLC " + PLC_WORLD, 1)[-1].split("\n", 1)[-1]):
+            if "PLC link lost" in "\n".join(sequencer.text().splitlines()[lines_before:]):
                 noticed = time.monotonic() - cut
             time.sleep(0.01)
         time.sleep(max(0.0, 1.0 - (time.monotonic() - cut)))
-        self.cell.link("world", "plc0", True)
+        finish(world)
         code = sequencer.wait(120)
         time.sleep(0.5)
         world.stop()
         after = world_events(world.text())[held_events:]
         dropped = [e for e in after if e.get("kind") == "release" and e.get("place") != "container"]
         text = sequencer.text()
-        print(f"multihost: plc cable pulled 1.0 s mid-motion: sequencer noticed after "
+        print(f"multihost: {label}: sequencer said 'PLC link lost' after "
               f"{noticed if noticed is None else round(noticed, 3)} s (its log, polled every 10 ms); exit {code}; "
-              f"{text.strip().splitlines()[-1]}", file=sys.stderr)
+              f"{text.strip().splitlines()[-1]}; " +
+              "; ".join(line for line in text.splitlines() if "safe stop" in line), file=sys.stderr)
         self.assertIsNotNone(noticed, text[-3000:])
         self.assertIn("safe stop", text)
         self.assertEqual(dropped, [], world.text()[-3000:])
         self.assertRegex(text, r"end=(plc_unavailable|motion_failed)")
+        return text
+
+    def test_plc_cable_pulled_mid_motion_holds_the_crane_and_loses_no_log(self):
+        """The PLC cable pulled while the crane carries a log (the peer silent, no FIN: a half-open
+        connection from the client's side), put back a second later: the PLC's watchdog holds the
+        crane, the sequencer notices and stops safely, and the log is not dropped."""
+        self.fault_mid_motion(9, "plc cable pulled 1.0 s mid-motion",
+                              lambda world: self.cell.link("world", "plc0", False),
+                              lambda world: self.cell.link("world", "plc0", True))
+
+    def test_plc_stalled_mid_motion_holds_the_crane_and_loses_no_log(self):
+        """The PLC stalls (SIGSTOP of the process that is the PLC: its scan and its Modbus server),
+        and runs again a second later: the sequencer notices and stops safely; the PLC, running
+        again without fresh writes, trips its watchdog and holds; the log is not dropped."""
+        self.fault_mid_motion(11, "plc stalled (SIGSTOP) 1.0 s mid-motion",
+                              lambda world: world.proc.send_signal(signal.SIGSTOP),
+                              lambda world: world.proc.send_signal(signal.SIGCONT))
 
 
 def main():
