@@ -6,7 +6,8 @@
 # 2. `systemd-analyze security --offline=yes` rates each unit at most 2.0 (threshold 20 on its
 #    0-100 scale), and prints the rating;
 # 3. the directives the services cannot run without stay: the sequencer's real-time limits, and
-#    AF_NETLINK for Cyclone DDS's interface list (getifaddrs), in both.
+#    AF_NETLINK for Cyclone DDS's interface list (getifaddrs), in both;
+# 4. graspd's watchdog restart (Type=notify, WatchdogSec, Restart).
 set -euo pipefail
 src=$1 bin=$2
 command -v systemd-analyze >/dev/null || { echo "check_units: systemd-analyze is missing (package systemd)"; exit 1; }
@@ -32,6 +33,11 @@ for unit in graspd crane-sequencer; do
   fi
   grep -q '^RestrictAddressFamilies=.*AF_NETLINK' "$file" ||
     { echo "check_units: $unit.service: RestrictAddressFamilies lacks AF_NETLINK (Cyclone DDS's getifaddrs)"; fail=1; }
+done
+# 4. graspd is restarted when its watchdog pings stop (a stuck request; docs/reliability.md).
+graspd=$src/deploy/systemd/graspd.service
+for line in '^Type=notify' '^WatchdogSec=[1-9]' '^Restart=\(on-failure\|on-watchdog\|on-abnormal\|always\)' '^RestartSec='; do
+  grep -q "$line" "$graspd" || { echo "check_units: graspd.service: no line matching $line (the watchdog's restart)"; fail=1; }
 done
 seq=$src/deploy/systemd/crane-sequencer.service
 for line in '^LimitRTPRIO=[1-9]' '^LimitMEMLOCK=' '^RestrictRealtime=no' '^SystemCallFilter=.*sched_setscheduler'; do
