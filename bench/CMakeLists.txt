@@ -35,3 +35,13 @@ if(TARGET cranepick_graspd)
     cranepick_graspd cranepick_sequencer_dds cranepick_sim_cell_dds cranepick_sim_datasets cranepick_sim_experiment cranepick_detection
     CLI11::CLI11)
 endif()
+
+# Concurrent detect clients, valid and malformed, against one graspd (docs/reliability.md).
+if(TARGET cranepick_graspd)
+  add_executable(load-bench load_bench.cc)
+  cranepick_target(load-bench)
+  target_link_libraries(load-bench PRIVATE cranepick_graspd cranepick_process CLI11::CLI11)
+  target_compile_definitions(load-bench PRIVATE
+    CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CRANEPICK_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+  add_dependencies(load-bench graspd crane-sim)
+endif()

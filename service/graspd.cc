@@ -216,6 +216,12 @@ void GraspServer::TakeRequests() {
         } catch (const std::invalid_argument& e) {
           job.error = std::string("bad request: ") + e.what();
         }
+        if (!job.request) {
+          // Refused at once from here, not after the requests queued before it: a malformed
+          // request costs neither a queue slot nor a wait.
+          Reject(job, job.error);
+          return;
+        }
         std::unique_lock lock(queue_mutex_);
         if (queue_.size() >= static_cast<std::size_t>(config_.queue_limit)) {
           lock.unlock();

@@ -43,6 +43,7 @@ enum Domain : std::uint32_t {
   kDomainSigtermQueued = 214,
   kDomainStuck = 215,
   kDomainBadFrames = 216,
+  kDomainLoadBench = 217,  // tests/service/CMakeLists.txt: load-bench --domain 217
 };
 
 /// A small frame with a gradient image, a tilted depth plane with a few invalid pixels, and a

@@ -21,3 +21,10 @@ cranepick_gtest(graspd_fault_test
   LIBS cranepick_graspd opencv_imgcodecs
   PREFIX "service.")
 add_dependencies(graspd_fault_test graspd crane-sim)
+
+# 16 concurrent clients, valid and malformed requests mixed, against one graspd: no cross-talk,
+# nothing lost, graspd alive (bench/load_bench.cc; the latencies it prints are docs' figures).
+add_test(NAME service.load_bench_16_clients
+         COMMAND ${CMAKE_BINARY_DIR}/bin/load-bench --clients 16 --requests 3 --domain 217)
+set_tests_properties(service.load_bench_16_clients PROPERTIES ENVIRONMENT "${CRANEPICK_TEST_ENV}"
+  TIMEOUT 600 PASS_REGULAR_EXPRESSION "crosstalk=0 lost=0 graspd=alive")

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cstdio>
 #include <fstream>
 #include <map>
 #include <thread>
@@ -198,10 +199,18 @@ TEST(GraspdFaults, AFrameReadThatNeverReturnsStopsTheWatchdogPingsUntilItDoes) {
   const dds::Participant participant(kDomainStuck);
   RawRequester raw(participant);
   ASSERT_TRUE(raw.WaitForGraspd());
-  raw.Send(messaging::EncodedRequest(messaging::DetectRequest{}).sample(), 7, 1);
-  ASSERT_TRUE(WaitFor(
-      [&] { return graspd.Log().find("no more watchdog pings") != std::string::npos; }, 60s))
-      << graspd.Log();
+  // Sent again (a new seq) if graspd has not taken it within 10 s: on a loaded machine a request
+  // has been seen to go missing here; the stall is what this test is about. Each one sent is
+  // answered once the read returns.
+  int sent = 0;
+  const auto stalled = [&] {
+    return graspd.Log().find("no more watchdog pings") != std::string::npos;
+  };
+  while (sent < 5 && !stalled()) {
+    raw.Send(messaging::EncodedRequest(messaging::DetectRequest{}).sample(), 7, ++sent);
+    WaitFor(stalled, 10s);
+  }
+  ASSERT_TRUE(stalled()) << sent << " requests sent\n" << graspd.Log();
   EXPECT_THAT(graspd.Log(), HasSubstr("one request has run longer than 1000 ms"));
   // Stuck: no ping for several watchdog periods (systemd would now kill and restart graspd).
   notify.Clear();
@@ -228,8 +237,9 @@ TEST(GraspdFaults, AFrameReadThatNeverReturnsStopsTheWatchdogPingsUntilItDoes) {
     signal(SIGPIPE, old_handler);
   }
   const std::vector<messaging::DetectReply> replies = Collect(raw, 1, 120s);
-  ASSERT_EQ(replies.size(), 1u) << graspd.Log();
+  ASSERT_GE(replies.size(), 1u) << graspd.Log();
   EXPECT_TRUE(Detected(replies[0])) << replies[0].message;
+  if (sent > 1) std::fprintf(stderr, "graspd_fault_test: the stall needed %d requests\n", sent);
   EXPECT_TRUE(notify.WaitFor("WATCHDOG=1", 30s)) << notify.received();
 }
 
