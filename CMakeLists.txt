@@ -28,6 +28,18 @@ else()
   set(CRANEPICK_MODEL_DIR model/weights/default)
 endif()
 
+# The sanitizer build (scripts/sanitize, `make sanitize`): AddressSanitizer and
+# UndefinedBehaviorSanitizer in every cranepick object, every finding fatal.
+option(CRANEPICK_SANITIZE "build with -fsanitize=address,undefined, findings fatal" OFF)
+if(CRANEPICK_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    # Coverage for the fuzz targets (tests/fuzz) inside the libraries they call.
+    add_compile_options(-fsanitize=fuzzer-no-link)
+  endif()
+endif()
+
 include(cmake/Dependencies.cmake)
 include(cmake/CranepickTargets.cmake)
 

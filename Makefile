@@ -2,7 +2,7 @@
 BUILD_DIR ?= build
 JOBS ?= $(shell nproc)
 
-.PHONY: all bootstrap build test demo lint format docs clean deb install-test
+.PHONY: all bootstrap build test demo lint format docs clean deb install-test sanitize
 
 all: build
 
@@ -31,9 +31,12 @@ install-test: deb
 format:
 	@scripts/lint --fix
 
+sanitize: bootstrap
+	@scripts/sanitize
+
 docs: build
 	@$(BUILD_DIR)/bin/crane-draw --config deploy/config/crane.yaml --out docs/crane.svg
 	@/usr/bin/python3 scripts/architecture.py --build $(BUILD_DIR) --out docs/architecture.svg
 
 clean:
-	@rm -rf $(BUILD_DIR)
+	@rm -rf $(BUILD_DIR) build-sanitize

@@ -155,7 +155,11 @@ std::vector<double> ConfigNode::Numbers(std::string_view key, std::size_t n) con
 }
 
 void ConfigNode::ExpectOnlyKeys(std::initializer_list<std::string_view> allowed) const {
+  if (!node_.IsMap()) return;  // a section that is not a map is refused where it is read
   for (const auto& entry : node_) {
+    // A key that is itself a list or a map (`? [a, b]: 1`) is refused by name, not by yaml-cpp's
+    // bad conversion (found by tests/fuzz/config_fuzz.cc).
+    if (!entry.first.IsScalar()) Fail("(a key)", "is a list or a map, not a name");
     const auto key = entry.first.as<std::string>();
     bool known = false;
     for (const std::string_view name : allowed) {

@@ -25,9 +25,14 @@ using namespace cranepick::kinematics;  // NOLINT(google-build-using-namespace)
 
 JointVector ParsePark(const cranepick::ConfigNode& node) {
   node.ExpectOnlyKeys({"slew_deg", "boom_deg", "jib_deg", "telescope_m", "rotator_deg"});
+  // Read before stored: a ConfigError thrown inside Eigen's comma initializer aborts.
+  const double slew = node.Degrees("slew_deg");
+  const double boom = node.Degrees("boom_deg");
+  const double jib = node.Degrees("jib_deg");
+  const double telescope = node.Number("telescope_m");
+  const double rotator = node.Degrees("rotator_deg");
   JointVector q;
-  q << node.Degrees("slew_deg"), node.Degrees("boom_deg"), node.Degrees("jib_deg"),
-      node.Number("telescope_m"), node.Degrees("rotator_deg");
+  q << slew, boom, jib, telescope, rotator;
   return q;
 }
 

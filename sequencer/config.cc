@@ -127,9 +127,15 @@ DdsSettings ParseDds(const ConfigNode& node, const std::filesystem::path& base_d
 
 kinematics::JointVector ParseParkConfiguration(const ConfigNode& node) {
   node.ExpectOnlyKeys({"slew_deg", "boom_deg", "jib_deg", "telescope_m", "rotator_deg"});
+  // Each value read before any is stored: a ConfigError thrown from inside Eigen's comma
+  // initializer aborts in its destructor (found by tests/fuzz/config_fuzz.cc).
+  const double slew = node.Degrees("slew_deg");
+  const double boom = node.Degrees("boom_deg");
+  const double jib = node.Degrees("jib_deg");
+  const double telescope = node.Number("telescope_m");
+  const double rotator = node.Degrees("rotator_deg");
   kinematics::JointVector q;
-  q << node.Degrees("slew_deg"), node.Degrees("boom_deg"), node.Degrees("jib_deg"),
-      node.Number("telescope_m"), node.Degrees("rotator_deg");
+  q << slew, boom, jib, telescope, rotator;
   return q;
 }
 

@@ -84,5 +84,16 @@ TEST(ConfigNode, FileErrorsNameTheFile) {
               HasSubstr("must be a YAML mapping"));
 }
 
+TEST(ConfigNode, AKeyThatIsAListOrAMapIsAConfigErrorNotAYamlOne) {
+  // Found by tests/fuzz/config_fuzz.cc: yaml-cpp's bad conversion escaped ExpectOnlyKeys.
+  const ConfigNode root = ConfigNode::Parse("a: 1\n? [x, y]\n: 2\n", "odd.yaml");
+  try {
+    root.ExpectOnlyKeys({"a"});
+    FAIL() << "no error";
+  } catch (const ConfigError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("odd.yaml: (a key): is a list or a map, not a name"));
+  }
+}
+
 }  // namespace
 }  // namespace cranepick

@@ -1,0 +1,14 @@
+# libFuzzer targets over the parsers of untrusted input, built only in the sanitizer build
+# (scripts/sanitize: clang, CRANEPICK_SANITIZE=ON), which runs each for a bounded time on its
+# corpus under tests/fuzz/corpus/. The Modbus codec's target is plc/fuzz (built in every build).
+if(CRANEPICK_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  foreach(target config request)
+    add_executable(${target}-fuzz ${target}_fuzz.cc)
+    cranepick_target(${target}-fuzz)
+    target_compile_options(${target}-fuzz PRIVATE -fsanitize=fuzzer)
+    target_link_options(${target}-fuzz PRIVATE -fsanitize=fuzzer)
+    target_compile_definitions(${target}-fuzz PRIVATE CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  endforeach()
+  target_link_libraries(config-fuzz PRIVATE cranepick_sequencer cranepick_camera cranepick_kinematics)
+  target_link_libraries(request-fuzz PRIVATE cranepick_messaging)
+endif()
