@@ -13,6 +13,10 @@
 // request's stamp, or comes for a seq the client did not send, is cross-talk. graspd is started
 // by the bench (inline source, the shipped config and model) and must still run at the end.
 //
+// graspd's resident set is sampled once a second (/proc/PID/status VmRSS): its growth from the
+// first sample past a tenth of the replies to the end is the soak figure (`--requests 700
+// --clients 16`: over 10,000 requests; docs/reliability.md "Soak").
+//
 // Prints one line per client and the summary:
 //   load-bench: clients=16 requests=96 ok=64 refused=32 crosstalk=0 lost=0 graspd=alive
 //     valid_p50_ms=… valid_p99_ms=… malformed_p50_ms=… malformed_p99_ms=… throughput_per_s=…
@@ -29,6 +33,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include <CLI/CLI.hpp>
@@ -59,6 +64,7 @@ struct LoadOptions {
   std::uint32_t domain = 97;
   int threads = 2;
   std::uint64_t seed = 31;
+  bool rss_log = false;  ///< print every RSS sample
 };
 
 /// What one client saw.
@@ -79,6 +85,22 @@ double Percentile(std::vector<double> values, double p) {
   const auto lo = static_cast<std::size_t>(at);
   const std::size_t hi = std::min(lo + 1, values.size() - 1);
   return values[lo] + (at - static_cast<double>(lo)) * (values[hi] - values[lo]);
+}
+
+/// Replies taken by every client so far (the RSS samples' x axis).
+std::atomic<long> g_replies{0};
+
+/// graspd's resident set, kB, from /proc/PID/status (0 when it cannot be read).
+long RssKb(pid_t pid) {
+  std::FILE* status = std::fopen(("/proc/" + std::to_string(pid) + "/status").c_str(), "r");
+  if (status == nullptr) return 0;
+  long kb = 0;
+  char line[256];
+  while (std::fgets(line, sizeof line, status) != nullptr) {
+    if (std::sscanf(line, "VmRSS: %ld kB", &kb) == 1) break;
+  }
+  std::fclose(status);
+  return kb;
 }
 
 /// Client `index`: its requests in turn, each waited for (at most 120 s) before the next.
@@ -155,6 +177,7 @@ ClientResult RunClient(int index, const LoadOptions& options, const detection::R
       problem("no reply to seq " + std::to_string(seq));
       continue;
     }
+    ++g_replies;
     if (malformed) {
       if (reply->status == messaging::DetectStatus::kError &&
           reply->message.find(fault) != std::string::npos) {
@@ -225,6 +248,16 @@ int RunLoad(const LoadOptions& options) {
 
   std::vector<ClientResult> results(static_cast<std::size_t>(options.clients));
   const auto start = Clock::now();
+  // graspd's RSS once a second while the clients run: (replies so far, kB).
+  std::vector<std::pair<long, long>> rss;
+  std::atomic<bool> clients_done{false};
+  std::thread sampler([&] {
+    while (!clients_done) {
+      rss.emplace_back(g_replies.load(), RssKb(graspd.pid()));
+      for (int i = 0; i < 20 && !clients_done; ++i) std::this_thread::sleep_for(50ms);
+    }
+    rss.emplace_back(g_replies.load(), RssKb(graspd.pid()));
+  });
   {
     std::vector<std::thread> threads;
     for (int i = 0; i < options.clients; ++i) {
@@ -239,6 +272,8 @@ int RunLoad(const LoadOptions& options) {
     }
     for (std::thread& t : threads) t.join();
   }
+  clients_done = true;
+  sampler.join();
   const double wall_s = std::chrono::duration<double>(Clock::now() - start).count();
   const bool alive = graspd.Running();
   graspd.Signal(SIGTERM);
@@ -258,6 +293,25 @@ int RunLoad(const LoadOptions& options) {
     total.malformed_ms.insert(total.malformed_ms.end(), r.malformed_ms.begin(),
                               r.malformed_ms.end());
   }
+  // Growth after warm-up: from the first sample past a tenth of the replies to the last.
+  const long total_replies = rss.back().first;
+  long warm_kb = rss.back().second;
+  for (const auto& [replies, kb] : rss) {
+    if (replies * 10 >= total_replies) {
+      warm_kb = kb;
+      break;
+    }
+  }
+  long max_kb = 0;
+  for (const auto& sample : rss) max_kb = std::max(max_kb, sample.second);
+  if (options.rss_log) {
+    for (const auto& [replies, kb] : rss)
+      std::printf("rss: replies=%ld graspd_kb=%ld\n", replies, kb);
+  }
+  std::printf(
+      "load-bench: graspd_rss_warm_kb=%ld graspd_rss_end_kb=%ld graspd_rss_growth_kb=%ld "
+      "graspd_rss_max_kb=%ld samples=%zu\n",
+      warm_kb, rss.back().second, rss.back().second - warm_kb, max_kb, rss.size());
   std::printf(
       "load-bench: clients=%d requests=%d ok=%d refused=%d crosstalk=%d lost=%d graspd=%s "
       "valid_p50_ms=%.1f valid_p99_ms=%.1f malformed_p50_ms=%.1f malformed_p99_ms=%.1f "
@@ -292,6 +346,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
   app.add_option("--seed", options.seed, "crane-sim seed of the scene")->capture_default_str();
+  app.add_flag("--rss-log", options.rss_log,
+               "print graspd's RSS sample by sample (the soak's curve)");
   CLI11_PARSE(app, argc, argv);
   if (std::getenv("CYCLONEDDS_URI") == nullptr) {
     std::fprintf(stderr,
