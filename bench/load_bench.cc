@@ -235,8 +235,10 @@ int RunLoad(const LoadOptions& options) {
     std::string text;
     if (log != nullptr) {
       char buffer[4096];
-      for (std::size_t n; (n = std::fread(buffer, 1, sizeof buffer, log)) > 0;)
+      for (std::size_t n = std::fread(buffer, 1, sizeof buffer, log); n > 0;
+           n = std::fread(buffer, 1, sizeof buffer, log)) {
         text.append(buffer, n);
+      }
       std::fclose(log);
     }
     if (text.find("ready:") != std::string::npos) break;
@@ -260,6 +262,7 @@ int RunLoad(const LoadOptions& options) {
   });
   {
     std::vector<std::thread> threads;
+    threads.reserve(static_cast<std::size_t>(options.clients));
     for (int i = 0; i < options.clients; ++i) {
       threads.emplace_back([&, i] {
         try {
