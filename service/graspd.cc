@@ -209,17 +209,15 @@ void GraspServer::TakeRequests() {
         job.seq = sample.seq;
         job.arrival = Clock::now();
         job.client = dds::WriterParticipant(request_reader_, info.publication_handle);
+        // A request that does not decode is refused at once from here, not after the requests
+        // queued before it: it costs neither a queue slot nor a wait.
         try {
           job.request = messaging::DecodeRequest(sample);
         } catch (const detection::FrameError& e) {
-          job.error = std::string("bad frame: ") + e.what();
+          Reject(job, std::string("bad frame: ") + e.what());
+          return;
         } catch (const std::invalid_argument& e) {
-          job.error = std::string("bad request: ") + e.what();
-        }
-        if (!job.request) {
-          // Refused at once from here, not after the requests queued before it: a malformed
-          // request costs neither a queue slot nor a wait.
-          Reject(job, job.error);
+          Reject(job, std::string("bad request: ") + e.what());
           return;
         }
         std::unique_lock lock(queue_mutex_);
@@ -288,8 +286,7 @@ void GraspServer::WorkLoop() {
       job = std::move(queue_.front());
       queue_.pop_front();
     }
-    const messaging::MaskEncoding masks =
-        job.request ? job.request->mask_encoding : messaging::MaskEncoding::kRle;
+    const messaging::MaskEncoding masks = job.request->mask_encoding;
     messaging::DetectReply reply = Process(job);
     SendReply(job, std::move(reply), masks, true);
   }
@@ -300,12 +297,7 @@ messaging::DetectReply GraspServer::Process(const Job& job) {
   messaging::DetectReply reply;
   reply.model_id = pipeline_.model_id();
   reply.timing.queue_ms = MsSince(job.arrival, start);
-  if (!job.request) {
-    reply.status = messaging::DetectStatus::kError;
-    reply.message = job.error;
-    return reply;
-  }
-  const messaging::DetectRequest& request = *job.request;
+  const messaging::DetectRequest& request = *job.request;  // queued jobs always decoded
   // The watchdog counts from here: a frame read that hangs (a files source on a dead mount) is as
   // stuck as a pipeline that never returns. The DDS source's own wait is bounded by frames.wait_s,
   // which the config keeps below watchdog.stuck_after_s.

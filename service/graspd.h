@@ -76,9 +76,8 @@ class GraspServer final {
     std::int64_t seq = 0;
     std::optional<dds_guid_t> client;  // the requesting participant
     std::chrono::steady_clock::time_point arrival;
-    std::optional<messaging::DetectRequest>
-        request;  // nullopt: `error` says why it could not be decoded
-    std::string error;
+    /// nullopt only for a request refused before it was decoded (it is never queued).
+    std::optional<messaging::DetectRequest> request;
   };
 
   void ServeLoop();

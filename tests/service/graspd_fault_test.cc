@@ -32,10 +32,6 @@ using namespace testing;
 using namespace messaging::testing;
 using cranepick::testing::WaitFor;
 
-detection::RgbdFrame SceneFrame(const fs::path& dir) {
-  return ReadFramePair(dir / "rgb.png", dir / "depth.png", dir / "scene.json", {});
-}
-
 /// Waits until `count` replies have arrived (or `timeout` passed) and returns them in arrival
 /// order.
 std::vector<messaging::DetectReply> Collect(RawRequester& raw, std::size_t count,

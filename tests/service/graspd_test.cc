@@ -32,11 +32,6 @@ using namespace messaging::testing;  // the DDS domains of every test, in one li
 using cranepick::testing::BinDir;
 using cranepick::testing::WaitFor;
 
-/// A frame read from a rendered scene, as graspctl --rgb/--depth reads it.
-detection::RgbdFrame SceneFrame(const fs::path& dir) {
-  return ReadFramePair(dir / "rgb.png", dir / "depth.png", dir / "scene.json", {});
-}
-
 void ExpectPlausibleOkReply(const messaging::DetectReply& reply) {
   EXPECT_EQ(reply.status, messaging::DetectStatus::kOk) << reply.message;
   EXPECT_EQ(reply.model_id, "default");

@@ -22,6 +22,7 @@
 #include "idl/topics.h"
 #include "messaging/dds.h"
 #include "messaging/detect_client.h"
+#include "service/frame_source.h"
 #include "tests/test_support.h"
 
 namespace cranepick::service::testing {
@@ -154,17 +155,10 @@ class NotifySocket {
   /// Receives datagrams until one contains `what`; false after `timeout`.
   bool WaitFor(const std::string& what, std::chrono::milliseconds timeout) {
     const auto deadline = std::chrono::steady_clock::now() + timeout;
-    for (;;) {
-      if (received_.find(what) != std::string::npos) return true;
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
-          deadline - std::chrono::steady_clock::now());
-      if (left.count() <= 0) return false;
-      pollfd p{fd_, POLLIN, 0};
-      if (poll(&p, 1, static_cast<int>(left.count())) <= 0) continue;
-      char buffer[4096];
-      const ssize_t n = recv(fd_, buffer, sizeof buffer, 0);
-      if (n > 0) received_ += std::string(buffer, static_cast<std::size_t>(n)) + "\n";
+    while (received_.find(what) == std::string::npos) {
+      if (!ReceiveBefore(deadline)) return received_.find(what) != std::string::npos;
     }
+    return true;
   }
   const std::string& received() const { return received_; }
   /// Forgets what was received so far, and what is waiting in the socket.
@@ -178,22 +172,30 @@ class NotifySocket {
   int Count(const std::string& what, std::chrono::milliseconds duration) {
     const auto deadline = std::chrono::steady_clock::now() + duration;
     int count = 0;
+    while (const std::optional<std::string> datagram = ReceiveBefore(deadline)) {
+      if (datagram->find(what) != std::string::npos) ++count;
+    }
+    return count;
+  }
+
+ private:
+  /// The next datagram (also appended to received()), or nullopt once `deadline` has passed.
+  std::optional<std::string> ReceiveBefore(std::chrono::steady_clock::time_point deadline) {
     for (;;) {
       const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
           deadline - std::chrono::steady_clock::now());
-      if (left.count() <= 0) return count;
+      if (left.count() <= 0) return std::nullopt;
       pollfd p{fd_, POLLIN, 0};
       if (poll(&p, 1, static_cast<int>(left.count())) <= 0) continue;
       char buffer[4096];
       const ssize_t n = recv(fd_, buffer, sizeof buffer, 0);
       if (n <= 0) continue;
-      const std::string datagram(buffer, static_cast<std::size_t>(n));
+      std::string datagram(buffer, static_cast<std::size_t>(n));
       received_ += datagram + "\n";
-      if (datagram.find(what) != std::string::npos) ++count;
+      return datagram;
     }
   }
 
- private:
   fs::path path_;
   int fd_ = -1;
   std::string received_;
@@ -243,6 +245,11 @@ inline fs::path EditedGraspdConfig(const fs::path& path,
   }
   std::ofstream(path) << text;
   return path;
+}
+
+/// The frame of a scene RenderScene made, read as graspctl --rgb/--depth reads it.
+inline detection::RgbdFrame SceneFrame(const fs::path& dir) {
+  return ReadFramePair(dir / "rgb.png", dir / "depth.png", dir / "scene.json", {});
 }
 
 /// graspd as a child process with the shipped config, in `domain`, logging to `log`.

@@ -5,8 +5,9 @@
 Four namespaces, made and removed by this test: `lan` holds a bridge (the crane-LAN switch);
 `world` (crane-sim world: the ceiling camera on DDS and the crane's PLC on Modbus/TCP), `graspd`
 and `seq` (crane-sequencer, and graspctl as an operator) each hang on it by a veth pair, with
-addresses in 10.79.0.0/24 that exist only inside these namespaces. The PLC cable is a veth pair of
-its own between `seq` and `world` (10.79.1.0/30), as a PLC sits on its own cable, not on the LAN.
+private addresses that Cell assigns and that exist only inside these namespaces. The PLC cable is a
+veth pair of its own between `seq` and `world` (a /30 of its own), as a PLC sits on its own cable,
+not on the LAN.
 DDS runs the shipped crane-LAN profile (deploy/cyclonedds/crane-lan.xml: unicast discovery to the
 listed peers, no multicast) with lan0 as the interface, under DDS Security with a site PKI made by
 cranepick-pki; graspd and crane-sequencer refuse that profile without it.
@@ -33,8 +34,7 @@ CONFIG = os.path.join(REPO, "deploy", "config")
 BIN = None  # set by main
 DOMAIN = 190           # inside the namespaces; 190-199 belong to these tests
 PLC_PORT = 5020
-LAN = {"world": "10.79.0.1", "graspd": "10.79.0.2", "seq": "10.79.0.3"}
-PLC_WORLD, PLC_SEQ = "10.79.1.1", "10.79.1.2"
+HOSTS = ("world", "graspd", "seq")
 SPEED = 10.0
 
 
@@ -50,7 +50,10 @@ class Cell:
 
     def __init__(self):
         tag = f"cpk{os.getpid() % 100000}"
-        self.ns = {role: f"{tag}-{role}" for role in ("lan", "world", "graspd", "seq")}
+        self.ns = {role: f"{tag}-{role}" for role in ("lan", *HOSTS)}
+        # Addresses of these namespaces only (10.79.0.0/24 the LAN, 10.79.1.0/30 the PLC cable).
+        self.lan = {host: f"10.79.0.{i + 1}" for i, host in enumerate(HOSTS)}
+        self.plc = {"world": "10.79.1.1", "seq": "10.79.1.2"}
         self.made = []
         try:
             for name in self.ns.values():
@@ -60,7 +63,7 @@ class Cell:
             lan = self.ns["lan"]
             sh("ip", "-n", lan, "link", "add", "br0", "type", "bridge")
             sh("ip", "-n", lan, "link", "set", "br0", "up")
-            for host, address in LAN.items():
+            for host, address in self.lan.items():
                 ns = self.ns[host]
                 sh("ip", "-n", ns, "link", "add", "lan0", "type", "veth", "peer", "name", f"p-{host}", "netns", lan)
                 sh("ip", "-n", lan, "link", "set", f"p-{host}", "master", "br0", "up")
@@ -68,7 +71,7 @@ class Cell:
                 sh("ip", "-n", ns, "link", "set", "lan0", "up")
             sh("ip", "-n", self.ns["world"], "link", "add", "plc0", "type", "veth", "peer", "name", "plc0",
                "netns", self.ns["seq"])
-            for host, address in (("world", PLC_WORLD), ("seq", PLC_SEQ)):
+            for host, address in self.plc.items():
                 sh("ip", "-n", self.ns[host], "addr", "add", f"{address}/30", "dev", "plc0")
                 sh("ip", "-n", self.ns[host], "link", "set", "plc0", "up")
         except Exception:
@@ -84,14 +87,14 @@ class Cell:
         self.made = []
 
 
-def lan_profile(tmp):
+def lan_profile(tmp, lan):
     """deploy/cyclonedds/crane-lan.xml as an integrator edits it for this cell: lan0, its peers."""
     with open(os.path.join(REPO, "deploy", "cyclonedds", "crane-lan.xml"), encoding="utf-8") as f:
         xml = f.read()
     xml = xml.replace('<NetworkInterface name="eth1" multicast="false"/>', '<NetworkInterface name="lan0" multicast="false"/>')
-    peers = "\n".join(f'        <Peer address="{a}"/>' for a in LAN.values())
+    peers = "\n".join(f'        <Peer address="{a}"/>' for a in lan.values())
     xml = re.sub(r"<Peers>.*?</Peers>", f"<Peers>\n{peers}\n      </Peers>", xml, flags=re.S)
-    assert "lan0" in xml and LAN["graspd"] in xml, "crane-lan.xml changed: update this test"
+    assert "lan0" in xml and lan["graspd"] in xml, "crane-lan.xml changed: update this test"
     path = os.path.join(tmp, "crane-lan.xml")
     with open(path, "w", encoding="utf-8") as f:
         f.write(xml)
@@ -155,8 +158,9 @@ class MultiHost(unittest.TestCase):
         sh(PKI, "init", cls.site, "--site", "multihost test cell", timeout=60)
         for name, role in (("world", "world"), ("graspd", "graspd"), ("sequencer", "sequencer"), ("op", "operator")):
             sh(PKI, "enrol", cls.site, name, role, timeout=60)
-        cls.uri = lan_profile(cls.tmp)
         cls.cell = Cell()
+        cls.uri = lan_profile(cls.tmp, cls.cell.lan)
+        cls.plc_address = cls.cell.plc["world"]
 
     @classmethod
     def tearDownClass(cls):
@@ -179,7 +183,7 @@ class MultiHost(unittest.TestCase):
 
     def start_world(self, tmp, seed, logs):
         world = self.start("world", "world", [os.path.join(BIN, "crane-sim"), "world", "--seed", str(seed), "--logs", str(logs),
-                                              "--speed", str(SPEED), "--listen", PLC_WORLD, "--port", str(PLC_PORT),
+                                              "--speed", str(SPEED), "--listen", self.plc_address, "--port", str(PLC_PORT),
                                               "--domain", str(DOMAIN), "--frame-rate", "2",
                                               "--config", os.path.join(CONFIG, "crane.yaml"),
                                               "--camera", os.path.join(CONFIG, "camera.yaml"),
@@ -190,7 +194,7 @@ class MultiHost(unittest.TestCase):
 
     def start_sequencer(self, tmp, report):
         return self.start("seq", "sequencer", [os.path.join(BIN, "crane-sequencer"), "--config", os.path.join(CONFIG, "sequencer.yaml"),
-                                               "--crane", os.path.join(CONFIG, "crane.yaml"), "--plc", f"{PLC_WORLD}:{PLC_PORT}",
+                                               "--crane", os.path.join(CONFIG, "crane.yaml"), "--plc", f"{self.plc_address}:{PLC_PORT}",
                                                "--domain", str(DOMAIN), "--speed", str(SPEED), "--run-id", "multihost",
                                                "--report", report, *self.identity("sequencer")], tmp)
 
@@ -217,7 +221,7 @@ class MultiHost(unittest.TestCase):
         self.assertGreaterEqual(len(delivered), 1, world.text()[-3000:])
         for log, name in ((graspd, "graspd"), (sequencer, "sequencer"), (world, "world")):
             self.assertIn(f"DDS Security on: identity O=multihost test cell,CN={name}", log.text())
-        self.assertIn(f"PLC {PLC_WORLD}:{PLC_PORT}", sequencer.text())
+        self.assertIn(f"PLC {self.plc_address}:{PLC_PORT}", sequencer.text())
 
     def test_dds_link_to_graspd_cut_and_restored_discovery_recovers(self):
         """A long-lived client (graspctl watch, the sequencer's DetectClient) on `seq` while graspd's
