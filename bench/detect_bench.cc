@@ -18,11 +18,13 @@
 //    model loaded once), T torch threads, the same number of instance-head runs per frame; each
 //    frame goes to graspd and then to PyTorch before the next, so that both sides see the
 //    machine in the same state. ratio = e2e p50 / torch_forward p50.
-// 5. ddsperf_rtt: `ddsperf ping`/`pong` round trip on loopback in domain D + 1 (3 s).
+// 5. ddsperf_rtt: `ddsperf ping`/`pong` round trip on loopback in domain D + 1 (3 s), back to
+//    back; ddsperf_rtt_5hz: the same at 5 pings a second (5 s), each finding both sides idle as
+//    a detection request finds graspd.
 //
 // Ends with:
 // detect-bench: e2e_p50_ms=T e2e_p95_ms=T torch_forward_p50_ms=T ratio=R dds_overhead_p50_ms=T
-// ddsperf_rtt_p50_ms=T instances=K   (one line; "nan" for a figure that could not be measured)
+// ddsperf_rtt_p50_ms=T ddsperf_rtt_5hz_p50_ms=T instances=K   (one line; "nan" for a figure that could not be measured)
 
 #include <algorithm>
 #include <chrono>
@@ -150,13 +152,19 @@ std::string Figure(double v, int decimals = 1) {
   return text;
 }
 
-/// The p50 round trip from `ddsperf ping` against a `ddsperf pong` in domain `domain`, ms.
-double DdsperfRttMs(std::uint32_t domain, const fs::path& scratch) {
+/// The p50 round trip from `ddsperf ping` against a `ddsperf pong` in domain `domain`, ms:
+/// back to back (`rate` empty), or at `rate` ("5Hz"), when every ping finds both sides idle as
+/// a detection request does (0.12 ms against 0.03 ms back to back on the dev machine).
+double DdsperfRttMs(std::uint32_t domain, const std::string& rate, const fs::path& scratch) {
   const std::string id = std::to_string(domain);
-  Child pong({"ddsperf", "-i", id, "-D", "6", "pong", "waitset"}, scratch / "ddsperf-pong.log");
+  const std::string tag = rate.empty() ? "" : "-" + rate;
+  Child pong({"ddsperf", "-i", id, "-D", "8", "pong", "waitset"},
+             scratch / ("ddsperf-pong" + tag + ".log"));
   std::this_thread::sleep_for(300ms);
-  const auto [code, output] =
-      Run({"ddsperf", "-i", id, "-D", "4", "ping", "waitset"}, scratch / "ddsperf-ping.log");
+  std::vector<std::string> ping = {"ddsperf", "-i", id, "-D", rate.empty() ? "4" : "6", "ping"};
+  if (!rate.empty()) ping.push_back(rate);
+  ping.push_back("waitset");
+  const auto [code, output] = Run(ping, scratch / ("ddsperf-ping" + tag + ".log"));
   pong.Signal(SIGTERM);
   pong.Wait();
   // Per-second lines: "... size 12 mean 51.3us min 19.0us 50% 36.0us 90% ...". The first second
@@ -413,17 +421,18 @@ int RunBench(BenchOptions options) {
               Figure(torch_p50).c_str(), Figure(Percentile(samples.torch_ms, 95)).c_str(),
               samples.torch_ms.size(), options.threads);
 
-  // 5. Cyclone's own round trip on loopback.
-  const double rtt_ms = DdsperfRttMs(options.domain + 1, scratch.path());
+  // 5. Cyclone's own round trip on loopback, back to back and at 5 Hz.
+  const double rtt_ms = DdsperfRttMs(options.domain + 1, "", scratch.path());
+  const double idle_rtt_ms = DdsperfRttMs(options.domain + 1, "5Hz", scratch.path());
 
   const double e2e_p50 = Percentile(samples.e2e_ms, 50);
   std::printf(
       "detect-bench: e2e_p50_ms=%s e2e_p95_ms=%s torch_forward_p50_ms=%s ratio=%s "
-      "dds_overhead_p50_ms=%s ddsperf_rtt_p50_ms=%s instances=%s\n",
+      "dds_overhead_p50_ms=%s ddsperf_rtt_p50_ms=%s ddsperf_rtt_5hz_p50_ms=%s instances=%s\n",
       Figure(e2e_p50).c_str(), Figure(Percentile(samples.e2e_ms, 95)).c_str(),
       Figure(torch_p50).c_str(), Figure(e2e_p50 / torch_p50, 2).c_str(),
       Figure(Percentile(samples.overhead_ms, 50), 2).c_str(), Figure(rtt_ms, 3).c_str(),
-      Figure(Percentile(samples.instances, 50), 0).c_str());
+      Figure(idle_rtt_ms, 3).c_str(), Figure(Percentile(samples.instances, 50), 0).c_str());
   return 0;
 }
 

@@ -567,7 +567,6 @@ class Pipeline::Impl {
 };
 
 DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptions& options) {
-  const Clock::time_point start = Clock::now();
   CheckFrame(frame);
   if (options.max_candidates < 1) {
     throw std::invalid_argument("max_candidates must be at least 1, got " +
@@ -697,7 +696,7 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
     }
     next += n;
   }
-  result.timing.total_ms = MsSince(start);
+  // total_ms: Pipeline::Detect times the whole call, this frame's teardown included
   return result;
 }
 
@@ -707,7 +706,12 @@ Pipeline::Pipeline(const std::filesystem::path& model_dir, const PipelineSetting
 Pipeline::~Pipeline() = default;
 
 DetectionResult Pipeline::Detect(const RgbdFrame& frame, const DetectOptions& options) {
-  return impl_->Detect(frame, options);
+  // The whole call is the pipeline's time: freeing the network's outputs when Impl::Detect
+  // returns cost 0.03 ms a frame that was once counted as graspd's DDS overhead.
+  const auto start = Clock::now();
+  DetectionResult result = impl_->Detect(frame, options);
+  result.timing.total_ms = MsSince(start);
+  return result;
 }
 
 const std::string& Pipeline::model_id() const { return impl_->name(); }

@@ -193,26 +193,34 @@ std::optional<dds_guid_t> WriterParticipant(const Entity& reader,
   return participant;
 }
 
-bool MatchesReaderOf(const Entity& writer, const dds_guid_t& participant) {
-  std::vector<dds_instance_handle_t> readers(64);
-  for (;;) {
-    const auto n = static_cast<std::size_t>(
-        Check(dds_get_matched_subscriptions(writer.handle(), readers.data(), readers.size()),
-              "dds_get_matched_subscriptions"));
-    const bool complete = n <= readers.size();
-    readers.resize(n);
-    if (complete) break;
+bool MatchedParticipants::Contains(const dds_guid_t& participant) {
+  const std::lock_guard lock(mutex_);
+  dds_publication_matched_status_t status{};
+  Check(dds_get_publication_matched_status(writer_, &status), "dds_get_publication_matched_status");
+  // A reader that matched or unmatched since the last read changes total_count or current_count.
+  const std::pair counts{status.total_count, status.current_count};
+  if (counts != counts_) {
+    std::vector<dds_instance_handle_t> readers(64);
+    for (;;) {
+      const auto n = static_cast<std::size_t>(
+          Check(dds_get_matched_subscriptions(writer_, readers.data(), readers.size()),
+                "dds_get_matched_subscriptions"));
+      const bool complete = n <= readers.size();
+      readers.resize(n);
+      if (complete) break;
+    }
+    participants_.clear();
+    for (const dds_instance_handle_t handle : readers) {
+      dds_builtintopic_endpoint_t* endpoint = dds_get_matched_subscription_data(writer_, handle);
+      if (endpoint == nullptr) continue;  // unmatched meanwhile: the counts differ next time
+      participants_.push_back(endpoint->participant_key);
+      dds_builtintopic_free_endpoint(endpoint);
+    }
+    counts_ = counts;
   }
-  for (const dds_instance_handle_t handle : readers) {
-    dds_builtintopic_endpoint_t* endpoint =
-        dds_get_matched_subscription_data(writer.handle(), handle);
-    if (endpoint == nullptr) continue;
-    const bool same =
-        std::memcmp(endpoint->participant_key.v, participant.v, sizeof participant.v) == 0;
-    dds_builtintopic_free_endpoint(endpoint);
-    if (same) return true;
-  }
-  return false;
+  return std::any_of(participants_.begin(), participants_.end(), [&](const dds_guid_t& p) {
+    return std::memcmp(p.v, participant.v, sizeof participant.v) == 0;
+  });
 }
 
 ReadCondition::ReadCondition(const Entity& reader)

@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cstdint>
 #include <functional>
+#include <mutex>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -238,9 +239,24 @@ std::vector<SerializedSample> Reader<T>::TakeSerialized(int max) const {
 /// by `reader`; nullopt when it is not (or no longer) matched.
 std::optional<dds_guid_t> WriterParticipant(const Entity& reader,
                                             dds_instance_handle_t publication);
-/// Whether `writer` has matched at least one reader of participant `participant`: a reply
-/// written now reaches that participant (ROS 2 rmw_cyclonedds checks the same before replying).
-bool MatchesReaderOf(const Entity& writer, const dds_guid_t& participant);
+/// The participants whose readers `writer` has matched: whether a reply written now reaches a
+/// client (ROS 2 rmw_cyclonedds checks the same before replying). The matched readers' data is
+/// read again only when the writer's match counts have changed since the last question, so a
+/// server that asks before every reply pays one status read (the full query cost 0.03 ms a reply,
+/// docs/benchmarks.md). Thread-safe.
+class MatchedParticipants {
+ public:
+  explicit MatchedParticipants(const Entity& writer) : writer_(writer.handle()) {}
+
+  /// Whether a reader of participant `participant` is matched now.
+  bool Contains(const dds_guid_t& participant);
+
+ private:
+  dds_entity_t writer_;
+  std::mutex mutex_;
+  std::optional<std::pair<std::uint32_t, std::uint32_t>> counts_;  // total, current when read
+  std::vector<dds_guid_t> participants_;
+};
 
 /// A read condition that triggers while `reader` holds samples not yet taken.
 class ReadCondition final : public Entity {

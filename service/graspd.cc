@@ -381,10 +381,10 @@ void GraspServer::SendReply(const Job& job, messaging::DetectReply reply,
   // (volatile), so wait for it as rmw_cyclonedds does.
   if (wait_for_match && job.client) {
     const auto deadline = Clock::now() + config_.reply_match_timeout;
-    while (!dds::MatchesReaderOf(reply_writer_, *job.client) && Clock::now() < deadline) {
+    while (!reply_matches_.Contains(*job.client) && Clock::now() < deadline) {
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
     }
-    if (!dds::MatchesReaderOf(reply_writer_, *job.client)) {
+    if (!reply_matches_.Contains(*job.client)) {
       Log(LogPriority::kWarning,
           Describe(job.guid, job.seq) +
               ": the client's reply reader has not matched; replying anyway");

@@ -104,6 +104,7 @@ class GraspServer final {
   dds::Topic status_topic_;
   dds::Reader<cranepick_srv_dds__DetectGrasps_Request_> request_reader_;
   dds::Writer<cranepick_srv_dds__DetectGrasps_Response_> reply_writer_;
+  dds::MatchedParticipants reply_matches_{reply_writer_};
   dds::Writer<cranepick_msg_GraspdStatus> status_writer_;
   std::unique_ptr<messaging::CameraSubscriber> camera_;
   dds::ReadCondition request_ready_;

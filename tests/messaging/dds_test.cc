@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
+#include <optional>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -97,6 +98,51 @@ std::vector<std::uint8_t> Slice(const std::vector<std::uint8_t>& bytes, std::siz
 
 // rmw_cyclonedds (ROS 2) sends a service request as the CDR encapsulation header, then its
 // cdds_request_header_t {uint64_t guid; int64_t seq;} in-band, then the request's fields.
+dds_guid_t GuidOf(const dds::Participant& participant) {
+  dds_guid_t guid{};
+  dds::Check(dds_get_guid(participant.handle(), &guid), "dds_get_guid");
+  return guid;
+}
+
+// graspd asks before every reply whether the client's reader has matched; the answer is kept
+// while the writer's match counts stay the same and must follow every match and unmatch.
+TEST(Dds, MatchedParticipantsFollowReadersComingAndGoing) {
+  const dds::Participant server(testing::kDomainReplyMatches);
+  const dds::Participant client(testing::kDomainReplyMatches);
+  const dds::Participant other(testing::kDomainReplyMatches);
+  const dds::Topic server_topic(server, cranepick_srv_dds__DetectGrasps_Response__desc,
+                                idl::kDetectReplyTopic);
+  const dds::Writer<Response> writer(server, server_topic, dds::ReliableQos());
+  dds::MatchedParticipants matches(writer);
+  EXPECT_FALSE(matches.Contains(GuidOf(client)));
+
+  const dds::Topic client_topic(client, cranepick_srv_dds__DetectGrasps_Response__desc,
+                                idl::kDetectReplyTopic);
+  std::optional<dds::Reader<Response>> reader;
+  reader.emplace(client, client_topic, dds::ReliableQos());
+  EXPECT_TRUE(cranepick::testing::WaitFor([&] { return matches.Contains(GuidOf(client)); }, 20s))
+      << "the client's reader never counted as matched";
+  EXPECT_FALSE(matches.Contains(GuidOf(other))) << "a participant without a reader matched";
+  EXPECT_FALSE(matches.Contains(GuidOf(server)));
+
+  // A second client: the cached answer must not hide it.
+  const dds::Topic other_topic(other, cranepick_srv_dds__DetectGrasps_Response__desc,
+                               idl::kDetectReplyTopic);
+  const dds::Reader<Response> other_reader(other, other_topic, dds::ReliableQos());
+  EXPECT_TRUE(cranepick::testing::WaitFor([&] { return matches.Contains(GuidOf(other)); }, 20s));
+  EXPECT_TRUE(matches.Contains(GuidOf(client)));
+
+  // The first client's reader goes: it no longer counts, the other still does.
+  reader.reset();
+  EXPECT_TRUE(cranepick::testing::WaitFor([&] { return !matches.Contains(GuidOf(client)); }, 20s))
+      << "a deleted reader still counted as matched";
+  EXPECT_TRUE(matches.Contains(GuidOf(other)));
+
+  // And comes back.
+  reader.emplace(client, client_topic, dds::ReliableQos());
+  EXPECT_TRUE(cranepick::testing::WaitFor([&] { return matches.Contains(GuidOf(client)); }, 20s));
+}
+
 TEST(Dds, RequestAndReplyStartWithTheRos2RequestHeader) {
   const dds::Participant participant(testing::kDomainWireLayout);
   const dds::Topic request_topic(participant, cranepick_srv_dds__DetectGrasps_Request__desc,

@@ -44,6 +44,7 @@ enum Domain : std::uint32_t {
   kDomainStuck = 215,
   kDomainBadFrames = 216,
   kDomainLoadBench = 217,  // tests/service/CMakeLists.txt: load-bench --domain 217
+  kDomainReplyMatches = 218,
 };
 
 /// A small frame with a gradient image, a tilted depth plane with a few invalid pixels, and a
