@@ -90,19 +90,6 @@ double Percentile(std::vector<double> values, double p) {
 /// Replies taken by every client so far (the RSS samples' x axis).
 std::atomic<long> g_replies{0};
 
-/// graspd's resident set, kB, from /proc/PID/status (0 when it cannot be read).
-long RssKb(pid_t pid) {
-  std::FILE* status = std::fopen(("/proc/" + std::to_string(pid) + "/status").c_str(), "r");
-  if (status == nullptr) return 0;
-  long kb = 0;
-  char line[256];
-  while (std::fgets(line, sizeof line, status) != nullptr) {
-    if (std::sscanf(line, "VmRSS: %ld kB", &kb) == 1) break;
-  }
-  std::fclose(status);
-  return kb;
-}
-
 /// Client `index`: its requests in turn, each waited for (at most 120 s) before the next.
 ClientResult RunClient(int index, const LoadOptions& options, const detection::RgbdFrame& frame) {
   ClientResult result;
@@ -255,10 +242,10 @@ int RunLoad(const LoadOptions& options) {
   std::atomic<bool> clients_done{false};
   std::thread sampler([&] {
     while (!clients_done) {
-      rss.emplace_back(g_replies.load(), RssKb(graspd.pid()));
+      rss.emplace_back(g_replies.load(), ResidentKb(graspd.pid()).value_or(0));
       for (int i = 0; i < 20 && !clients_done; ++i) std::this_thread::sleep_for(50ms);
     }
-    rss.emplace_back(g_replies.load(), RssKb(graspd.pid()));
+    rss.emplace_back(g_replies.load(), ResidentKb(graspd.pid()).value_or(0));
   });
   {
     std::vector<std::thread> threads;

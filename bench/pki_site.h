@@ -26,7 +26,7 @@ inline void RunPki(const std::vector<std::vector<std::string>>& commands,
   const std::filesystem::path tool =
       std::filesystem::exists(source_tool) ? source_tool : std::filesystem::path("cranepick-pki");
   for (const std::vector<std::string>& args : commands) {
-    ChildProcess pki(tool, args, log, {.search_path = true});
+    ChildProcess pki(tool, args, log, {.environment = {}, .search_path = true});
     if (pki.Wait(std::chrono::minutes(1)) != 0) {
       std::ifstream in(log);
       throw std::runtime_error("cranepick-pki " + args.front() +

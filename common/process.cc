@@ -1,6 +1,7 @@
 #include "common/process.h"
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <stdexcept>
@@ -187,6 +188,16 @@ std::string WaitForLine(ChildProcess& process, const std::string& marker,
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
+}
+
+std::optional<long> ResidentKb(pid_t pid) {
+  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    long kb = 0;
+    if (std::sscanf(line.c_str(), "VmRSS: %ld kB", &kb) == 1) return kb;
+  }
+  return std::nullopt;  // gone, or a kernel thread (no VmRSS)
 }
 
 int FreeLoopbackPort() {

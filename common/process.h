@@ -89,6 +89,10 @@ class ChildProcess final {
 std::string WaitForLine(ChildProcess& process, const std::string& marker,
                         std::chrono::milliseconds timeout);
 
+/// The resident set of process `pid` in kB (VmRSS of /proc/PID/status); nullopt when the process
+/// is gone or the line cannot be read. For soak figures.
+std::optional<long> ResidentKb(pid_t pid);
+
 /// A TCP port on 127.0.0.1 that is free now (bound to port 0 and released), for a child server.
 int FreeLoopbackPort();
 

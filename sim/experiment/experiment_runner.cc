@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <fstream>
+#include <optional>
 #include <random>
 #include <stdexcept>
 #include <thread>
@@ -86,6 +87,88 @@ RunEnd ReadEnd(const SequencerReport& report, std::optional<int> exit_code) {
   }
   return end;
 }
+
+/// The soak figures (issue 19): the resident set of graspd (one process for the experiment) and
+/// of each run's world and sequencer, sampled with the run's 500 ms monitoring loop into
+/// `rss.tsv`. graspd's warm-up is the first run (its pools and the allocator's arenas grow
+/// there); a world's or sequencer's is its run until the first grasp.
+class ResidentLog {
+ public:
+  explicit ResidentLog(const std::filesystem::path& path) : tsv_(path), path_(path) {
+    tsv_ << "t_s\trun\tgrasps\tgraspd_kb\tworld_kb\tsequencer_kb\n";
+    if (!tsv_) throw std::runtime_error("cannot write " + path.string());
+  }
+
+  /// One sample; `grasps` counts the experiment's grasp attempts so far, `grasps_in_run` this
+  /// run's.
+  void Sample(int run, int grasps, int grasps_in_run, pid_t graspd, pid_t world, pid_t sequencer) {
+    const long g = ResidentKb(graspd).value_or(0);
+    const long w = ResidentKb(world).value_or(0);
+    const long q = ResidentKb(sequencer).value_or(0);
+    tsv_ << Fixed(std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count(),
+                  1)
+         << '\t' << run + 1 << '\t' << grasps << '\t' << g << '\t' << w << '\t' << q << '\n';
+    if (g > 0) {
+      if (run > 0 && !graspd_warm_kb_) {
+        graspd_warm_kb_ = g;
+        grasps_at_warm_ = grasps;
+      }
+      graspd_end_kb_ = g;
+      graspd_max_kb_ = std::max(graspd_max_kb_, g);
+      grasps_ = grasps;
+    }
+    if (grasps_in_run == 0) return;
+    if (w > 0) run_world_.Add(w);
+    if (q > 0) run_sequencer_.Add(q);
+  }
+
+  /// Closes a run's world and sequencer figures.
+  void EndRun() {
+    world_growth_kb_ = std::max(world_growth_kb_, run_world_.Growth());
+    sequencer_growth_kb_ = std::max(sequencer_growth_kb_, run_sequencer_.Growth());
+    run_world_ = {};
+    run_sequencer_ = {};
+  }
+
+  /// One line of figures ("resident: graspd_warm_kb=… …"). With one run there is no warm-up
+  /// for graspd: warm is its last sample, and no grasp counts as after it.
+  std::string Summary() const {
+    const long warm = graspd_warm_kb_.value_or(graspd_end_kb_);
+    return "resident: graspd_warm_kb=" + std::to_string(warm) +
+           " graspd_end_kb=" + std::to_string(graspd_end_kb_) +
+           " graspd_growth_kb=" + std::to_string(graspd_end_kb_ - warm) +
+           " graspd_max_kb=" + std::to_string(graspd_max_kb_) + " grasps_after_warmup=" +
+           std::to_string(graspd_warm_kb_ ? grasps_ - grasps_at_warm_ : 0) +
+           " world_growth_max_kb=" + std::to_string(world_growth_kb_) +
+           " sequencer_growth_max_kb=" + std::to_string(sequencer_growth_kb_) +
+           " samples=" + path_.filename().string();
+  }
+
+ private:
+  /// A run-long process: its first sample after warm-up and its last.
+  struct Span {
+    std::optional<long> first_kb;
+    long last_kb = 0;
+    void Add(long kb) {
+      if (!first_kb) first_kb = kb;
+      last_kb = kb;
+    }
+    long Growth() const { return first_kb ? last_kb - *first_kb : 0; }
+  };
+
+  std::ofstream tsv_;
+  std::filesystem::path path_;
+  std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
+  std::optional<long> graspd_warm_kb_;
+  int grasps_at_warm_ = 0;
+  int grasps_ = 0;
+  long graspd_end_kb_ = 0;
+  long graspd_max_kb_ = 0;
+  Span run_world_;
+  Span run_sequencer_;
+  long world_growth_kb_ = 0;
+  long sequencer_growth_kb_ = 0;
+};
 
 /// How many detections graspd has recorded in `records` so far.
 int RecordedRequests(const std::filesystem::path& records) {
@@ -198,6 +281,8 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
 
   const std::vector<int> sizes = PileSizes(options);
   std::vector<RunRecord> runs;
+  ResidentLog resident(options.out / "rss.tsv");
+  int grasps = 0;
   for (int r = 0; r < options.runs; ++r) {
     RunRecord run;
     run.run = r;
@@ -271,8 +356,14 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
     const auto deadline =
         wall_start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                          std::chrono::duration<double>(options.run_timeout_s));
+    const auto run_grasps = [&events] {
+      return static_cast<int>(std::count_if(events.begin(), events.end(),
+                                            [](const WorldEventLine& e) { return e.grasp; }));
+    };
     while (!(exit_code = sequencer.WaitFor(milliseconds(500)))) {
       follow();
+      resident.Sample(r, grasps + run_grasps(), run_grasps(), graspd.pid(), world.pid(),
+                      sequencer.pid());
       if (options.stop != nullptr && options.stop->load()) {
         throw std::runtime_error("stopped by a signal during run " + std::to_string(r + 1) +
                                  "; every child process was stopped");
@@ -291,6 +382,8 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
     std::this_thread::sleep_for(milliseconds(300));
     world.Stop();
     follow();
+    resident.EndRun();
+    grasps += run_grasps();
 
     run.attempts = AttemptsFromEvents(events);
     for (AttemptRecord& a : run.attempts) a.run = r;
@@ -308,6 +401,7 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
              " in " + Fixed(wall_s, 0) + " s");
     runs.push_back(std::move(run));
   }
+  progress(resident.Summary());
   graspd.Stop();
   return runs;
 }
