@@ -85,10 +85,17 @@ GripSettings ParseGrip(const ConfigNode& node) {
 }
 
 RecoverySettings ParseRecovery(const ConfigNode& node) {
-  node.ExpectOnlyKeys({"raise_after_stop", "reconnect_wait_ms"});
+  node.ExpectOnlyKeys({"raise_after_stop", "reconnect_wait_ms", "resume_after_link_loss"});
   RecoverySettings r;
   r.raise_after_stop = Boolean(node, "raise_after_stop");
   r.reconnect_wait = Milliseconds(node, "reconnect_wait_ms", 0.0, 600000.0);
+  if (node.Has("resume_after_link_loss")) {
+    r.resume_after_link_loss = node.Integer("resume_after_link_loss", 0, 100);
+    if (r.resume_after_link_loss > 0 && !r.raise_after_stop) {
+      node.Fail("resume_after_link_loss",
+                "resuming needs raise_after_stop: true (a run goes on only from the safe height)");
+    }
+  }
   return r;
 }
 

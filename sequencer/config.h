@@ -75,6 +75,9 @@ struct GripSettings {
 struct RecoverySettings {
   bool raise_after_stop = true;  ///< raise to the safe height when the link and the PLC allow
   std::chrono::milliseconds reconnect_wait{2000};  ///< real time to wait for a lost link
+  /// How many times a run may go on after a safe stop that a PLC link loss caused, once the link
+  /// is back and the crane held at the safe height; 0 (the shipped default): the run stops held.
+  int resume_after_link_loss = 0;
 };
 
 /// The PLC link (section `plc`).

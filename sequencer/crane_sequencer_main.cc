@@ -221,6 +221,10 @@ int main(int argc, char** argv) {
     sd_notify(0, "STOPPING=1\nSTATUS=run ended");
     client.Shutdown();
 
+    for (const SafeStopRecord& stop : result.resumed_stops) {
+      Say("went on after a safe stop in '" + stop.segment + "': " + stop.reason + "; " +
+          stop.raise_note);
+    }
     if (result.safe_stop) {
       Say("safe stop in '" + result.safe_stop->segment + "': " + result.safe_stop->reason + "; " +
           result.safe_stop->raise_note);

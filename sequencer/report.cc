@@ -19,6 +19,16 @@ nlohmann::json Grasp(const DetectedGrasp& g) {
           {"rejection", g.rejection}};
 }
 
+nlohmann::json SafeStop(const SafeStopRecord& s) {
+  return {{"failure", std::string(MotionFailureName(s.failure))},
+          {"reason", s.reason},
+          {"segment", s.segment},
+          {"held_at", s.held_at},
+          {"raised", s.raised},
+          {"at_safe_height", s.at_safe_height},
+          {"raise_note", s.raise_note}};
+}
+
 }  // namespace
 
 nlohmann::json ToJson(const RunResult& result, const std::string& run_id) {
@@ -48,20 +58,14 @@ nlohmann::json ToJson(const RunResult& result, const std::string& run_id) {
                                {"commanded_p_WG_m", Vector(a.commanded.p_WG)},
                                {"completed", a.completed},
                                {"last_segment", a.last_segment},
+                               {"resumes", a.resumes},
+                               {"abandoned", a.abandoned},
                                {"held_opening_m", a.held_opening},
                                {"seconds", a.seconds}});
   }
-  if (result.safe_stop) {
-    const SafeStopRecord& s = *result.safe_stop;
-    out["safe_stop"] = {{"failure", std::string(MotionFailureName(s.failure))},
-                        {"reason", s.reason},
-                        {"segment", s.segment},
-                        {"held_at", s.held_at},
-                        {"raised", s.raised},
-                        {"raise_note", s.raise_note}};
-  } else {
-    out["safe_stop"] = nullptr;
-  }
+  out["safe_stop"] = result.safe_stop ? SafeStop(*result.safe_stop) : nlohmann::json(nullptr);
+  out["resumed_stops"] = nlohmann::json::array();
+  for (const SafeStopRecord& s : result.resumed_stops) out["resumed_stops"].push_back(SafeStop(s));
   return out;
 }
 

@@ -245,11 +245,12 @@ Sequencer::Choice Sequencer::Choose(const Detection& detection, DetectionRecord&
 
 bool Sequencer::Execute(const PlannedMotion& motion, int attempt,
                         const std::optional<DetectedGrasp>& grasp, RunResult& result,
-                        AttemptRecord* record) {
+                        AttemptRecord* record, int* failed) {
   double opening = 0.0;
   MeasuredJoints(&opening);
   bool holding = false;
-  for (const PlannedSegment& segment : motion.segments) {
+  for (std::size_t index = 0; index < motion.segments.size(); ++index) {
+    const PlannedSegment& segment = motion.segments[index];
     SetState(segment.segment.name);
     if (record != nullptr) record->last_segment = segment.segment.name;
     const std::string_view phase = PhaseOfSegment(segment.segment);
@@ -270,6 +271,7 @@ bool Sequencer::Execute(const PlannedMotion& motion, int attempt,
           segment.segment.name, outcome, segment.segment.opening,
           holding || segment.segment.holding || segment.segment.grapple == GrappleCommand::kClose,
           result);
+      if (failed != nullptr) *failed = static_cast<int>(index);
       return false;
     }
     opening = segment.segment.opening;
@@ -319,6 +321,7 @@ void Sequencer::MakeSafe(const std::string& segment, const MotionOutcome& outcom
   stop.held_at = sample->feedback.joint;
   if (kinematics::ComputeGrapplePose(solver_.model(), q).p_WG.z() >=
       config_.cell.safe_height - config_.motion.path_step) {
+    stop.at_safe_height = true;
     return note("not raised: already at the safe height");
   }
   PlannedMotion raise =
@@ -332,14 +335,80 @@ void Sequencer::MakeSafe(const std::string& segment, const MotionOutcome& outcom
   executor_.SafeStop();
   SetState("stopped");
   stop.raised = raised.ok();
+  stop.at_safe_height = raised.ok();
   return note(raised.ok() ? "raised to the safe height and held there"
                           : "raise failed: " + std::string(MotionFailureName(raised.failure)) +
                                 ": " + raised.reason);
 }
 
+std::optional<PlannedMotion> Sequencer::Resumption(const PlannedMotion& motion, int failed,
+                                                   const RunResult& result, bool& abandoned,
+                                                   std::string& why) {
+  abandoned = false;
+  why.clear();
+  const int allowed = config_.recovery.resume_after_link_loss;
+  if (allowed == 0 || !result.safe_stop || executor_.stop_requested()) return std::nullopt;
+  const SafeStopRecord& stop = *result.safe_stop;
+  if (stop.failure != MotionFailure::kLinkLost) {
+    why = "not resumed: only a PLC link loss is (this was " +
+          std::string(MotionFailureName(stop.failure)) + ")";
+    return std::nullopt;
+  }
+  if (resumes_ >= allowed) {
+    why = "not resumed: " + std::to_string(resumes_) +
+          " resumes used (recovery.resume_after_link_loss)";
+    return std::nullopt;
+  }
+  if (!stop.at_safe_height) {
+    why = "not resumed: the crane is not held at the safe height";
+    return std::nullopt;
+  }
+  if (failed < 0 || failed >= static_cast<int>(motion.segments.size())) return std::nullopt;
+  const MotionSegment& at = motion.segments[static_cast<std::size_t>(failed)].segment;
+  // A grapple that was closing or opening may hold a log half-gripped: a person looks first.
+  if (at.grapple != GrappleCommand::kHold) {
+    why = "not resumed: the grapple was " +
+          std::string(at.grapple == GrappleCommand::kClose ? "closing" : "opening") + " in '" +
+          at.name + "'";
+    return std::nullopt;
+  }
+  bool gripped = false;
+  for (int i = 0; i < failed; ++i) {
+    if (motion.segments[static_cast<std::size_t>(i)].segment.grapple == GrappleCommand::kClose) {
+      gripped = true;
+    }
+  }
+  double opening = 0.0;
+  const JointVector q = MeasuredJoints(&opening);
+  std::vector<MotionSegment> rest;
+  if (!gripped && !at.holding) {
+    // Nothing held yet: park and detect again (the pile may have been disturbed meanwhile).
+    abandoned = true;
+    rest = ParkSegments(solver_.model(), config_.cell, q, config_.park, opening, false);
+  } else {
+    // The log held (or already released): the pick's own segments from the one it stopped in,
+    // planned from where the crane stands; the first setpoint is the measured configuration.
+    for (std::size_t i = static_cast<std::size_t>(failed); i < motion.segments.size(); ++i) {
+      rest.push_back(motion.segments[i].segment);
+    }
+  }
+  PlannedMotion next = PlanMotion(solver_, config_.motion, q, opening, rest);
+  if (!next.ok()) {
+    why = "not resumed: " + next.failure;
+    return std::nullopt;
+  }
+  const std::string activated = client_.Activate(config_.plc.activate_timeout);
+  if (!activated.empty()) {
+    why = "not resumed: " + activated;
+    return std::nullopt;
+  }
+  return next;
+}
+
 RunResult Sequencer::Run() {
   RunResult result;
   tried_.clear();
+  resumes_ = 0;
   const auto end = [&](EndReason reason, std::string detail) {
     result.reason = reason;
     result.detail = std::move(detail);
@@ -422,10 +491,46 @@ RunResult Sequencer::Run() {
     Emit(attempt.number, "approach", commanded,
          "candidate " + std::to_string(choice.index) +
              Format(", score %.3f", attempt.candidate.score));
-    const bool done = Execute(choice.motion, attempt.number, commanded, result, &attempt);
+    int failed = -1;
+    bool done = Execute(choice.motion, attempt.number, commanded, result, &attempt, &failed);
+    PlannedMotion resumed;
+    const PlannedMotion* executing = &choice.motion;
+    while (!done) {
+      bool abandoned = false;
+      std::string why;
+      std::optional<PlannedMotion> next = Resumption(*executing, failed, result, abandoned, why);
+      if (!next) {
+        if (!why.empty()) result.safe_stop->raise_note += "; " + why;
+        break;
+      }
+      ++resumes_;
+      ++attempt.resumes;
+      const std::string stopped_in = result.safe_stop->segment;
+      result.resumed_stops.push_back(*result.safe_stop);
+      result.safe_stop.reset();
+      if (abandoned) {
+        attempt.abandoned = true;
+        tried_.pop_back();  // the grasp was never tried: it may be chosen again
+      }
+      Emit(attempt.number, "resume", commanded,
+           "resuming (" + std::to_string(resumes_) + " of " +
+               std::to_string(config_.recovery.resume_after_link_loss) + "): " +
+               (abandoned ? "to park, nothing held; the pile is detected again"
+                          : "the pick goes on from '" + stopped_in + "'"));
+      resumed = std::move(*next);
+      executing = &resumed;
+      failed = -1;
+      done = Execute(resumed, abandoned ? 0 : attempt.number, commanded, result,
+                     abandoned ? nullptr : &attempt, &failed);
+      if (done && abandoned) break;
+    }
     attempt.seconds = std::chrono::duration<double>(plc::SteadyClock::now() - started).count();
-    attempt.completed = done;
+    attempt.completed = done && !attempt.abandoned;
     result.attempts.push_back(attempt);
+    if (attempt.abandoned && done) {
+      parked_s = UnixNow();
+      continue;
+    }
     if (!done) {
       return end(executor_.stop_requested() ? EndReason::kStopped : EndReason::kMotionFailed,
                  "attempt " + std::to_string(attempt.number) + ", segment '" +

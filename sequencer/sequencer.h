@@ -76,10 +76,11 @@ struct DetectionRecord {
 struct SafeStopRecord {
   MotionFailure failure = MotionFailure::kNone;
   std::string reason;
-  std::string segment;        ///< the waypoint being approached
-  plc::AxisValues held_at{};  ///< measured configuration at the stop
-  bool raised = false;        ///< raised to the safe height afterwards
-  std::string raise_note;     ///< why not, or how it went
+  std::string segment;          ///< the waypoint being approached
+  plc::AxisValues held_at{};    ///< measured configuration at the stop
+  bool raised = false;          ///< raised to the safe height afterwards
+  bool at_safe_height = false;  ///< held at the safe height at the end (raised, or already there)
+  std::string raise_note;       ///< why not, or how it went
 };
 
 /// One pick: from the chosen candidate to parked again (or the failure).
@@ -91,8 +92,12 @@ struct AttemptRecord {
   kinematics::GraspInW commanded;  ///< as commanded (CommandedGrasp)
   bool completed = false;          ///< every segment executed and the crane parked
   std::string last_segment;        ///< the segment reached (or failed in)
-  double held_opening = 0.0;       ///< grapple opening measured after closing, m
-  double seconds = 0.0;            ///< real time from approach to parked
+  int resumes = 0;                 ///< times it went on after a PLC link loss
+  /// A link loss before the grapple closed: the crane parked and the run went on detecting (the
+  /// candidate may be chosen again).
+  bool abandoned = false;
+  double held_opening = 0.0;  ///< grapple opening measured after closing, m
+  double seconds = 0.0;       ///< real time from approach to parked
 };
 
 struct RunResult {
@@ -100,14 +105,15 @@ struct RunResult {
   std::string detail;  ///< human-readable, with the cause
   std::vector<DetectionRecord> detections;
   std::vector<AttemptRecord> attempts;
-  std::optional<SafeStopRecord> safe_stop;  ///< set when a motion failed
+  std::optional<SafeStopRecord> safe_stop;    ///< set when a motion failed and the run ended held
+  std::vector<SafeStopRecord> resumed_stops;  ///< safe stops the run went on from, in order
 };
 
 /// One phase of a pick, for monitors and the world (`crane/pick_events`).
 struct PickEvent {
   std::string run_id;
   int attempt = 0;    ///< 0 for events outside an attempt (detection)
-  std::string phase;  ///< detect, approach, close, lift, release, done, failed
+  std::string phase;  ///< detect, approach, close, lift, release, done, failed, resume
   /// The candidate from approach on, its `grasp` as commanded (CommandedGrasp).
   std::optional<DetectedGrasp> grasp;
   std::string outcome;
@@ -168,11 +174,20 @@ class Sequencer final {
   std::optional<Detection> DetectWithRetries(double parked_s, DetectionRecord& record,
                                              std::string& failure);
   Choice Choose(const Detection& detection, DetectionRecord& record);
-  /// Executes `motion`; on failure makes the crane safe, fills result.safe_stop and returns false.
+  /// Executes `motion`; on failure makes the crane safe, fills result.safe_stop, sets `failed`
+  /// (when given) to the index of the segment it failed in and returns false.
   bool Execute(const PlannedMotion& motion, int attempt, const std::optional<DetectedGrasp>& grasp,
-               RunResult& result, AttemptRecord* record);
+               RunResult& result, AttemptRecord* record, int* failed = nullptr);
   void MakeSafe(const std::string& segment, const MotionOutcome& outcome, double opening,
                 bool holding, RunResult& result);
+  /// After the safe stop in result.safe_stop, met in segment `failed` of `motion`: the motion
+  /// that goes on from where the crane is held, when recovery.resume_after_link_loss allows it
+  /// (docs/reliability.md): the rest of the pick when the grapple holds a log or has released it,
+  /// the way to park when it had not closed yet (`abandoned`). nullopt when the run stops held;
+  /// `why` says why (empty when resuming is off).
+  std::optional<PlannedMotion> Resumption(const PlannedMotion& motion, int failed,
+                                          const RunResult& result, bool& abandoned,
+                                          std::string& why);
   kinematics::JointVector MeasuredJoints(double* opening) const;
 
   const SequencerConfig config_;
@@ -183,6 +198,7 @@ class Sequencer final {
   const std::string run_id_;
   SequencerObserver* observer_;
   std::vector<DetectedGrasp> tried_;  ///< the candidates attempted in this run
+  int resumes_ = 0;                   ///< times this run went on after a link loss
   mutable std::mutex state_mutex_;
   std::string state_ = "idle";
 };

@@ -65,6 +65,8 @@ grip:
 recovery:
   raise_after_stop: true    # after a safe stop, raise to the safe height when link and PLC allow
   reconnect_wait_ms: 2000   # real: how long to wait for a lost link to come back first
+  resume_after_link_loss: 0 # after a link loss, go on this many times a run once held at the safe
+                            # height (0: the run stops held; a person looks first)
 
 plc:
   host: 127.0.0.1

@@ -185,6 +185,7 @@ TEST(SequencerConfigTest, ShippedConfigLoads) {
   EXPECT_EQ(config.plc.port, 5020);
   EXPECT_TRUE(config.detect.sanity_checks);
   EXPECT_EQ(config.max_attempts, 0);
+  EXPECT_EQ(config.recovery.resume_after_link_loss, 0) << "shipped: a run stops held";
   const plc::ClientOptions options = MakeClientOptions(config, model);
   EXPECT_EQ(options.max[5], model.grapple.max_opening);
   EXPECT_EQ(options.rate_hz, 100.0);
@@ -220,6 +221,31 @@ TEST(SequencerConfigTest, BadValuesAreNamed) {
               HasSubstr("detect.sanity_checks: must be true or false"));
   EXPECT_THAT(error("retries: 2", "retriez: 2"), HasSubstr("retriez"));
   EXPECT_THAT(error("port: 5020", "port: 70000"), HasSubstr("plc.port"));
+  EXPECT_THAT(error("resume_after_link_loss: 0", "resume_after_link_loss: -1"),
+              HasSubstr("recovery.resume_after_link_loss"));
+  EXPECT_EQ(Edited("resume_after_link_loss: 0", "resume_after_link_loss: 3")
+                .recovery.resume_after_link_loss,
+            3);
+}
+
+// Going on after a link loss starts from the safe height, so it needs the raise.
+TEST(SequencerConfigTest, ResumingWithoutTheRaiseIsRefused) {
+  std::string text =
+      cranepick::testing::ReadFile(cranepick::testing::RepoFile("deploy/config/sequencer.yaml"));
+  for (const auto& [from, to] :
+       {std::pair<std::string, std::string>{"raise_after_stop: true", "raise_after_stop: false"},
+        {"resume_after_link_loss: 0", "resume_after_link_loss: 1"}}) {
+    const auto at = text.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    text.replace(at, from.size(), to);
+  }
+  try {
+    ParseSequencerConfig(ConfigNode::Parse(text, "edited.yaml"), DefaultCrane());
+    ADD_FAILURE() << "resume without raise accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("recovery.resume_after_link_loss"));
+    EXPECT_THAT(e.what(), HasSubstr("raise_after_stop"));
+  }
 }
 
 TEST(SequencerReportTest, JsonHoldsTheEndAttemptsAndSafeStop) {
@@ -239,7 +265,21 @@ TEST(SequencerReportTest, JsonHoldsTheEndAttemptsAndSafeStop) {
   EXPECT_EQ(json["run_id"], "r1");
   EXPECT_EQ(json["attempts"][0]["grasp"]["p_WG_m"][0], 1.2);
   EXPECT_EQ(json["safe_stop"]["failure"], "link_lost");
+  EXPECT_EQ(json["resumed_stops"], nlohmann::json::array());
+  EXPECT_EQ(json["attempts"][0]["resumes"], 0);
   EXPECT_EQ(SummaryLine(result), "end=motion_failed attempts=1 completed=0 detections=0");
+
+  // A run that went on after a stop: the stop is kept, in order, the attempt says so.
+  result.resumed_stops.push_back(stop);
+  result.safe_stop.reset();
+  result.attempts[0].resumes = 1;
+  result.attempts[0].abandoned = true;
+  const nlohmann::json resumed = ToJson(result, "r1");
+  EXPECT_TRUE(resumed["safe_stop"].is_null());
+  ASSERT_EQ(resumed["resumed_stops"].size(), 1u);
+  EXPECT_EQ(resumed["resumed_stops"][0]["segment"], "descend_pick");
+  EXPECT_EQ(resumed["attempts"][0]["resumes"], 1);
+  EXPECT_EQ(resumed["attempts"][0]["abandoned"], true);
 }
 
 }  // namespace

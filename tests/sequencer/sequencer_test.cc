@@ -355,9 +355,10 @@ TEST_F(SequencerRunTest, RetriesTimeoutsErrorsAndStaleFramesThenEndsOnDetectionF
 /// Starts a one-grasp run on its own thread, to be interfered with once G is on its way down.
 class SequencerFailureTest : public SequencerRunTest {
  protected:
-  void StartRun() {
-    detector_ =
-        std::make_unique<ScriptedDetector>(std::deque<std::optional<Detection>>{Found({grasp_})});
+  void StartRun(int detections = 1) {
+    std::deque<std::optional<Detection>> script;
+    for (int i = 0; i < detections; ++i) script.push_back(Found({grasp_}));
+    detector_ = std::make_unique<ScriptedDetector>(std::move(script));
     Make(*detector_);
     run_ = std::thread([this] { result_ = sequencer_->Run(); });
   }
@@ -372,6 +373,24 @@ class SequencerFailureTest : public SequencerRunTest {
         << "the crane never descended";
     stopped_at_ = recorder_->latest()->p_WG;
     stopped_time_ = emulator_.core().time();
+  }
+  /// Waits until G, holding the log, is on its way over to the container at the safe height.
+  void WaitUntilCarrying() {
+    ASSERT_TRUE(cranepick::testing::WaitFor(
+        [&] {
+          const auto s = recorder_->latest();
+          return s && s->state == "above_container" &&
+                 (s->p_WG - Commanded(grasp_).p_WG).head<2>().norm() > 0.15;
+        },
+        60s))
+        << "the crane never carried the log towards the container";
+    stopped_at_ = recorder_->latest()->p_WG;
+    stopped_time_ = emulator_.core().time();
+  }
+  void CutLinkFor(std::chrono::milliseconds span) {
+    emulator_.CutLink();
+    std::this_thread::sleep_for(span);
+    emulator_.RestoreLink();
   }
   void Join() {
     run_.join();
@@ -471,6 +490,107 @@ TEST_F(SequencerFailureTest, EmergencyStopIsAFaultAndTheCraneIsNotRaised) {
   EXPECT_FALSE(result_.safe_stop->raised);
   EXPECT_THAT(result_.safe_stop->raise_note, HasSubstr("emergency stop"));
   EXPECT_LT(MotionOver(300ms), 1e-3);
+}
+
+// recovery.resume_after_link_loss: the run goes on once the link is back and the crane held at
+// the safe height (docs/reliability.md). Before the grapple closed, nothing is held: the crane
+// parks, the pile is detected again, and the same grasp may be chosen again.
+TEST_F(SequencerFailureTest, ResumingAfterALinkCutBeforeTheGripParksAndDetectsAgain) {
+  config_.recovery.resume_after_link_loss = 1;
+  StartRun(2);
+  WaitUntilDescending();
+  CutLinkFor(300ms);
+  Join();
+
+  EXPECT_EQ(result_.reason, EndReason::kNoGrasp) << result_.detail;
+  EXPECT_FALSE(result_.safe_stop.has_value()) << result_.safe_stop->raise_note;
+  ASSERT_EQ(result_.resumed_stops.size(), 1u);
+  EXPECT_EQ(result_.resumed_stops[0].failure, MotionFailure::kLinkLost);
+  EXPECT_EQ(result_.resumed_stops[0].segment, "descend_pick");
+  EXPECT_TRUE(result_.resumed_stops[0].at_safe_height);
+  ASSERT_EQ(result_.attempts.size(), 2u);
+  EXPECT_TRUE(result_.attempts[0].abandoned);
+  EXPECT_FALSE(result_.attempts[0].completed);
+  EXPECT_EQ(result_.attempts[0].resumes, 1);
+  EXPECT_TRUE(result_.attempts[1].completed) << "the same grasp, chosen again, was not picked";
+  EXPECT_EQ(result_.attempts[1].candidate.grasp.p_WG, grasp_.grasp.p_WG);
+  EXPECT_EQ(detector_->requests(), 3);
+  EXPECT_THAT(events_.phases(),
+              ::testing::ElementsAre("detect", "approach", "failed", "resume", "detect", "approach",
+                                     "close", "lift", "release", "done", "detect"));
+  const Eigen::Vector3d p_park = kinematics::ComputeGrapplePose(model_, config_.park).p_WG;
+  EXPECT_LT((recorder_->samples().back().p_WG - p_park).norm(), kReached);
+}
+
+// With a log held, the pick goes on from the segment it stopped in, planned from where the crane
+// stands: the log reaches the container, nothing is dropped on the way.
+TEST_F(SequencerFailureTest, ResumingAfterALinkCutWhileCarryingDeliversTheLog) {
+  config_.recovery.resume_after_link_loss = 1;
+  StartRun();
+  WaitUntilCarrying();
+  CutLinkFor(300ms);
+  Join();
+
+  EXPECT_EQ(result_.reason, EndReason::kNoGrasp) << result_.detail;
+  ASSERT_EQ(result_.resumed_stops.size(), 1u);
+  EXPECT_EQ(result_.resumed_stops[0].segment, "above_container");
+  ASSERT_EQ(result_.attempts.size(), 1u);
+  EXPECT_TRUE(result_.attempts[0].completed);
+  EXPECT_FALSE(result_.attempts[0].abandoned);
+  EXPECT_EQ(result_.attempts[0].resumes, 1);
+  EXPECT_THAT(events_.phases(),
+              ::testing::ElementsAre("detect", "approach", "close", "lift", "failed", "resume",
+                                     "release", "done", "detect"));
+  // Closed from the grip until the release point over the container, never opened before it.
+  const std::vector<TrajectorySample> samples = recorder_->samples();
+  const Eigen::Vector3d p_release = Find(PlanFromPark(grasp_), "release").target.p_WG;
+  EXPECT_LT(ClosestApproach(samples, p_release), kReached);
+  bool released = false;
+  for (const TrajectorySample& s : samples) {
+    if (s.t < stopped_time_) continue;
+    if ((s.p_WG - p_release).norm() < kReached) released = true;
+    if (!released) {
+      EXPECT_LT(s.opening, 0.01) << "opened in '" << s.state << "' at t=" << s.t;
+    }
+  }
+  EXPECT_TRUE(released);
+}
+
+// Resuming is allowed but the link stays down: the run stops held, and says why it did not go on.
+TEST_F(SequencerFailureTest, ResumingNeedsTheLinkBack) {
+  config_.recovery.resume_after_link_loss = 1;
+  StartRun();
+  WaitUntilDescending();
+  emulator_.CutLink();
+  Join();
+
+  EXPECT_EQ(result_.reason, EndReason::kMotionFailed) << result_.detail;
+  ASSERT_TRUE(result_.safe_stop.has_value());
+  EXPECT_TRUE(result_.resumed_stops.empty());
+  EXPECT_THAT(result_.safe_stop->raise_note, HasSubstr("link is still down"));
+  EXPECT_THAT(result_.safe_stop->raise_note,
+              HasSubstr("not resumed: the crane is not held at the safe height"));
+  EXPECT_LT(MotionOver(300ms), 1e-3);
+}
+
+// Two cuts with one resume allowed: the first is gone on from, the second stops the run held.
+TEST_F(SequencerFailureTest, ResumesNoMoreOftenThanConfigured) {
+  config_.recovery.resume_after_link_loss = 1;
+  StartRun(2);
+  WaitUntilDescending();
+  CutLinkFor(300ms);
+  ASSERT_TRUE(cranepick::testing::WaitFor([&] { return events_.phases().size() >= 5; },
+                                          60s));  // detect, approach, failed, resume, detect
+  WaitUntilDescending();
+  CutLinkFor(300ms);
+  Join();
+
+  EXPECT_EQ(result_.reason, EndReason::kMotionFailed) << result_.detail;
+  EXPECT_EQ(result_.resumed_stops.size(), 1u);
+  ASSERT_TRUE(result_.safe_stop.has_value());
+  EXPECT_TRUE(result_.safe_stop->raised) << result_.safe_stop->raise_note;
+  EXPECT_THAT(result_.safe_stop->raise_note,
+              HasSubstr("not resumed: 1 resumes used (recovery.resume_after_link_loss)"));
 }
 
 }  // namespace
