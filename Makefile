@@ -2,7 +2,7 @@
 BUILD_DIR ?= build
 JOBS ?= $(shell nproc)
 
-.PHONY: all bootstrap build test demo lint format docs clean deb install-test sanitize
+.PHONY: all bootstrap build test demo lint format docs clean deb install-test sanitize soak
 
 all: build
 
@@ -33,6 +33,9 @@ format:
 
 sanitize: bootstrap
 	@scripts/sanitize
+
+soak: build
+	@scripts/soak
 
 docs: build
 	@$(BUILD_DIR)/bin/crane-draw --config deploy/config/crane.yaml --out docs/crane.svg

@@ -448,7 +448,8 @@ ModelManifest ParseManifest(const std::string& text, const std::string& source) 
   json root;
   try {
     root = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
+    // parse_error, and out_of_range for a number beyond a double (1E400): both unreadable JSON.
     throw ModelError(source + ": not valid JSON: " + e.what());
   }
   const Reader r(root, source);

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -113,6 +114,16 @@ TEST(Manifest, RefusesWhatItDoesNotUnderstand) {
   EXPECT_EQ(ManifestError([](nlohmann::json& m) { m = nlohmann::json::array(); }),
             "weights/x/manifest.json: not a JSON object");
   EXPECT_THROW(ParseManifest("{\"format\": ", "m.json"), ModelError);
+  // A number beyond a double is nlohmann's out_of_range, not a parse_error (manifest-fuzz found
+  // it escaping): still unreadable JSON, said so.
+  try {
+    ParseManifest("{\"format\": \"cranepick-model/1\", \"input\": {\"width\": 1E400}}", "m.json");
+    ADD_FAILURE() << "1E400 accepted";
+  } catch (const ModelError& e) {
+    const std::string what = e.what();
+    EXPECT_EQ(what.rfind("m.json: not valid JSON: ", 0), 0u) << what;
+    EXPECT_NE(what.find("number overflow"), std::string::npos) << what;
+  }
 }
 
 /// The first manifest layout: the instance head as one graph, no instance_shared/instance_tail.
