@@ -66,6 +66,7 @@ Detection DdsDetectionSource::Detect(const DetectionQuery& query,
 
 cranepick_msg_CraneState MakeCraneState(const std::optional<plc::FeedbackSample>& feedback,
                                         const plc::AxisValues& setpoints, const std::string& state,
+                                        const std::string& link, const plc::ClientStats& stats,
                                         double stamp_s) {
   cranepick_msg_CraneState sample{};
   sample.stamp_s = stamp_s;
@@ -76,6 +77,11 @@ cranepick_msg_CraneState MakeCraneState(const std::optional<plc::FeedbackSample>
   sample.plc_status = feedback ? feedback->feedback.status : 0;
   // The C sample does not write through its strings.
   sample.sequencer_state = const_cast<char*>(state.c_str());
+  sample.plc_link = const_cast<char*>(link.c_str());
+  sample.plc_cycles = stats.cycles;
+  sample.plc_missed = stats.missed;
+  sample.plc_timeouts = stats.timeouts;
+  sample.plc_reconnects = stats.reconnects;
   return sample;
 }
 
@@ -115,8 +121,9 @@ void DdsMonitor::PublishState() {
     state = state_;
   }
   try {
-    state_writer_.Write(
-        MakeCraneState(client_.LatestFeedback(), client_.target(), state, UnixNow()));
+    const std::string link(plc::LinkStateName(client_.state()));
+    state_writer_.Write(MakeCraneState(client_.LatestFeedback(), client_.target(), state, link,
+                                       client_.stats(), UnixNow()));
     ++states_published_;
   } catch (const dds::DdsError& e) {
     Warn(e.what());

@@ -40,9 +40,11 @@ class DdsDetectionSource final : public DetectionSource {
 };
 
 /// The CraneState sample for a feedback sample (nullopt: zeros and status 0), the client's
-/// setpoints and the sequencer's state name. `state` must outlive the sample.
+/// setpoints, link state and counters and the sequencer's state name. `state` and `link` must
+/// outlive the sample.
 cranepick_msg_CraneState MakeCraneState(const std::optional<plc::FeedbackSample>& feedback,
                                         const plc::AxisValues& setpoints, const std::string& state,
+                                        const std::string& link, const plc::ClientStats& stats,
                                         double stamp_s);
 
 /// Publishes the crane's state at a fixed rate (LatestOnlyQos: monitors want the newest) and
