@@ -50,7 +50,7 @@ include(CTest)
 
 # Libraries first, in dependency order (idl, kinematics, plc and detection know nothing of each
 # other; service, sequencer and sim compose them), then benches and tests.
-foreach(module common camera idl messaging kinematics plc detection service sequencer sim)
+foreach(module common camera idl messaging kinematics plc detection service sequencer view sim)
   if(EXISTS ${PROJECT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()
