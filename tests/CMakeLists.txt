@@ -1,7 +1,7 @@
 # Every test may start child processes through tests/test_support.h.
 link_libraries(cranepick_process)
 
-foreach(module common camera messaging kinematics plc detection service sequencer sim deploy security system fuzz)
+foreach(module common camera messaging kinematics plc detection service sequencer view sim deploy security system fuzz)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

@@ -1,5 +1,6 @@
 #include "view/view_server.h"
 
+#include <array>
 #include <deque>
 #include <mutex>
 #include <optional>
@@ -259,14 +260,27 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     });
   }
 
+  /// A lingering close: our side ends, and what the client still sends is read and dropped for
+  /// up to a second, so that closing with unread bytes (an oversized request) does not reset the
+  /// connection before the client has read our answer.
   void Close() {
     beast::error_code ignored;
     stream_.socket().shutdown(tcp::socket::shutdown_send, ignored);
+    stream_.expires_after(std::chrono::seconds(1));
+    Drain();
+  }
+
+  void Drain() {
+    stream_.async_read_some(asio::buffer(drain_),
+                            [self = shared_from_this()](beast::error_code ec, std::size_t) {
+                              if (!ec) self->Drain();
+                            });
   }
 
   beast::tcp_stream stream_;
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::string_body>> parser_;
+  std::array<char, 4096> drain_{};
   Shared& shared_;
   Open open_;
 };
