@@ -1,6 +1,6 @@
 # What `cmake --install` puts where (GNUInstallDirs; docs/deploy.md). The Debian package build
 # (debian/rules) installs everything into debian/tmp and debian/*.install splits it into packages:
-#   cranepick              graspd, graspctl, crane-sequencer, plc-cli; /etc/cranepick; units, user, folders
+#   cranepick              graspd, graspctl, crane-sequencer, crane-view, plc-cli; /etc/cranepick; units, user, folders
 #   cranepick-model        the shipped model under /usr/share/cranepick/model/default
 #   cranepick-sim          crane-sim, plc-emulator and the benches that need no source tree
 #   python3-cranepick-model  the training package (cranepick_model)
@@ -16,12 +16,13 @@ set(CRANEPICK_ETC_DIR ${CMAKE_INSTALL_FULL_SYSCONFDIR}/cranepick)  # /etc for th
 set(CRANEPICK_DOC_DIR ${CMAKE_INSTALL_DATADIR}/doc/cranepick)
 
 # Programs, each with the one-line description its man page names it by.
-set(CRANEPICK_DAEMON_PROGRAMS graspd graspctl crane-sequencer plc-cli)
+set(CRANEPICK_DAEMON_PROGRAMS graspd graspctl crane-sequencer crane-view plc-cli)
 set(CRANEPICK_SIM_PROGRAMS crane-sim plc-emulator crane-plan crane-draw plc-bench depth-bench ik-bench)
 set(CRANEPICK_WHATIS_graspd "grasp detection daemon of the cranepick log-loading crane")
 set(CRANEPICK_WHATIS_graspctl "ask graspd for grasps")
 set(CRANEPICK_WHATIS_crane-sequencer "motion sequencer of the cranepick crane")
 set(CRANEPICK_WHATIS_plc-cli "move the crane through its PLC link")
+set(CRANEPICK_WHATIS_crane-view "the operator's read-only live page of the cranepick crane")
 set(CRANEPICK_WHATIS_crane-sim "simulated log piles, camera and crane for cranepick")
 set(CRANEPICK_WHATIS_plc-emulator "emulated crane PLC and hydraulics over Modbus/TCP")
 set(CRANEPICK_WHATIS_crane-plan "plan the crane's waypoints to a grasp")
@@ -76,9 +77,14 @@ string(REPLACE "  lock_memory: false " "  lock_memory: true  " text "${text}")
 string(REPLACE "  security: \"\"              # --dds-security overrides; installed: /etc/cranepick/pki/participants/sequencer"
        "  security: ${CRANEPICK_ETC_DIR}/pki/participants/sequencer  # cranepick-pki enrol (docs/security.md)" text "${text}")
 file(WRITE ${installed}/sequencer.yaml "${text}")
+file(READ ${PROJECT_SOURCE_DIR}/deploy/config/view.yaml text)
+string(REPLACE "  security: \"\"              # a cranepick-pki participant folder (role monitor); \"\" for none"
+       "  security: ${CRANEPICK_ETC_DIR}/pki/participants/view  # cranepick-pki enrol SITE view monitor (docs/security.md)" text "${text}")
+file(WRITE ${installed}/view.yaml "${text}")
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
-             ${PROJECT_SOURCE_DIR}/deploy/config/graspd.yaml ${PROJECT_SOURCE_DIR}/deploy/config/sequencer.yaml)
-install(FILES ${installed}/graspd.yaml ${installed}/sequencer.yaml
+             ${PROJECT_SOURCE_DIR}/deploy/config/graspd.yaml ${PROJECT_SOURCE_DIR}/deploy/config/sequencer.yaml
+             ${PROJECT_SOURCE_DIR}/deploy/config/view.yaml)
+install(FILES ${installed}/graspd.yaml ${installed}/sequencer.yaml ${installed}/view.yaml
               ${PROJECT_SOURCE_DIR}/deploy/config/crane.yaml ${PROJECT_SOURCE_DIR}/deploy/config/camera.yaml
         DESTINATION ${CRANEPICK_ETC_DIR})
 install(FILES ${PROJECT_SOURCE_DIR}/deploy/cyclonedds/crane-lan.xml DESTINATION ${CRANEPICK_ETC_DIR}
@@ -96,12 +102,13 @@ install(FILES ${graphs} DESTINATION ${CRANEPICK_DATA_DIR}/model/default)
 # systemd: units, the user, the state folders.
 install(FILES ${PROJECT_SOURCE_DIR}/deploy/systemd/graspd.service
               ${PROJECT_SOURCE_DIR}/deploy/systemd/crane-sequencer.service
+              ${PROJECT_SOURCE_DIR}/deploy/systemd/crane-view.service
         DESTINATION ${CRANEPICK_SYSTEMD_UNIT_DIR})
 install(FILES ${PROJECT_SOURCE_DIR}/deploy/sysusers/cranepick.conf DESTINATION ${CRANEPICK_SYSUSERS_DIR})
 install(FILES ${PROJECT_SOURCE_DIR}/deploy/tmpfiles/cranepick.conf DESTINATION ${CRANEPICK_TMPFILES_DIR})
 
 # Documentation the units and the man pages point at.
-install(FILES ${PROJECT_SOURCE_DIR}/README.md ${PROJECT_SOURCE_DIR}/docs/deploy.md ${PROJECT_SOURCE_DIR}/docs/service.md
+install(FILES ${PROJECT_SOURCE_DIR}/README.md ${PROJECT_SOURCE_DIR}/docs/deploy.md ${PROJECT_SOURCE_DIR}/docs/service.md ${PROJECT_SOURCE_DIR}/docs/view.md
               ${PROJECT_SOURCE_DIR}/docs/sequencer.md ${PROJECT_SOURCE_DIR}/docs/plc.md ${PROJECT_SOURCE_DIR}/docs/crane.md
               ${PROJECT_SOURCE_DIR}/docs/detection.md ${PROJECT_SOURCE_DIR}/docs/sim.md ${PROJECT_SOURCE_DIR}/plc/REGISTERS.md
         DESTINATION ${CRANEPICK_DOC_DIR})

@@ -11,7 +11,7 @@ view:
   push_period_ms: 100       # at most one update a client this often (10 a second)
   max_frame_rate_hz: 10     # camera frames JPEG-encoded for the page at most this often
   jpeg_quality: 80
-  depth_min_m: 0.5          # the depth view's colour range
-  depth_max_m: 2.5
+  depth_min_m: 1.0          # the depth view's colour range (the pile below a ceiling camera at ~1.7 m)
+  depth_max_m: 1.9
 crane: crane.yaml           # the crane model (drawn from its joints), beside this file
 sequencer: sequencer.yaml   # the cell (container, safe height), beside this file

@@ -18,6 +18,7 @@ for p in graspd graspctl crane-sequencer plc-cli cranepick-pki crane-sim plc-emu
 for f in graspd.yaml sequencer.yaml crane.yaml camera.yaml cyclonedds.xml; do need "$etc/cranepick/$f"; done
 need /lib/systemd/system/graspd.service
 need /lib/systemd/system/crane-sequencer.service
+need /lib/systemd/system/crane-view.service
 need "$prefix/lib/sysusers.d/cranepick.conf"
 need "$prefix/lib/tmpfiles.d/cranepick.conf"
 need "$prefix/share/doc/cranepick/deploy.md"

@@ -14,7 +14,7 @@ command -v systemd-analyze >/dev/null || { echo "check_units: systemd-analyze is
 work=$(mktemp -d /tmp/cranepick-units.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 fail=0
-for unit in graspd crane-sequencer; do
+for unit in graspd crane-sequencer crane-view; do
   file=$src/deploy/systemd/$unit.service
   sed "s#^ExecStart=/usr/bin/#ExecStart=$bin/#" "$file" > "$work/$unit.service"
   if ! out=$(systemd-analyze verify "$work/$unit.service" 2>&1) || [ -n "$out" ]; then

@@ -8,3 +8,9 @@ target_compile_definitions(view_test PRIVATE CRANEPICK_SOURCE_DIR="${PROJECT_SOU
                                             CRANEPICK_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
 gtest_discover_tests(view_test TEST_PREFIX "view." DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT "${CRANEPICK_TEST_ENV}" TIMEOUT 120)
+
+# The page in headless Chromium against a live world, graspd, crane-view and sequencer (domain
+# 191); skips (loudly) without Debian's chromium and chromium-driver. Screenshot: crane-view.png.
+add_test(NAME view.page COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/view_page_test.py
+  ${CMAKE_BINARY_DIR}/bin ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(view.page PROPERTIES TIMEOUT 420 ENVIRONMENT "${CRANEPICK_TEST_ENV}")
