@@ -24,7 +24,8 @@
 //
 // Ends with:
 // detect-bench: e2e_p50_ms=T e2e_p95_ms=T torch_forward_p50_ms=T ratio=R dds_overhead_p50_ms=T
-// ddsperf_rtt_p50_ms=T ddsperf_rtt_5hz_p50_ms=T instances=K   (one line; "nan" for a figure that could not be measured)
+// ddsperf_rtt_p50_ms=T ddsperf_rtt_5hz_p50_ms=T instances=K   (one line; "nan" for a figure that
+// could not be measured)
 
 #include <algorithm>
 #include <chrono>

@@ -130,13 +130,13 @@ int main(int argc, char** argv) {
     });
     sd_notify(0, "STOPPING=1");
     const view::ViewServerStats stats = server.stats();
-    std::printf("crane-view: %s: stopping after %llu requests (%llu refused), %llu live clients, "
-                "%llu messages\n",
-                signal == SIGTERM ? "SIGTERM" : "SIGINT",
-                static_cast<unsigned long long>(stats.requests),
-                static_cast<unsigned long long>(stats.refused),
-                static_cast<unsigned long long>(stats.websockets),
-                static_cast<unsigned long long>(stats.messages));
+    std::printf(
+        "crane-view: %s: stopping after %llu requests (%llu refused), %llu live clients, "
+        "%llu messages\n",
+        signal == SIGTERM ? "SIGTERM" : "SIGINT", static_cast<unsigned long long>(stats.requests),
+        static_cast<unsigned long long>(stats.refused),
+        static_cast<unsigned long long>(stats.websockets),
+        static_cast<unsigned long long>(stats.messages));
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "crane-view: %s\n", e.what());

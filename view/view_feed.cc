@@ -77,8 +77,7 @@ struct ViewFeed::Readers {
   dds::WaitSet waitset;
 };
 
-ViewFeed::ViewFeed(const dds::Participant& participant, ViewModel& model,
-                   ViewFeedOptions options)
+ViewFeed::ViewFeed(const dds::Participant& participant, ViewModel& model, ViewFeedOptions options)
     : model_(model), options_(options), readers_(std::make_unique<Readers>(participant)) {
   if (!(options_.max_frame_rate_hz > 0.0)) {
     throw std::invalid_argument("crane-view: the frame rate must be positive");

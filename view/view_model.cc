@@ -21,8 +21,7 @@ namespace {
 using nlohmann::json;
 
 double NowS() {
-  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch())
-      .count();
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
 
 json Point(const Eigen::Vector3d& p) { return {p.x(), p.y(), p.z()}; }
@@ -59,7 +58,8 @@ json CranePoints(const kinematics::CraneModel& model, const kinematics::JointVec
   const kinematics::CraneGeometry& g = model.geometry;
   const double slew = q[0];
   const Eigen::Vector3d radial(std::cos(slew), std::sin(slew), 0.0);
-  const Eigen::Vector3d pivot = radial * g.boom_pivot_offset + Eigen::Vector3d(0, 0, g.column_height);
+  const Eigen::Vector3d pivot =
+      radial * g.boom_pivot_offset + Eigen::Vector3d(0, 0, g.column_height);
   const Eigen::Vector3d jib = pivot + radial * (g.boom_length * std::cos(q[1])) +
                               Eigen::Vector3d(0, 0, g.boom_length * std::sin(q[1]));
   const Eigen::Vector3d tip = kinematics::BoomTipPose(model, q).translation();
@@ -71,8 +71,7 @@ json CranePoints(const kinematics::CraneModel& model, const kinematics::JointVec
               {"tip", Point(tip)},
               {"grapple", Point(grapple.p_WG)},
               {"yaw", grapple.yaw}};
-  const double opening =
-      std::clamp(q[5], model.grapple.min_opening, model.grapple.max_opening);
+  const double opening = std::clamp(q[5], model.grapple.min_opening, model.grapple.max_opening);
   const kinematics::JawTips jaws = kinematics::ComputeJawTips(model, q, opening);
   out["jaws"] = {Point(jaws.p_W_first), Point(jaws.p_W_second)};
   return out;
@@ -143,15 +142,15 @@ void ViewModel::Changed() {
 
 void ViewModel::OnFrame(const camera::RgbdFrame& frame) {
   // Encoded outside the lock: the web side keeps sending the previous frame meanwhile.
-  json out = {{"type", "frame"},
-              {"stamp_s", frame.stamp_s},
-              {"frame_id", frame.frame_id},
-              {"width", frame.bgr.cols},
-              {"height", frame.bgr.rows},
-              {"rgb", DataUrl(frame.bgr, settings_.jpeg_quality)},
-              {"depth", DataUrl(DepthColours(frame.depth, settings_.depth_min_m,
-                                             settings_.depth_max_m),
-                                settings_.jpeg_quality)}};
+  json out = {
+      {"type", "frame"},
+      {"stamp_s", frame.stamp_s},
+      {"frame_id", frame.frame_id},
+      {"width", frame.bgr.cols},
+      {"height", frame.bgr.rows},
+      {"rgb", DataUrl(frame.bgr, settings_.jpeg_quality)},
+      {"depth", DataUrl(DepthColours(frame.depth, settings_.depth_min_m, settings_.depth_max_m),
+                        settings_.jpeg_quality)}};
   auto text = std::make_shared<const std::string>(out.dump());
   const std::lock_guard lock(mutex_);
   frame_json_ = std::move(text);
@@ -258,10 +257,14 @@ std::shared_ptr<const std::string> ViewModel::StateJson() const {
   if (reply_) {
     json candidates = json::array();
     for (const detection::Candidate& c : reply_->candidates) {
-      json one = {{"x", c.rect.x},         {"y", c.rect.y},
-                  {"w", c.rect.w},         {"h", c.rect.h},
-                  {"theta_deg", c.rect.theta}, {"score", c.score},
-                  {"passed", c.passed},    {"rejection", c.rejection},
+      json one = {{"x", c.rect.x},
+                  {"y", c.rect.y},
+                  {"w", c.rect.w},
+                  {"h", c.rect.h},
+                  {"theta_deg", c.rect.theta},
+                  {"score", c.score},
+                  {"passed", c.passed},
+                  {"rejection", c.rejection},
                   {"p_WG", Point(c.p_WG)}};
       if (!c.mask.empty()) {
         const std::vector<std::uint32_t> runs = messaging::EncodeRle(c.mask);
@@ -311,8 +314,8 @@ std::shared_ptr<const std::string> ViewModel::StateJson() const {
       try {
         const Eigen::Vector3d p_now =
             kinematics::ComputeGrapplePose(settings_.crane, crane_->measured).p_WG;
-        for (const kinematics::Waypoint& w : kinematics::PlanPickAndPlace(
-                 settings_.crane, settings_.cell, grasp, p_now)) {
+        for (const kinematics::Waypoint& w :
+             kinematics::PlanPickAndPlace(settings_.crane, settings_.cell, grasp, p_now)) {
           waypoints.push_back({{"name", w.name}, {"p", Point(w.target.p_WG)}});
         }
       } catch (const std::invalid_argument&) {

@@ -123,8 +123,8 @@ class ViewModel {
   std::shared_ptr<const std::string> frame_json_;
   std::optional<messaging::DetectReply> reply_;
   double reply_received_s_ = 0.0;
-  std::optional<int> chosen_;          ///< candidate the sequencer chose in reply_
-  std::int64_t chosen_for_seq_ = -1;   ///< the reply seq `chosen_` belongs to
+  std::optional<int> chosen_;         ///< candidate the sequencer chose in reply_
+  std::int64_t chosen_for_seq_ = -1;  ///< the reply seq `chosen_` belongs to
   std::optional<CraneStateView> crane_;
   std::optional<CraneStateView> crane_before_;  ///< the one before, for the cycle rate
   std::optional<PickEventView> approach_;       ///< the current attempt's commanded grasp
@@ -132,8 +132,8 @@ class ViewModel {
   std::optional<GraspdStatusView> graspd_;
   std::deque<double> pipeline_ms_;
   TableCounts table_;
-  bool last_held_ = false;       ///< the last world grasp held a log
-  bool last_counted_ = true;     ///< the last world grasp has been classified
+  bool last_held_ = false;    ///< the last world grasp held a log
+  bool last_counted_ = true;  ///< the last world grasp has been classified
   std::string last_ideal_;
 };
 

@@ -121,18 +121,19 @@ class LiveSession : public std::enable_shared_from_this<LiveSession> {
   void Write(std::shared_ptr<const std::string> message) {
     writing_ = true;
     ws_.text(true);
-    ws_.async_write(asio::buffer(*message), [self = shared_from_this(), message](
-                                                beast::error_code ec, std::size_t) {
-      self->writing_ = false;
-      if (ec) {
-        self->closed_ = true;
-        self->timer_.cancel();
-        return;
-      }
-      ++self->shared_.messages;
-      // A frame went: the state that belongs with it goes at once, not a period later.
-      if (self->sent_version_ != self->shared_.model.version()) self->Push();
-    });
+    ws_.async_write(asio::buffer(*message),
+                    [self = shared_from_this(), message](beast::error_code ec, std::size_t) {
+                      self->writing_ = false;
+                      if (ec) {
+                        self->closed_ = true;
+                        self->timer_.cancel();
+                        return;
+                      }
+                      ++self->shared_.messages;
+                      // A frame went: the state that belongs with it goes at once, not a period
+                      // later.
+                      if (self->sent_version_ != self->shared_.model.version()) self->Push();
+                    });
   }
 
   websocket::stream<beast::tcp_stream> ws_;
@@ -158,14 +159,13 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
   /// Over the connection limit: a 503 and close.
   void Refuse() {
     ++shared_.refused;
-    auto response = std::make_shared<http::response<http::string_body>>(
-        http::status::service_unavailable, 11);
+    auto response =
+        std::make_shared<http::response<http::string_body>>(http::status::service_unavailable, 11);
     Fill(*response, "text/plain", "crane-view: too many connections\n", false);
     stream_.expires_after(std::chrono::seconds(5));
-    http::async_write(stream_, *response,
-                      [self = shared_from_this(), response](beast::error_code, std::size_t) {
-                        self->Close();
-                      });
+    http::async_write(
+        stream_, *response,
+        [self = shared_from_this(), response](beast::error_code, std::size_t) { self->Close(); });
   }
 
  private:
@@ -174,10 +174,9 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     parser_->header_limit(static_cast<std::uint32_t>(shared_.options.max_header_bytes));
     parser_->body_limit(1024);  // a GET has no body; nothing else is served
     stream_.expires_after(shared_.options.request_timeout);
-    http::async_read(stream_, buffer_, *parser_,
-                     [self = shared_from_this()](beast::error_code ec, std::size_t) {
-                       self->OnRead(ec);
-                     });
+    http::async_read(
+        stream_, buffer_, *parser_,
+        [self = shared_from_this()](beast::error_code ec, std::size_t) { self->OnRead(ec); });
   }
 
   void OnRead(beast::error_code ec) {
@@ -240,10 +239,9 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     if (allow != nullptr) response->set(http::field::allow, allow);
     Fill(*response, "text/plain", "crane-view: " + why + "\n", false);
     stream_.expires_after(std::chrono::seconds(5));
-    http::async_write(stream_, *response,
-                      [self = shared_from_this(), response](beast::error_code, std::size_t) {
-                        self->Close();
-                      });
+    http::async_write(
+        stream_, *response,
+        [self = shared_from_this(), response](beast::error_code, std::size_t) { self->Close(); });
   }
 
   void Send(http::status status, const char* type, const std::string& body, bool keep_alive,
@@ -253,11 +251,12 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
     Fill(*response, type, head ? std::string() : body, keep_alive);
     if (head) response->content_length(body.size());
     stream_.expires_after(shared_.options.request_timeout);
-    http::async_write(stream_, *response, [self = shared_from_this(), response, keep_alive](
-                                              beast::error_code ec, std::size_t) {
-      if (ec || !keep_alive) return self->Close();
-      self->Read();
-    });
+    http::async_write(
+        stream_, *response,
+        [self = shared_from_this(), response, keep_alive](beast::error_code ec, std::size_t) {
+          if (ec || !keep_alive) return self->Close();
+          self->Read();
+        });
   }
 
   /// A lingering close: our side ends, and what the client still sends is read and dropped for

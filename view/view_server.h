@@ -30,11 +30,11 @@ struct ViewServerOptions {
 
 /// Counters, for the tests and the daemon's log.
 struct ViewServerStats {
-  std::uint64_t requests = 0;   ///< HTTP requests answered (any status)
-  std::uint64_t refused = 0;    ///< answered 4xx/5xx, or closed for a timeout or a bad request
-  std::uint64_t websockets = 0; ///< WebSocket clients accepted
-  std::uint64_t messages = 0;   ///< WebSocket messages sent
-  std::uint64_t dropped = 0;    ///< updates a slow WebSocket client skipped
+  std::uint64_t requests = 0;    ///< HTTP requests answered (any status)
+  std::uint64_t refused = 0;     ///< answered 4xx/5xx, or closed for a timeout or a bad request
+  std::uint64_t websockets = 0;  ///< WebSocket clients accepted
+  std::uint64_t messages = 0;    ///< WebSocket messages sent
+  std::uint64_t dropped = 0;     ///< updates a slow WebSocket client skipped
   int open_connections = 0;
 };
 

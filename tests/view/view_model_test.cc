@@ -106,7 +106,7 @@ TEST(ViewModel, CountsTable3AsCraneSimDoes) {
     model.OnWorldEvent(e);
   };
   grasp("held", "held");
-  release(true, 4);  // success
+  release(true, 4);          // success
   grasp("slipped", "held");  // physical failure: the commanded grasp would have held
   grasp("jaws_on_other_log", "jaws_on_other_log");  // inaccurate detection
   grasp("held", "held");

@@ -113,15 +113,14 @@ TEST_F(ViewServerTest, RefusesWhatItDoesNotServeAndGoesOn) {
   EXPECT_THAT(Get("/../../../../etc/passwd"), StartsWith("HTTP/1.1 404"));
   EXPECT_THAT(Get("/%2e%2e/%2e%2e/etc/passwd"), StartsWith("HTTP/1.1 404"));
   EXPECT_THAT(Get("/app.js/../../../etc/shadow"), StartsWith("HTTP/1.1 404"));
-  const std::string post =
-      Exchange("POST / HTTP/1.1\r\nHost: x\r\nContent-Length: 4\r\n\r\nmove");
+  const std::string post = Exchange("POST / HTTP/1.1\r\nHost: x\r\nContent-Length: 4\r\n\r\nmove");
   EXPECT_THAT(post, StartsWith("HTTP/1.1 405"));
   EXPECT_THAT(post, HasSubstr("Allow: GET, HEAD"));
   EXPECT_THAT(Exchange("PUT /ws HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\n\r\n"),
               StartsWith("HTTP/1.1 405"));
-  EXPECT_THAT(Exchange("GET / HTTP/1.1\r\nHost: x\r\nX-Big: " + std::string(20000, 'a') +
-                       "\r\n\r\n"),
-              StartsWith("HTTP/1.1 431"));
+  EXPECT_THAT(
+      Exchange("GET / HTTP/1.1\r\nHost: x\r\nX-Big: " + std::string(20000, 'a') + "\r\n\r\n"),
+      StartsWith("HTTP/1.1 431"));
   EXPECT_THAT(Exchange("POST / HTTP/1.1\r\nHost: x\r\nContent-Length: 100000\r\n\r\n" +
                        std::string(100000, 'x')),
               StartsWith("HTTP/1.1 413"));
@@ -159,12 +158,12 @@ TEST_F(ViewServerTest, TooManyConnectionsGet503) {
     idle.emplace_back(io);
     idle.back().connect({asio::ip::make_address("127.0.0.1"), server_->port()});
   }
-  ASSERT_TRUE(cranepick::testing::WaitFor([&] { return server_->stats().open_connections == 4; },
-                                          5s));
+  ASSERT_TRUE(
+      cranepick::testing::WaitFor([&] { return server_->stats().open_connections == 4; }, 5s));
   EXPECT_THAT(Get("/"), StartsWith("HTTP/1.1 503"));
   idle.clear();
-  ASSERT_TRUE(cranepick::testing::WaitFor([&] { return server_->stats().open_connections == 0; },
-                                          5s));
+  ASSERT_TRUE(
+      cranepick::testing::WaitFor([&] { return server_->stats().open_connections == 0; }, 5s));
   ExpectStillServing();
 }
 
