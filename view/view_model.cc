@@ -47,7 +47,8 @@ cv::Mat DepthColours(const cv::Mat& depth, double lo, double hi) {
   depth.convertTo(scaled, CV_8U, 255.0 / (hi - lo), -255.0 * lo / (hi - lo));
   cv::Mat colours;
   cv::applyColorMap(scaled, colours, cv::COLORMAP_TURBO);
-  const cv::Mat holes = depth != depth;  // NaN
+  cv::Mat holes;
+  cv::compare(depth, depth, holes, cv::CMP_NE);  // NaN: the only value unequal to itself
   colours.setTo(cv::Scalar::all(0), holes);
   return colours;
 }

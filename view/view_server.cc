@@ -54,7 +54,7 @@ class LiveSession : public std::enable_shared_from_this<LiveSession> {
   LiveSession(tcp::socket socket, Shared& shared)
       : ws_(std::move(socket)), timer_(ws_.get_executor()), shared_(shared), open_(shared) {}
 
-  void Start(http::request<http::string_body> request) {
+  void Start(const http::request<http::string_body>& request) {
     websocket::stream_base::timeout timeouts =
         websocket::stream_base::timeout::suggested(beast::role_type::server);
     timeouts.idle_timeout = std::chrono::seconds(30);  // a browser that vanished is dropped
@@ -115,10 +115,10 @@ class LiveSession : public std::enable_shared_from_this<LiveSession> {
       message = shared_.model.StateJson();
       sent_version_ = version;
     }
-    Write(std::move(message));
+    Write(message);
   }
 
-  void Write(std::shared_ptr<const std::string> message) {
+  void Write(const std::shared_ptr<const std::string>& message) {
     writing_ = true;
     ws_.text(true);
     ws_.async_write(asio::buffer(*message),
@@ -200,7 +200,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
       if (path != "/ws") return Reply(http::status::not_found, "no WebSocket at " + path);
       ++shared_.requests;
       stream_.expires_never();
-      std::make_shared<LiveSession>(stream_.release_socket(), shared_)->Start(std::move(request));
+      std::make_shared<LiveSession>(stream_.release_socket(), shared_)->Start(request);
       return;
     }
     if (request.method() != http::verb::get && request.method() != http::verb::head) {
