@@ -145,7 +145,7 @@ TEST_F(ViewServerTest, ASlowClientIsCutOffWhileOthersAreServed) {
   const std::string got = ReadAll(slow, 10000ms);
   EXPECT_EQ(got, "") << "answered a request that never came whole";
   boost::system::error_code ec;
-  char byte;
+  char byte = 0;
   EXPECT_EQ(slow.read_some(asio::buffer(&byte, 1), ec), 0u);
   EXPECT_TRUE(ec == asio::error::eof || ec == asio::error::connection_reset) << ec.message();
   ExpectStillServing();
@@ -237,7 +237,7 @@ TEST_F(ViewServerTest, AWebSocketClientThatSendsTooMuchIsClosed) {
   LiveClient client(server_->port());
   ASSERT_FALSE(client.Next().is_null());
   beast::error_code ec;
-  client.ws().write(asio::buffer(std::string(64 * 1024, 'x')), ec);
+  client.ws().write(asio::buffer(std::string(std::size_t{64} * 1024, 'x')), ec);
   // The server closes: reads end with an error (a close or a reset), not with more pictures.
   bool closed = false;
   for (int i = 0; i < 50 && !closed; ++i) closed = client.Next().is_null();
