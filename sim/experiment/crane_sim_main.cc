@@ -315,6 +315,7 @@ int RunExperimentCommand(ExperimentOptions options, const std::string& command) 
   options.crane_sim = bin / "crane-sim";
   options.graspd = bin / "graspd";
   options.sequencer = bin / "crane-sequencer";
+  options.crane_view = bin / "crane-view";
   if (const char* uri = std::getenv("CYCLONEDDS_URI"); uri != nullptr && *uri != '\0') {
     options.cyclonedds_uri = uri;
   } else if (std::filesystem::is_regular_file("deploy/cyclonedds/loopback.xml")) {
@@ -439,6 +440,8 @@ int main(int argc, char** argv) {
                                      "graspd and crane-sequencer as separate "
                                      "processes over loopback DDS and Modbus/TCP, N piles to the "
                                      "end, Table 3 and a report folder");
+  bool view = false;
+  int view_port = 8088;
   run->add_option("--runs", experiment.runs, "piles to pick")
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
@@ -472,6 +475,10 @@ int main(int argc, char** argv) {
   run->add_option("--sequencer", experiment.sequencer_config, "sequencer YAML")
       ->capture_default_str();
   run->add_option("--graspd", experiment.graspd_config, "graspd YAML")->capture_default_str();
+  run->add_flag("--view", view, "also start crane-view, the live page (docs/view.md)");
+  run->add_option("--view-port", view_port, "crane-view's port on 127.0.0.1 (0: any free one)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 65535));
   run->add_flag("--no-sanity-checks", no_sanity_checks,
                 "the sequencer takes candidates without the segmentation sanity checks");
 
@@ -480,6 +487,7 @@ int main(int argc, char** argv) {
     if (run->parsed()) {
       experiment.out = experiment_out;
       experiment.sanity_checks = !no_sanity_checks;
+      experiment.view_port = view ? view_port : -1;
       std::string command = "crane-sim";
       for (int i = 1; i < argc; ++i) command += std::string(" ") + argv[i];
       return RunExperimentCommand(experiment, command);

@@ -278,6 +278,20 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
            ")");
   WaitForLine(graspd, "ready:", seconds(120));
   progress("graspd ready");
+  // The operator's page, for the whole experiment, when asked (it reads; it changes nothing).
+  std::optional<ChildProcess> view;
+  if (options.view_port >= 0) {
+    std::vector<std::string> view_args = {"--config", options.view_config.string(),
+                                          "--domain", domain_text,
+                                          "--port",   std::to_string(options.view_port)};
+    for (std::string& a : identity("view")) view_args.push_back(std::move(a));
+    view.emplace(options.crane_view, view_args, options.out / "crane-view.log", env);
+    const std::string line = WaitForLine(*view, "crane-view: serving ", seconds(30));
+    // "crane-view: serving http://127.0.0.1:8088/ (DDS domain 7)": the address is the third word.
+    const std::size_t from = line.find("http://");
+    progress("crane-view: open " + line.substr(from, line.find(' ', from) - from) +
+             " in a browser");
+  }
 
   const std::vector<int> sizes = PileSizes(options);
   std::vector<RunRecord> runs;
@@ -402,6 +416,7 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
     runs.push_back(std::move(run));
   }
   progress(resident.Summary());
+  if (view) view->Stop();
   graspd.Stop();
   return runs;
 }

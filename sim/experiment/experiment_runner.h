@@ -27,13 +27,17 @@ struct ExperimentOptions {
   std::uint64_t seed = 1;  ///< run r uses pile seed `seed · 1000 + r` (PileSeed)
   double speed = 10.0;     ///< simulated seconds per wall second (world and sequencer together)
   bool sanity_checks = true;
-  double frame_rate_hz = 0.5;       ///< camera frames per simulated second
-  double run_timeout_s = 1200.0;    ///< wall-clock limit of one run
-  int domain = -1;                  ///< DDS domain; −1: derived from the process id (1…200)
-  std::filesystem::path out;        ///< report folder, created (must not hold a report already)
-  std::filesystem::path crane_sim;  ///< this binary (for `crane-sim world`)
-  std::filesystem::path graspd;     ///< the graspd binary
-  std::filesystem::path sequencer;  ///< the crane-sequencer binary
+  double frame_rate_hz = 0.5;        ///< camera frames per simulated second
+  double run_timeout_s = 1200.0;     ///< wall-clock limit of one run
+  int domain = -1;                   ///< DDS domain; −1: derived from the process id (1…200)
+  std::filesystem::path out;         ///< report folder, created (must not hold a report already)
+  std::filesystem::path crane_sim;   ///< this binary (for `crane-sim world`)
+  std::filesystem::path graspd;      ///< the graspd binary
+  std::filesystem::path sequencer;   ///< the crane-sequencer binary
+  std::filesystem::path crane_view;  ///< the crane-view binary (with view_port)
+  /// crane-view's port on 127.0.0.1 for the whole experiment (docs/view.md); −1: none. 0: any free.
+  int view_port = -1;
+  std::filesystem::path view_config = cranepick::DefaultConfig("view.yaml");
   std::filesystem::path crane_config = cranepick::DefaultConfig("crane.yaml");
   std::filesystem::path camera_config = cranepick::DefaultConfig("camera.yaml");
   std::filesystem::path sequencer_config = cranepick::DefaultConfig("sequencer.yaml");

@@ -67,15 +67,15 @@ add_dependencies(sim_world_process_test crane-sim)
 
 # crane-sim run end to end: graspd, a world and crane-sequencer as real processes on loopback DDS
 # (domain 220) and Modbus/TCP, one small pile with the shipped model. It must pick, end, and write
-# its report and its resident-set samples (graspd, world, sequencer: each read while it ran); the
+# its report and its resident-set samples, with crane-view serving the page meanwhile (--view) (graspd, world, sequencer: each read while it ran); the
 # success rate is the experiment's figure, not judged here.
 add_test(NAME crane_sim_run_one_pile
          COMMAND ${CMAKE_COMMAND} -E env bash -c
-                 "rm -rf '${CRANE_SIM_SCRATCH}/run' && cd '${PROJECT_SOURCE_DIR}' && '$<TARGET_FILE:crane-sim>' run --runs 1 --max-logs 2 --min-logs 2 --seed 3 --speed 10 --domain 220 --out '${CRANE_SIM_SCRATCH}/run' && ls '${CRANE_SIM_SCRATCH}/run' '${CRANE_SIM_SCRATCH}/run/run-1' && awk -F '\\t' 'NR > 1 && $4 > 0 && $5 > 0 && $6 > 0 { n++ } END { print \"rss.tsv rows with all three processes: \" n }' '${CRANE_SIM_SCRATCH}/run/rss.tsv'")
+                 "rm -rf '${CRANE_SIM_SCRATCH}/run' && cd '${PROJECT_SOURCE_DIR}' && '$<TARGET_FILE:crane-sim>' run --runs 1 --max-logs 2 --min-logs 2 --seed 3 --speed 10 --domain 220 --view --view-port 0 --out '${CRANE_SIM_SCRATCH}/run' && ls '${CRANE_SIM_SCRATCH}/run' '${CRANE_SIM_SCRATCH}/run/run-1' && awk -F '\\t' 'NR > 1 && $4 > 0 && $5 > 0 && $6 > 0 { n++ } END { print \"rss.tsv rows with all three processes: \" n }' '${CRANE_SIM_SCRATCH}/run/rss.tsv'")
 set_tests_properties(crane_sim_run_one_pile PROPERTIES
   ENVIRONMENT "${CRANEPICK_TEST_ENV}"
   TIMEOUT 600
-  PASS_REGULAR_EXPRESSION "run 1 ended [^\n]* camera_hz=0\\.[0-9][0-9] [^\n]*\n[^\n]*resident: graspd_warm_kb=[1-9][0-9]* graspd_end_kb=[1-9][0-9]* graspd_growth_kb=-?[0-9]+ graspd_max_kb=[1-9][0-9]* grasps_after_warmup=[0-9]+ world_growth_max_kb=-?[0-9]+ sequencer_growth_max_kb=-?[0-9]+ samples=rss.tsv\n.*crane-sim: runs=1 attempts=[1-9][0-9]* inaccurate_detection=[0-9]+ physical_failure=[0-9]+ success_rate=[0-9.]+ logs_left=[0-2]\n.*outcomes.svg\nreport.md\nrss.tsv.*attempt-1.png.*sequencer.json.*world.log.*rss.tsv rows with all three processes: [1-9]")
+  PASS_REGULAR_EXPRESSION "crane-view: open http://127\\.0\\.0\\.1:[1-9][0-9]*/ in a browser\n.*run 1 ended [^\n]* camera_hz=0\\.[0-9][0-9] [^\n]*\n[^\n]*resident: graspd_warm_kb=[1-9][0-9]* graspd_end_kb=[1-9][0-9]* graspd_growth_kb=-?[0-9]+ graspd_max_kb=[1-9][0-9]* grasps_after_warmup=[0-9]+ world_growth_max_kb=-?[0-9]+ sequencer_growth_max_kb=-?[0-9]+ samples=rss.tsv\n.*crane-sim: runs=1 attempts=[1-9][0-9]* inaccurate_detection=[0-9]+ physical_failure=[0-9]+ success_rate=[0-9.]+ logs_left=[0-2]\n.*outcomes.svg\nreport.md\nrss.tsv.*attempt-1.png.*sequencer.json.*world.log.*rss.tsv rows with all three processes: [1-9]")
 
 # graspd's depth consumers (checks, 3-D grasp, CoordConv depth) on stereo-rendered scenes.
 cranepick_sim_gtest(sim_depth_consumers_test sim_depth_consumers
