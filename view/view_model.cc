@@ -12,6 +12,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "common/angles.h"
 #include "kinematics/forward_kinematics.h"
 #include "plc/registers.h"
 
@@ -262,7 +263,7 @@ std::shared_ptr<const std::string> ViewModel::StateJson() const {
                   {"y", c.rect.y},
                   {"w", c.rect.w},
                   {"h", c.rect.h},
-                  {"theta_deg", c.rect.theta},
+                  {"theta_deg", Degrees(c.rect.theta)},
                   {"score", c.score},
                   {"passed", c.passed},
                   {"rejection", c.rejection},

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "common/angles.h"
 #include "common/config.h"
 #include "kinematics/forward_kinematics.h"
 #include "plc/registers.h"
@@ -54,7 +55,7 @@ messaging::DetectReply Reply(std::int64_t seq, int candidates) {
   reply.status = messaging::DetectStatus::kOk;
   for (int i = 0; i < candidates; ++i) {
     detection::Candidate c;
-    c.rect = {100.0 + i, 200.0, 40.0, 20.0, 30.0};
+    c.rect = {100.0 + i, 200.0, 40.0, 20.0, Radians(30.0)};  // theta in rad inside
     c.score = 0.9 - 0.1 * i;
     c.passed = i != 1;
     if (!c.passed) c.rejection = "two logs under the jaws";
@@ -79,7 +80,8 @@ TEST(ViewModel, TheReplyAndTheSequencersChoiceGoTogether) {
   EXPECT_EQ(state["detection"]["chosen"], 2);
   EXPECT_EQ(state["detection"]["candidates"][1]["passed"], false);
   EXPECT_EQ(state["detection"]["candidates"][1]["rejection"], "two logs under the jaws");
-  EXPECT_DOUBLE_EQ(state["detection"]["candidates"][0]["theta_deg"], 30.0);
+  EXPECT_NEAR(state["detection"]["candidates"][0]["theta_deg"].get<double>(), 30.0, 1e-9)
+      << "the page draws degrees";
 
   // A newer reply is not the one the choice was made in: no chosen grasp until the sequencer says.
   model.OnReply(Reply(8, 2));

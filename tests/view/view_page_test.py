@@ -163,6 +163,24 @@ class PageTest(unittest.TestCase):
             self.assertIn(stamp, recorded, f"the page drew a reply for frame {stamp} graspd never recorded")
             self.assertEqual(count, recorded[stamp], f"frame {stamp}: {count} grasps drawn, graspd replied {recorded[stamp]}")
 
+        # 1b. And in the page's own units: the newest reply's rectangles as crane-view serves them
+        # (/state.json: pixels and degrees, what app.js draws) are graspd's record of that frame.
+        import urllib.request
+        with urllib.request.urlopen(address + "state.json", timeout=10) as f:
+            served = json.load(f)["detection"]
+        for path in glob.glob(os.path.join(records, "request-*.json")):
+            with open(path) as f:
+                reply = json.load(f)
+            if abs(reply["frame_stamp_s"] - served["frame_stamp_s"]) < 1e-6:
+                self.assertEqual(len(reply["candidates"]), len(served["candidates"]))
+                for mine, theirs in zip(served["candidates"], reply["candidates"]):
+                    for key, other in (("x", "x_px"), ("y", "y_px"), ("w", "w_px"), ("h", "h_px"),
+                                       ("theta_deg", "theta_deg")):
+                        self.assertAlmostEqual(mine[key], theirs["rect"][other], places=3, msg=key)
+                break
+        else:
+            self.fail(f"no graspd record for the served reply's frame {served['frame_stamp_s']}")
+
         # 2. The chosen grasp is the one the sequencer chose in a detection of that many candidates.
         said = [(int(n), int(k)) for n, k in
                 re.findall(r"detect: OK: (\d+) candidates, chose (\d+)", sequencer.text())]
