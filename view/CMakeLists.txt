@@ -39,7 +39,7 @@ const Asset* FindAsset(const std::string& path) {
 }  // namespace cranepick::view
 " @ONLY)
 
-add_library(cranepick_view view_model.cc view_server.cc view_feed.cc ${assets_cc})
+add_library(cranepick_view view_model.cc view_server.cc view_feed.cc replay.cc ${assets_cc})
 cranepick_target(cranepick_view)
 target_include_directories(cranepick_view PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cranepick_view

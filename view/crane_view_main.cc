@@ -1,12 +1,14 @@
 // crane-view: the operator's read-only live page of what the crane sees and does (docs/view.md).
 //
 //   crane-view [--config view.yaml] [--domain N] [--listen ADDRESS] [--port P]
-//              [--dds-security DIR]
+//              [--dds-security DIR] [--replay DIR [--replay-period-ms T]]
 //
 // Reads camera/rgbd, the detection replies, crane/state, crane/pick_events, sim/world_events and
 // graspd/status; serves the page on http://ADDRESS:PORT/ (127.0.0.1:8088 by default) and the live
 // picture on ws://ADDRESS:PORT/ws. Writes nothing to DDS and nothing to the PLC. Says
-// "crane-view: serving http://…" when ready (and READY=1 to systemd); SIGTERM or SIGINT end it.
+// With --replay, no DDS at all: graspd's --record folder DIR is played into the page, one request
+// every T ms (1000), over and over. Says "crane-view: serving http://…" when ready (and READY=1 to
+// systemd); SIGTERM or SIGINT end it.
 
 #include <chrono>
 #include <cstdio>
@@ -25,6 +27,7 @@
 #include "kinematics/waypoints.h"
 #include "messaging/dds.h"
 #include "messaging/dds_security.h"
+#include "view/replay.h"
 #include "view/view_feed.h"
 #include "view/view_model.h"
 #include "view/view_server.h"
@@ -98,6 +101,13 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 65535));
   app.add_option("--dds-security", dds_security,
                  "DDS Security participant folder (overrides dds.security; docs/security.md)");
+  std::string replay_dir;
+  int replay_period_ms = 1000;
+  app.add_option("--replay", replay_dir, "play graspd's --record folder into the page (no DDS)")
+      ->check(CLI::ExistingDirectory);
+  app.add_option("--replay-period-ms", replay_period_ms, "one recorded request every T ms")
+      ->check(CLI::Range(10, 600000))
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -106,23 +116,34 @@ int main(int argc, char** argv) {
     if (address) config.server.address = *address;
     if (port) config.server.port = static_cast<unsigned short>(*port);
     if (!dds_security.empty()) config.security = dds_security;
-    const std::optional<dds::ParticipantSecurity> security =
-        config.security.empty()
-            ? std::nullopt
-            : std::optional(dds::ParticipantSecurity::FromFolder(config.security));
-    const dds::Participant participant(config.domain, security ? &*security : nullptr);
     view::ViewModel model(config.settings);
-    view::ViewFeed feed(participant, model, config.feed);
+    std::optional<dds::ParticipantSecurity> security;
+    std::optional<dds::Participant> participant;
+    std::optional<view::ViewFeed> feed;
+    std::optional<view::Replay> replay;
+    std::string source;
+    if (replay_dir.empty()) {
+      if (!config.security.empty()) {
+        security = dds::ParticipantSecurity::FromFolder(config.security);
+      }
+      participant.emplace(config.domain, security ? &*security : nullptr);
+      feed.emplace(*participant, model, config.feed);
+      source =
+          "DDS domain " + std::to_string(config.domain) + (security ? ", DDS Security on" : "");
+    } else {
+      replay.emplace(replay_dir, model, std::chrono::milliseconds(replay_period_ms));
+      source = "replaying " + std::to_string(replay->records()) + " records of " + replay_dir;
+    }
     const view::ViewServer server(config.server, model);
-    std::printf("crane-view: serving http://%s:%u/ (DDS domain %u%s)\n",
-                config.server.address.c_str(), server.port(), config.domain,
-                security ? ", DDS Security on" : "");
+    std::printf("crane-view: serving http://%s:%u/ (%s)\n", config.server.address.c_str(),
+                server.port(), source.c_str());
     std::fflush(stdout);
     sd_notify(0, "READY=1\nSTATUS=serving");
     std::string reported;
     const int signal = WaitForTerminationSignal(signals, std::chrono::seconds(1), [&] {
       // A sample that did not decode is said once, not at frame rate.
-      if (const std::string problem = feed.last_problem(); problem != reported) {
+      if (const std::string problem = feed ? feed->last_problem() : std::string();
+          problem != reported) {
         std::fprintf(stderr, "crane-view: warning: %s\n", problem.c_str());
         reported = problem;
       }

@@ -144,15 +144,17 @@ void ViewModel::Changed() {
 
 void ViewModel::OnFrame(const camera::RgbdFrame& frame) {
   // Encoded outside the lock: the web side keeps sending the previous frame meanwhile.
-  json out = {
-      {"type", "frame"},
-      {"stamp_s", frame.stamp_s},
-      {"frame_id", frame.frame_id},
-      {"width", frame.bgr.cols},
-      {"height", frame.bgr.rows},
-      {"rgb", DataUrl(frame.bgr, settings_.jpeg_quality)},
-      {"depth", DataUrl(DepthColours(frame.depth, settings_.depth_min_m, settings_.depth_max_m),
-                        settings_.jpeg_quality)}};
+  json out = {{"type", "frame"},
+              {"stamp_s", frame.stamp_s},
+              {"frame_id", frame.frame_id},
+              {"width", frame.bgr.cols},
+              {"height", frame.bgr.rows},
+              {"rgb", DataUrl(frame.bgr, settings_.jpeg_quality)},
+              {"depth", nullptr}};
+  if (!frame.depth.empty()) {  // a replayed record has no depth
+    out["depth"] = DataUrl(DepthColours(frame.depth, settings_.depth_min_m, settings_.depth_max_m),
+                           settings_.jpeg_quality);
+  }
   auto text = std::make_shared<const std::string>(out.dump());
   const std::lock_guard lock(mutex_);
   frame_json_ = std::move(text);

@@ -93,7 +93,8 @@ class ViewModel {
  public:
   explicit ViewModel(ViewSettings settings);
 
-  /// Encodes the colour image and a colour-mapped depth image as JPEG (the page's two views).
+  /// Encodes the colour image and a colour-mapped depth image as JPEG (the page's two views; no
+  /// depth image when the frame has none).
   void OnFrame(const camera::RgbdFrame& frame);
   void OnReply(const messaging::DetectReply& reply);
   void OnCraneState(const CraneStateView& state);

@@ -279,7 +279,8 @@ function connect() {
   ws.onmessage = async (event) => {
     const message = JSON.parse(event.data);
     if (message.type === "frame") {
-      const [rgb, depth] = await Promise.all([decode(message.rgb), decode(message.depth)]);
+      const [rgb, depth] = await Promise.all([decode(message.rgb),
+                                              message.depth ? decode(message.depth) : null]);
       if (rgb) frameImage = rgb;
       if (depth) depthImage = depth;
       $("frame-info").textContent = `${message.frame_id}, stamp ${fmt(message.stamp_s, 2)}`;
