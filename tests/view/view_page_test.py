@@ -11,7 +11,9 @@ themselves, not against crane-view:
     (matched by the frame stamp);
   - the chosen grasp drawn is the one the sequencer says it chose for a reply with that many
     candidates (its log's `detect: OK: N candidates, chose K`);
-  - the crane drawn moves while the crane does.
+  - the crane drawn moves while the crane does;
+  - frozen (SIGSTOP) for 3 s mid-run, crane-view holds nothing up: the run ends normally, and the
+    page draws again after SIGCONT.
 A screenshot of the page is kept in OUT_DIR/crane-view.png.
 """
 import glob
@@ -19,6 +21,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -137,8 +140,18 @@ class PageTest(unittest.TestCase):
             "--report", os.path.join(self.tmp, "sequencer.json")])
 
         samples = []
+        stalled = None  # (frames drawn before, graspd replies before) once crane-view was stopped
         deadline = time.monotonic() + 240
         while sequencer.proc.poll() is None and time.monotonic() < deadline:
+            # Once the page shows a reply, crane-view is frozen (SIGSTOP) for 3 s: the cell must go
+            # on without it (nothing waits for a monitor), and the page must come back after.
+            if stalled is None and samples and samples[-1]["seq"]:
+                replies_before = graspd.text().count(": OK, ") + graspd.text().count(": NO_GRASP, ")
+                os.kill(view.proc.pid, signal.SIGSTOP)
+                time.sleep(3)
+                replies_during = graspd.text().count(": OK, ") + graspd.text().count(": NO_GRASP, ")
+                os.kill(view.proc.pid, signal.SIGCONT)
+                stalled = (int(samples[-1]["frames"]), replies_before, replies_during)
             sample = self.driver.execute_script(
                 "const d = document.body.dataset; return {seq: d.replySeq || '', stamp: d.replyFrameStamp || '',"
                 " drawn: d.graspsDrawn || '', chosen: d.chosen === undefined ? '' : d.chosen,"
@@ -146,6 +159,9 @@ class PageTest(unittest.TestCase):
             samples.append(sample)
             time.sleep(0.25)
         self.assertIsNotNone(sequencer.proc.poll(), "the sequencer did not end within 240 s")
+        self.assertEqual(sequencer.proc.returncode, 0, f"the run did not end normally:\n{sequencer.text()[-2000:]}")
+        self.assertIsNotNone(stalled, "the page never showed a reply, so crane-view was never stalled")
+        self.assertGreater(int(samples[-1]["frames"]), stalled[0], "the page did not come back after the stall")
         self.driver.save_screenshot(os.path.join(OUT, "crane-view.png"))
 
         # 1. The grasps drawn for a reply are graspd's own candidates for that frame.
@@ -197,7 +213,8 @@ class PageTest(unittest.TestCase):
         self.assertGreater(max(slews) - min(slews) + max(zs) - min(zs), 0.1, "the crane drawn never moved")
         self.assertGreater(int(samples[-1]["frames"]), 3, "the page drew fewer than 4 camera frames")
         print(f"view_page_test: {len(samples)} samples, replies drawn {len(drawn)}, chosen {sorted(shown)}, "
-              f"slew {min(slews):.2f}..{max(slews):.2f} rad, frames {samples[-1]['frames']}; "
+              f"slew {min(slews):.2f}..{max(slews):.2f} rad, frames {samples[-1]['frames']}, graspd replies "
+              f"{stalled[1]} -> {stalled[2]} while crane-view was stopped; "
               f"screenshot {os.path.join(OUT, 'crane-view.png')}", file=sys.stderr)
 
 
