@@ -12,6 +12,8 @@ themselves, not against crane-view:
   - the chosen grasp drawn is the one the sequencer says it chose for a reply with that many
     candidates (its log's `detect: OK: N candidates, chose K`);
   - the crane drawn moves while the crane does;
+  - a reload draws the live picture again; the daemon refuses traversal, POST, an oversized
+    header and what is not HTTP, and serves the page while a slow client dawdles;
   - frozen (SIGSTOP) for 3 s mid-run, crane-view holds nothing up: the run ends normally, and the
     page draws again after SIGCONT.
 A screenshot of the page is kept in OUT_DIR/crane-view.png.
@@ -22,11 +24,13 @@ import os
 import re
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
 import time
 import unittest
+import urllib.request
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 BIN = OUT = None
@@ -164,6 +168,30 @@ class PageTest(unittest.TestCase):
         self.assertGreater(int(samples[-1]["frames"]), stalled[0], "the page did not come back after the stall")
         self.driver.save_screenshot(os.path.join(OUT, "crane-view.png"))
 
+        # A reload gets the live picture again (a fresh socket, the newest frame and state).
+        self.driver.refresh()
+        deadline = time.monotonic() + 30
+        while (body("connected") != "true" or not body("framesDrawn")) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        self.assertEqual(body("connected"), "true", "the reloaded page never connected")
+        self.assertTrue(body("framesDrawn"), "the reloaded page drew no frame")
+
+        # The daemon itself refuses bad requests cleanly and goes on serving the page.
+        host, port_text = address[len("http://"):].rstrip("/").split(":")
+        def raw(data, read=True):
+            with socket.create_connection((host, int(port_text)), timeout=10) as sock:
+                sock.sendall(data)
+                return sock.recv(200).decode(errors="replace") if read else ""
+        self.assertTrue(raw(b"GET /../../etc/passwd HTTP/1.1\r\nHost: x\r\n\r\n").startswith("HTTP/1.1 404"))
+        self.assertTrue(raw(b"POST / HTTP/1.1\r\nHost: x\r\nContent-Length: 1\r\n\r\nx").startswith("HTTP/1.1 405"))
+        self.assertTrue(raw(b"GET / HTTP/1.1\r\nX: " + b"a" * 20000 + b"\r\n\r\n").startswith("HTTP/1.1 431"))
+        self.assertTrue(raw(b"\x16\x03\x01 not http\r\n\r\n").startswith("HTTP/1.1 400"))
+        slow = socket.create_connection((host, int(port_text)), timeout=10)
+        slow.sendall(b"GET / HTTP/1.1\r\n")  # and nothing more
+        with urllib.request.urlopen(address, timeout=10) as f:
+            self.assertEqual(f.status, 200, "a slow client held the page up")
+        slow.close()
+
         # 1. The grasps drawn for a reply are graspd's own candidates for that frame.
         recorded = {}
         for path in glob.glob(os.path.join(records, "request-*.json")):
@@ -181,7 +209,6 @@ class PageTest(unittest.TestCase):
 
         # 1b. And in the page's own units: the newest reply's rectangles as crane-view serves them
         # (/state.json: pixels and degrees, what app.js draws) are graspd's record of that frame.
-        import urllib.request
         with urllib.request.urlopen(address + "state.json", timeout=10) as f:
             served = json.load(f)["detection"]
         for path in glob.glob(os.path.join(records, "request-*.json")):
