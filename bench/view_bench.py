@@ -10,7 +10,7 @@ open, and what it adds to graspd's latency. Prints figures; never passes or fail
    in rounds, without and then with crane-view and a page on the same domain; its e2e and
    dds_overhead p50s. crane-view reads every frame and reply detect-bench's graspd sees.
 Ends with:
-  view-bench: cpu_percent_one_core=C page_frames_per_s=F
+  view-bench: cpu_percent_one_core=C page_frames_per_s=F camera_frames_per_s=W
   view-bench: round R without: e2e_p50_ms=… dds_overhead_p50_ms=… with: e2e_p50_ms=… dds_overhead_p50_ms=…
 """
 import argparse
@@ -126,6 +126,7 @@ def main():
                        "--domain", str(WORLD_DOMAIN), "--frame-rate", "1"], world_log)
         try:
             wait_for(os.path.join(tmp, "world.log"), r"ready port=", world, 60)
+            world_ready = time.monotonic()
             view = View(args.bin, WORLD_DOMAIN, tmp, "view-cpu")
             try:
                 time.sleep(3)  # discovery, the first frames, the page's first draw
@@ -136,9 +137,15 @@ def main():
                 view.close()
         finally:
             stop(world)
+            world_stopped = time.monotonic()
             world_log.close()
+        # What the camera managed (it renders on the same cores): its frames over its life.
+        with open(os.path.join(tmp, "world.log")) as f:
+            frames = re.search(r"stopped \(\w+\) t=\S+ frames=(\d+)", f.read())
+        world_rate = int(frames.group(1)) / (world_stopped - world_ready) if frames else float("nan")
         print(f"view-bench: cpu_percent_one_core={100 * (cpu1 - cpu0) / (t1 - t0):.1f} "
-              f"page_frames_per_s={(drawn1 - drawn0) / (t1 - t0):.1f}", flush=True)
+              f"page_frames_per_s={(drawn1 - drawn0) / (t1 - t0):.1f} "
+              f"camera_frames_per_s={world_rate:.1f}", flush=True)
 
         # 2. graspd's latency without and with crane-view (and a page) on its domain.
         for r in range(1, args.rounds + 1):

@@ -129,7 +129,9 @@ void ViewFeed::Loop() {
         problem(std::string("camera/rgbd: ") + e.what());
       }
       pending.reset();
-      next_frame = std::chrono::steady_clock::now() + frame_period;
+      // 0.9 of the period after this one: a camera at exactly the limit's rate, its frames a
+      // little early or late, is shown at its rate rather than at every other frame.
+      next_frame = std::chrono::steady_clock::now() + frame_period * 9 / 10;
     }
     r.replies.TakeEach([&](const Reply& sample, const dds_sample_info_t&) {
       try {
