@@ -149,7 +149,21 @@ def world_events(text):
     return [dict(re.findall(r"(\w+)=(\"[^\"]*\"|\S+)", line)) for line in text.splitlines() if "world-event" in line]
 
 
-@unittest.skipUnless(os.geteuid() == 0 and shutil.which("ip"), "needs root and ip(8) for network namespaces")
+def can_make_namespaces():
+    """Whether `ip netns` works here: root alone is not enough in a chroot, where ip cannot
+    make / a slave mount (the fresh-Debian check runs there)."""
+    if os.geteuid() != 0 or not shutil.which("ip"):
+        return False
+    probe = f"cpk-probe-{os.getpid()}"
+    made = subprocess.run(["ip", "netns", "add", probe], capture_output=True, text=True)
+    subprocess.run(["ip", "netns", "delete", probe], capture_output=True, text=True)
+    if made.returncode != 0:
+        print(f"multihost: network namespaces unavailable here ({made.stderr.strip()}): skipped",
+              file=sys.stderr)
+    return made.returncode == 0
+
+
+@unittest.skipUnless(can_make_namespaces(), "needs root, ip(8) and working network namespaces")
 class MultiHost(unittest.TestCase):
     @classmethod
     def setUpClass(cls):

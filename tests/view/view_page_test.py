@@ -90,8 +90,21 @@ def chromium():
     return webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=options)
 
 
+def localhost_resolves():
+    """chromedriver reaches Chromium, and selenium reaches chromedriver, by the name localhost; a
+    system without it (a bare chroot has no /etc/hosts) cannot drive a browser at all."""
+    try:
+        socket.getaddrinfo("localhost", 80)
+        return True
+    except OSError as e:
+        print(f"view.page: 'localhost' does not resolve here ({e}): Chromium cannot be driven; skipped",
+              file=sys.stderr)
+        return False
+
+
 @unittest.skipUnless(shutil.which("chromedriver") and os.path.exists("/usr/bin/chromium"),
                      "needs Debian's chromium and chromium-driver (scripts/bootstrap installs them)")
+@unittest.skipUnless(localhost_resolves(), "needs the name localhost (/etc/hosts) for chromedriver")
 class PageTest(unittest.TestCase):
     def setUp(self):
         self.tmp = tempfile.mkdtemp(prefix="crane-view-page.")
