@@ -5,12 +5,14 @@ open, and what it adds to graspd's latency. Prints figures; never passes or fail
 
 1. CPU: a crane-sim world publishing 10 frames/s (--frame-rate 1 at --speed 10), crane-view, and
    the page open in headless Chromium; crane-view's user+system time from /proc/PID/stat over
-   --seconds, as a share of one core, and the frames the page drew meanwhile.
+   --seconds, as a share of one core, and the frames the page drew meanwhile; how long after its
+   stamp (the camera's wall clock) the page drew a frame, p50/p95 of the last 100 (the page
+   measures it: app.js, data-frame-delay-*).
 2. Latency: `detect-bench --frames 12` (dds frame source: each frame published, then requested)
    in rounds, without and then with crane-view and a page on the same domain; its e2e and
    dds_overhead p50s. crane-view reads every frame and reply detect-bench's graspd sees.
 Ends with:
-  view-bench: cpu_percent_one_core=C page_frames_per_s=F camera_frames_per_s=W
+  view-bench: cpu_percent_one_core=C page_frames_per_s=F camera_frames_per_s=W frame_to_page_p50_ms=…
   view-bench: round R without: e2e_p50_ms=… dds_overhead_p50_ms=… with: e2e_p50_ms=… dds_overhead_p50_ms=…
 """
 import argparse
@@ -133,6 +135,8 @@ def main():
                 cpu0, drawn0, t0 = cpu_seconds(view.proc.pid), frames_drawn(view.driver), time.monotonic()
                 time.sleep(args.seconds)
                 cpu1, drawn1, t1 = cpu_seconds(view.proc.pid), frames_drawn(view.driver), time.monotonic()
+                delays = view.driver.execute_script(
+                    "return [document.body.dataset.frameDelayP50Ms, document.body.dataset.frameDelayP95Ms]")
             finally:
                 view.close()
         finally:
@@ -145,7 +149,8 @@ def main():
         world_rate = int(frames.group(1)) / (world_stopped - world_ready) if frames else float("nan")
         print(f"view-bench: cpu_percent_one_core={100 * (cpu1 - cpu0) / (t1 - t0):.1f} "
               f"page_frames_per_s={(drawn1 - drawn0) / (t1 - t0):.1f} "
-              f"camera_frames_per_s={world_rate:.1f}", flush=True)
+              f"camera_frames_per_s={world_rate:.1f} frame_to_page_p50_ms={delays[0]} "
+              f"frame_to_page_p95_ms={delays[1]}", flush=True)
 
         # 2. graspd's latency without and with crane-view (and a page) on its domain.
         for r in range(1, args.rounds + 1):

@@ -9,6 +9,7 @@ let frameImage = null;  // the newest colour frame, decoded
 let depthImage = null;
 let state = null;       // the newest state message
 let framesDrawn = 0;
+const frameDelays = [];  // ms from a frame's stamp (the camera's wall clock) to its drawing here
 
 function fmt(x, digits = 1) {
   return x === null || x === undefined || Number.isNaN(x) ? "–" : Number(x).toFixed(digits);
@@ -286,6 +287,11 @@ function connect() {
       $("frame-info").textContent = `${message.frame_id}, stamp ${fmt(message.stamp_s, 2)}`;
       body.dataset.frameStamp = message.stamp_s;
       body.dataset.framesDrawn = ++framesDrawn;
+      frameDelays.push(Date.now() - message.stamp_s * 1000);
+      if (frameDelays.length > 100) frameDelays.shift();
+      const sorted = frameDelays.slice().sort((a, b) => a - b);
+      body.dataset.frameDelayP50Ms = sorted[Math.floor(sorted.length / 2)].toFixed(1);
+      body.dataset.frameDelayP95Ms = sorted[Math.floor(sorted.length * 0.95)].toFixed(1);
     } else if (message.type === "state") {
       state = message;
       body.dataset.version = message.version;
