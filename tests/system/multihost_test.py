@@ -156,6 +156,10 @@ def can_make_namespaces():
         return False
     probe = f"cpk-probe-{os.getpid()}"
     made = subprocess.run(["ip", "netns", "add", probe], capture_output=True, text=True)
+    if made.returncode == 0:
+        # Entering one is what fails in a chroot (ip's "mount --make-rslave /"), not making it.
+        made = subprocess.run(["ip", "-n", probe, "link", "set", "lo", "up"], capture_output=True,
+                              text=True)
     subprocess.run(["ip", "netns", "delete", probe], capture_output=True, text=True)
     if made.returncode != 0:
         print(f"multihost: network namespaces unavailable here ({made.stderr.strip()}): skipped",
