@@ -152,7 +152,11 @@ void ViewModel::OnFrame(const camera::RgbdFrame& frame) {
               {"rgb", DataUrl(frame.bgr, settings_.jpeg_quality)},
               {"depth", nullptr}};
   if (!frame.depth.empty()) {  // a replayed record has no depth
-    out["depth"] = DataUrl(DepthColours(frame.depth, settings_.depth_min_m, settings_.depth_max_m),
+    // At half size: the page shows depth at 320x240, and a quarter of the pixels is a quarter of
+    // the colour mapping and encoding (nearest, so that holes stay holes).
+    cv::Mat half;
+    cv::resize(frame.depth, half, cv::Size(), 0.5, 0.5, cv::INTER_NEAREST);
+    out["depth"] = DataUrl(DepthColours(half, settings_.depth_min_m, settings_.depth_max_m),
                            settings_.jpeg_quality);
   }
   auto text = std::make_shared<const std::string>(out.dump());
