@@ -51,9 +51,8 @@ class Cell:
     def __init__(self):
         tag = f"cpk{os.getpid() % 100000}"
         self.ns = {role: f"{tag}-{role}" for role in ("lan", *HOSTS)}
-        # Addresses of these namespaces only (10.79.0.0/24 the LAN, 10.79.1.0/30 the PLC cable).
-        self.lan = {host: f"10.79.0.{i + 1}" for i, host in enumerate(HOSTS)}
-        self.plc = {"world": "10.79.1.1", "seq": "10.79.1.2"}
+        self.lan = {}  # host -> its address on the bridge, given inside its namespace below
+        self.plc = {}  # host -> its address on the PLC cable, likewise
         self.made = []
         try:
             for name in self.ns.values():
@@ -63,16 +62,19 @@ class Cell:
             lan = self.ns["lan"]
             sh("ip", "-n", lan, "link", "add", "br0", "type", "bridge")
             sh("ip", "-n", lan, "link", "set", "br0", "up")
-            for host, address in self.lan.items():
+            # Addresses exist only inside these namespaces: a /24 on the bridge, a /30 on the cable.
+            for i, host in enumerate(HOSTS):
                 ns = self.ns[host]
                 sh("ip", "-n", ns, "link", "add", "lan0", "type", "veth", "peer", "name", f"p-{host}", "netns", lan)
                 sh("ip", "-n", lan, "link", "set", f"p-{host}", "master", "br0", "up")
-                sh("ip", "-n", ns, "addr", "add", f"{address}/24", "dev", "lan0")
+                self.lan[host] = f"10.79.0.{i + 1}"
+                sh("ip", "-n", ns, "addr", "add", f"{self.lan[host]}/24", "dev", "lan0")
                 sh("ip", "-n", ns, "link", "set", "lan0", "up")
             sh("ip", "-n", self.ns["world"], "link", "add", "plc0", "type", "veth", "peer", "name", "plc0",
                "netns", self.ns["seq"])
-            for host, address in self.plc.items():
-                sh("ip", "-n", self.ns[host], "addr", "add", f"{address}/30", "dev", "plc0")
+            for i, host in enumerate(("world", "seq")):
+                self.plc[host] = f"10.79.1.{i + 1}"
+                sh("ip", "-n", self.ns[host], "addr", "add", f"{self.plc[host]}/30", "dev", "plc0")
                 sh("ip", "-n", self.ns[host], "link", "set", "plc0", "up")
         except Exception:
             self.remove()
