@@ -27,6 +27,7 @@
 #include "kinematics/waypoints.h"
 #include "messaging/dds.h"
 #include "messaging/dds_security.h"
+#include "messaging/dds_security_config.h"
 #include "view/replay.h"
 #include "view/view_feed.h"
 #include "view/view_model.h"
@@ -41,7 +42,7 @@ struct ViewConfig {
   view::ViewFeedOptions feed;
   view::ViewSettings settings;
   std::uint32_t domain = 0;
-  std::string security;
+  dds::SecuritySettings security;
 };
 
 /// A path in the config, relative to the config's own folder.
@@ -62,9 +63,9 @@ ViewConfig LoadViewConfig(const std::filesystem::path& file) {
   c.server.request_timeout =
       std::chrono::milliseconds(listen.Integer("request_timeout_ms", 100, 600000));
   const ConfigNode dds = root.Child("dds");
-  dds.ExpectOnlyKeys({"domain", "security"});
+  dds.ExpectOnlyKeys({"domain", "security", "allow_insecure"});
   c.domain = static_cast<std::uint32_t>(dds.Integer("domain", 0, 232));
-  c.security = dds.String("security");
+  c.security = dds::ParseSecuritySettings(dds, std::filesystem::absolute(file).parent_path());
   const ConfigNode view = root.Child("view");
   view.ExpectOnlyKeys(
       {"push_period_ms", "max_frame_rate_hz", "jpeg_quality", "depth_min_m", "depth_max_m"});
@@ -115,7 +116,7 @@ int main(int argc, char** argv) {
     if (domain) config.domain = *domain;
     if (address) config.server.address = *address;
     if (port) config.server.port = static_cast<unsigned short>(*port);
-    if (!dds_security.empty()) config.security = dds_security;
+    if (!dds_security.empty()) config.security.folder = dds_security;
     view::ViewModel model(config.settings);
     std::optional<dds::ParticipantSecurity> security;
     std::optional<dds::Participant> participant;
@@ -123,9 +124,10 @@ int main(int argc, char** argv) {
     std::optional<view::Replay> replay;
     std::string source;
     if (replay_dir.empty()) {
-      if (!config.security.empty()) {
-        security = dds::ParticipantSecurity::FromFolder(config.security);
-      }
+      // As graspd and the sequencer: no security only on a loopback-only profile or when
+      // dds.allow_insecure says so.
+      security = dds::DaemonSecurity(config.security, "crane-view");
+      std::printf("crane-view: %s\n", dds::SecurityLogLine(security, config.security).c_str());
       participant.emplace(config.domain, security ? &*security : nullptr);
       feed.emplace(*participant, model, config.feed);
       source =

@@ -189,10 +189,7 @@ void ViewModel::OnPickEvent(const PickEventView& event) {
     chosen_ = ChosenCandidate(event.outcome);
     chosen_for_seq_ = reply_->seq;
   }
-  if (event.phase == "approach") approach_ = event;
-  if (event.phase == "done" || event.phase == "failed") {
-    // The attempt is over; its grasp stays drawn until the next approach.
-  }
+  if (event.phase == "approach") approach_ = event;  // drawn until the next approach
   events_.push_back(event);
   while (static_cast<int>(events_.size()) > settings_.event_history) events_.pop_front();
   Changed();

@@ -157,16 +157,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
   void Start() { Read(); }
 
   /// Over the connection limit: a 503 and close.
-  void Refuse() {
-    ++shared_.refused;
-    auto response =
-        std::make_shared<http::response<http::string_body>>(http::status::service_unavailable, 11);
-    Fill(*response, "text/plain", "crane-view: too many connections\n", false);
-    stream_.expires_after(std::chrono::seconds(5));
-    http::async_write(
-        stream_, *response,
-        [self = shared_from_this(), response](beast::error_code, std::size_t) { self->Close(); });
-  }
+  void Refuse() { Reply(http::status::service_unavailable, "too many connections"); }
 
  private:
   void Read() {

@@ -7,6 +7,7 @@ listen:
 dds:
   domain: 0                 # --domain overrides
   security: ""              # a cranepick-pki participant folder (role monitor); "" for none
+  allow_insecure: false     # without security, run only on a loopback-only DDS profile
 view:
   push_period_ms: 100       # at most one update a client this often (10 a second)
   max_frame_rate_hz: 10     # camera frames JPEG-encoded for the page at most this often

@@ -11,20 +11,14 @@
 #include "kinematics/forward_kinematics.h"
 #include "plc/registers.h"
 #include "tests/test_support.h"
+#include "tests/view/view_test_support.h"
 
 namespace cranepick::view {
 namespace {
 
 using ::testing::HasSubstr;
 
-ViewSettings Settings() {
-  ViewSettings s;
-  s.crane = kinematics::LoadCraneModel(cranepick::testing::RepoFile("deploy/config/crane.yaml"));
-  s.cell = kinematics::ParseCellLayout(
-      ConfigNode::LoadFile(cranepick::testing::RepoFile("deploy/config/sequencer.yaml"))
-          .Child("cell"));
-  return s;
-}
+using testing::ShippedSettings;
 
 nlohmann::json State(const ViewModel& model) { return nlohmann::json::parse(*model.StateJson()); }
 
@@ -65,7 +59,7 @@ messaging::DetectReply Reply(std::int64_t seq, int candidates) {
 }
 
 TEST(ViewModel, TheReplyAndTheSequencersChoiceGoTogether) {
-  ViewModel model(Settings());
+  ViewModel model(ShippedSettings());
   EXPECT_TRUE(State(model)["detection"].is_null());
   const std::uint64_t v0 = model.version();
   model.OnReply(Reply(7, 3));
@@ -91,7 +85,7 @@ TEST(ViewModel, TheReplyAndTheSequencersChoiceGoTogether) {
 }
 
 TEST(ViewModel, CountsTable3AsCraneSimDoes) {
-  ViewModel model(Settings());
+  ViewModel model(ShippedSettings());
   const auto grasp = [&](const std::string& outcome, const std::string& ideal) {
     WorldEventView e;
     e.grasp = true;
@@ -123,7 +117,7 @@ TEST(ViewModel, CountsTable3AsCraneSimDoes) {
 }
 
 TEST(ViewModel, DrawsTheCraneFromItsJointsByForwardKinematics) {
-  const ViewSettings settings = Settings();
+  const ViewSettings settings = ShippedSettings();
   ViewModel model(settings);
   CraneStateView s;
   s.stamp_s = 100.0;
@@ -145,7 +139,7 @@ TEST(ViewModel, DrawsTheCraneFromItsJointsByForwardKinematics) {
 }
 
 TEST(ViewModel, FramesBecomeTwoJpegImages) {
-  ViewModel model(Settings());
+  ViewModel model(ShippedSettings());
   EXPECT_EQ(model.FrameJson(), nullptr);
   camera::RgbdFrame frame;
   frame.bgr = cv::Mat(48, 64, CV_8UC3, cv::Scalar(10, 200, 30));

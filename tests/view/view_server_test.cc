@@ -18,6 +18,7 @@
 
 #include "common/config.h"
 #include "tests/test_support.h"
+#include "tests/view/view_test_support.h"
 
 namespace cranepick::view {
 namespace {
@@ -29,14 +30,7 @@ using ::testing::HasSubstr;
 using ::testing::StartsWith;
 using namespace std::chrono_literals;
 
-ViewSettings Settings() {
-  ViewSettings s;
-  s.crane = kinematics::LoadCraneModel(cranepick::testing::RepoFile("deploy/config/crane.yaml"));
-  s.cell = kinematics::ParseCellLayout(
-      ConfigNode::LoadFile(cranepick::testing::RepoFile("deploy/config/sequencer.yaml"))
-          .Child("cell"));
-  return s;
-}
+using testing::ShippedSettings;
 
 class ViewServerTest : public ::testing::Test {
  protected:
@@ -84,7 +78,7 @@ class ViewServerTest : public ::testing::Test {
     EXPECT_THAT(Get("/"), StartsWith("HTTP/1.1 200 OK")) << "it stopped serving";
   }
 
-  ViewModel model_{Settings()};
+  ViewModel model_{ShippedSettings()};
   std::unique_ptr<ViewServer> server_ = std::make_unique<ViewServer>(Options(), model_);
 };
 
