@@ -3,17 +3,21 @@ open, and what it adds to graspd's latency. Prints figures; never passes or fail
 
     /usr/bin/python3 bench/view_bench.py [--bin build/bin] [--seconds 30] [--rounds 2]
 
-1. CPU: a crane-sim world publishing 10 frames/s (--frame-rate 1 at --speed 10), crane-view, and
-   the page open in headless Chromium; crane-view's user+system time from /proc/PID/stat over
-   --seconds, as a share of one core, and the frames the page drew meanwhile; how long after its
-   stamp (the camera's wall clock) the page drew a frame, p50/p95 of the last 100 (the page
-   measures it: app.js, data-frame-delay-*).
+1. CPU: a crane-sim world publishing 10 frames/s (--frame-rate 1 at --speed 10; --ideal-camera
+   where the stereo camera cannot render that fast), crane-view, and the page open in headless
+   Chromium; crane-view's user+system time from /proc/PID/stat over --seconds, as a share of one
+   core, and the frames the page drew meanwhile; how long after a frame's stamp (its exposure, on
+   the camera's wall clock: includes the render) and after crane-view took it from DDS the page
+   had drawn it, p50/p95 of the last 100 (the page measures them: app.js, class Delays).
 2. Latency: `detect-bench --frames 12` (dds frame source: each frame published, then requested)
    in rounds, without and then with crane-view and a page on the same domain; its e2e and
-   dds_overhead p50s. crane-view reads every frame and reply detect-bench's graspd sees.
+   dds_overhead p50s. crane-view reads every frame and reply detect-bench's graspd sees; the page
+   measures how long after crane-view took a reply it had drawn its grasps.
 Ends with:
-  view-bench: cpu_percent_one_core=C page_frames_per_s=F camera_frames_per_s=W frame_to_page_p50_ms=…
+  view-bench: cpu_percent_one_core=C page_frames_per_s=F camera_frames_per_s=W stamp_to_page_p50_ms=…
+              view_frame_to_page_p50_ms=…
   view-bench: round R without: e2e_p50_ms=… dds_overhead_p50_ms=… with: e2e_p50_ms=… dds_overhead_p50_ms=…
+              view_reply_to_page_p50_ms=…
 """
 import argparse
 import os
@@ -77,6 +81,11 @@ def browser(address):
     return driver
 
 
+def page_delays(driver, name):
+    """p50 and p95 (ms) of what the page measured as `name` (app.js, class Delays)."""
+    return driver.execute_script(f"return [document.body.dataset.{name}P50Ms, document.body.dataset.{name}P95Ms]")
+
+
 def frames_drawn(driver):
     return int(driver.execute_script("return document.body.dataset.framesDrawn || '0'"))
 
@@ -117,6 +126,12 @@ def main():
     parser.add_argument("--bin", default=os.path.join(ROOT, "build/bin"))
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--frame-rate", type=float, default=1.0,
+                        help="camera frames per simulated second at speed 10 (raise it a little where "
+                             "the world's clock runs slower than 10x on a busy machine)")
+    parser.add_argument("--ideal-camera", action="store_true",
+                        help="the world renders exact depth (cheaper: the camera reaches 10 frames/s "
+                             "on a small machine; crane-view's work per frame is the same)")
     args = parser.parse_args()
     tmp = tempfile.mkdtemp(prefix="view-bench.")
     try:
@@ -125,7 +140,8 @@ def main():
         world = start([os.path.join(args.bin, "crane-sim"), "world", "--config", f"{CONFIG}/crane.yaml",
                        "--camera", f"{CONFIG}/camera.yaml", "--sequencer", f"{CONFIG}/sequencer.yaml",
                        "--seed", "7", "--logs", "6", "--speed", "10", "--port", "0",
-                       "--domain", str(WORLD_DOMAIN), "--frame-rate", "1"], world_log)
+                       "--domain", str(WORLD_DOMAIN), "--frame-rate", str(args.frame_rate)]
+                      + (["--ideal-camera"] if args.ideal_camera else []), world_log)
         try:
             wait_for(os.path.join(tmp, "world.log"), r"ready port=", world, 60)
             world_ready = time.monotonic()
@@ -135,10 +151,13 @@ def main():
                 cpu0, drawn0, t0 = cpu_seconds(view.proc.pid), frames_drawn(view.driver), time.monotonic()
                 time.sleep(args.seconds)
                 cpu1, drawn1, t1 = cpu_seconds(view.proc.pid), frames_drawn(view.driver), time.monotonic()
-                delays = view.driver.execute_script(
-                    "return [document.body.dataset.frameDelayP50Ms, document.body.dataset.frameDelayP95Ms]")
+                delays = page_delays(view.driver, "frameDelay") + page_delays(view.driver, "viewFrameDelay")
             finally:
                 view.close()
+                with open(view.log_path) as f:
+                    stopping = re.search(r"stopping after .*", f.read())
+                print("view-bench: crane-view " + (stopping.group(0) if stopping else "gave no stopping line"),
+                      flush=True)
         finally:
             stop(world)
             world_stopped = time.monotonic()
@@ -149,8 +168,9 @@ def main():
         world_rate = int(frames.group(1)) / (world_stopped - world_ready) if frames else float("nan")
         print(f"view-bench: cpu_percent_one_core={100 * (cpu1 - cpu0) / (t1 - t0):.1f} "
               f"page_frames_per_s={(drawn1 - drawn0) / (t1 - t0):.1f} "
-              f"camera_frames_per_s={world_rate:.1f} frame_to_page_p50_ms={delays[0]} "
-              f"frame_to_page_p95_ms={delays[1]}", flush=True)
+              f"camera_frames_per_s={world_rate:.1f} stamp_to_page_p50_ms={delays[0]} "
+              f"stamp_to_page_p95_ms={delays[1]} view_frame_to_page_p50_ms={delays[2]} "
+              f"view_frame_to_page_p95_ms={delays[3]}", flush=True)
 
         # 2. graspd's latency without and with crane-view (and a page) on its domain.
         for r in range(1, args.rounds + 1):
@@ -158,10 +178,12 @@ def main():
             view = View(args.bin, BENCH_DOMAIN, tmp, f"view-{r}")
             try:
                 with_view = detect_bench(args.bin, tmp, f"detect-with-{r}")
+                reply = page_delays(view.driver, "viewReplyDelay")
             finally:
                 view.close()
             print(f"view-bench: round {r} without: e2e_p50_ms={without[0]} dds_overhead_p50_ms={without[1]} "
-                  f"with: e2e_p50_ms={with_view[0]} dds_overhead_p50_ms={with_view[1]}", flush=True)
+                  f"with: e2e_p50_ms={with_view[0]} dds_overhead_p50_ms={with_view[1]} "
+                  f"view_reply_to_page_p50_ms={reply[0]} view_reply_to_page_p95_ms={reply[1]}", flush=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

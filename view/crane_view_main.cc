@@ -136,7 +136,7 @@ int main(int argc, char** argv) {
       replay.emplace(replay_dir, model, std::chrono::milliseconds(replay_period_ms));
       source = "replaying " + std::to_string(replay->records()) + " records of " + replay_dir;
     }
-    const view::ViewServer server(config.server, model);
+    view::ViewServer server(config.server, model);
     std::printf("crane-view: serving http://%s:%u/ (%s)\n", config.server.address.c_str(),
                 server.port(), source.c_str());
     std::fflush(stdout);
@@ -155,11 +155,14 @@ int main(int argc, char** argv) {
     const view::ViewServerStats stats = server.stats();
     std::printf(
         "crane-view: %s: stopping after %llu requests (%llu refused), %llu live clients, "
-        "%llu messages\n",
+        "%llu messages, %llu frames taken, %llu shown, %llu skipped by slow clients\n",
         signal == SIGTERM ? "SIGTERM" : "SIGINT", static_cast<unsigned long long>(stats.requests),
         static_cast<unsigned long long>(stats.refused),
         static_cast<unsigned long long>(stats.websockets),
-        static_cast<unsigned long long>(stats.messages));
+        static_cast<unsigned long long>(stats.messages),
+        static_cast<unsigned long long>(feed ? feed->frames() : 0),
+        static_cast<unsigned long long>(model.frame_version()),
+        static_cast<unsigned long long>(stats.dropped));
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "crane-view: %s\n", e.what());

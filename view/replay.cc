@@ -100,7 +100,7 @@ void Replay::Loop() {
     frame.bgr = cv::imread(png.string(), cv::IMREAD_COLOR);
     frame.stamp_s = reply.frame_stamp_s;
     frame.frame_id = reply.frame_id + " (replay " + jsons_[i].filename().string() + ")";
-    if (!frame.bgr.empty()) model_.OnFrame(frame);
+    if (!frame.bgr.empty()) model_.OnFrame(frame, WallClockS());
     model_.OnReply(reply);
     ++played_;
     std::unique_lock lock(mutex_);

@@ -106,6 +106,7 @@ void ViewFeed::Loop() {
   };
   Readers& r = *readers_;
   std::optional<camera::RgbdFrame> pending;  // the newest frame, held back by the rate limit
+  double pending_received_s = 0.0;
   while (running_) {
     const auto now = std::chrono::steady_clock::now();
     r.waitset.Wait(pending ? std::max(std::chrono::nanoseconds(next_frame - now),
@@ -117,14 +118,16 @@ void ViewFeed::Loop() {
     try {
       if (std::optional<camera::RgbdFrame> frame = r.camera.TakeNewest()) {
         pending = std::move(frame);
+        pending_received_s = WallClockS();
         ++samples_;
+        ++frames_;
       }
     } catch (const std::exception& e) {
       problem(std::string("camera/rgbd: ") + e.what());
     }
     if (pending && std::chrono::steady_clock::now() >= next_frame) {
       try {
-        model_.OnFrame(*pending);
+        model_.OnFrame(*pending, pending_received_s);
       } catch (const std::exception& e) {
         problem(std::string("camera/rgbd: ") + e.what());
       }

@@ -31,6 +31,8 @@ class ViewFeed {
 
   /// Samples taken so far, every topic together (for the daemon's log and tests).
   std::uint64_t samples() const { return samples_.load(); }
+  /// Camera frames taken so far (each is shown, or replaced by a newer one within the rate limit).
+  std::uint64_t frames() const { return frames_.load(); }
   /// The newest problem with a sample (a frame or reply that did not decode); empty when none.
   std::string last_problem() const;
 
@@ -43,6 +45,7 @@ class ViewFeed {
   std::unique_ptr<Readers> readers_;
   std::atomic<bool> running_{true};
   std::atomic<std::uint64_t> samples_{0};
+  std::atomic<std::uint64_t> frames_{0};
   mutable std::mutex problem_mutex_;
   std::string problem_;
   std::thread thread_;

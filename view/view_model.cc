@@ -21,9 +21,7 @@ namespace {
 
 using nlohmann::json;
 
-double NowS() {
-  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
+double NowS() { return WallClockS(); }
 
 json Point(const Eigen::Vector3d& p) { return {p.x(), p.y(), p.z()}; }
 
@@ -96,6 +94,10 @@ json StatusBits(std::uint16_t status) {
 
 }  // namespace
 
+double WallClockS() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
 std::string Base64(const std::vector<std::uint8_t>& data) {
   static constexpr char kAlphabet[] =
       "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
@@ -137,15 +139,23 @@ ViewModel::ViewModel(ViewSettings settings) : settings_(std::move(settings)) {
   }
 }
 
-void ViewModel::Changed() {
+void ViewModel::Changed(bool urgent) {
   ++version_;
+  if (urgent) ++urgent_version_;
   state_json_.reset();
+  if (on_change_) on_change_();
 }
 
-void ViewModel::OnFrame(const camera::RgbdFrame& frame) {
+void ViewModel::SetOnChange(std::function<void()> on_change) {
+  const std::lock_guard lock(mutex_);
+  on_change_ = std::move(on_change);
+}
+
+void ViewModel::OnFrame(const camera::RgbdFrame& frame, double received_s) {
   // Encoded outside the lock: the web side keeps sending the previous frame meanwhile.
   json out = {{"type", "frame"},
               {"stamp_s", frame.stamp_s},
+              {"received_s", received_s},
               {"frame_id", frame.frame_id},
               {"width", frame.bgr.cols},
               {"height", frame.bgr.rows},
@@ -163,14 +173,14 @@ void ViewModel::OnFrame(const camera::RgbdFrame& frame) {
   const std::lock_guard lock(mutex_);
   frame_json_ = std::move(text);
   ++frame_version_;
-  Changed();
+  Changed(true);
 }
 
 void ViewModel::OnReply(const messaging::DetectReply& reply) {
   const std::lock_guard lock(mutex_);
   reply_ = reply;
   reply_received_s_ = NowS();
-  Changed();
+  Changed(true);
 }
 
 void ViewModel::OnCraneState(const CraneStateView& state) {
@@ -192,7 +202,7 @@ void ViewModel::OnPickEvent(const PickEventView& event) {
   if (event.phase == "approach") approach_ = event;  // drawn until the next approach
   events_.push_back(event);
   while (static_cast<int>(events_.size()) > settings_.event_history) events_.pop_front();
-  Changed();
+  Changed(event.phase == "detect");
 }
 
 void ViewModel::OnWorldEvent(const WorldEventView& event) {
@@ -242,6 +252,11 @@ std::uint64_t ViewModel::version() const {
 std::uint64_t ViewModel::frame_version() const {
   const std::lock_guard lock(mutex_);
   return frame_version_;
+}
+
+std::uint64_t ViewModel::urgent_version() const {
+  const std::lock_guard lock(mutex_);
+  return urgent_version_;
 }
 
 std::shared_ptr<const std::string> ViewModel::FrameJson() const {

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -89,13 +90,17 @@ struct TableCounts {
   int logs_left = -1;  ///< −1 until the world said
 };
 
+/// Seconds since the epoch on the system clock: the browser's Date.now() on the same host.
+double WallClockS();
+
 class ViewModel {
  public:
   explicit ViewModel(ViewSettings settings);
 
   /// Encodes the colour image and a colour-mapped depth image as JPEG (the page's two views; no
-  /// depth image when the frame has none).
-  void OnFrame(const camera::RgbdFrame& frame);
+  /// depth image when the frame has none). `received_s` (WallClockS) is when crane-view took the
+  /// frame from DDS: the page measures how long after it the frame was on screen.
+  void OnFrame(const camera::RgbdFrame& frame, double received_s);
   void OnReply(const messaging::DetectReply& reply);
   void OnCraneState(const CraneStateView& state);
   void OnPickEvent(const PickEventView& event);
@@ -105,21 +110,32 @@ class ViewModel {
   /// Grows by one with every change; the web side sends when it moved.
   std::uint64_t version() const;
   std::uint64_t frame_version() const;
+  /// Grows with the changes a page shows at once rather than at its next period: a new frame, a
+  /// new detection reply, the sequencer's choice in it.
+  std::uint64_t urgent_version() const;
+
+  /// Called after every change, on the thread that made it and with the model's lock held: it
+  /// must not call the model back, only hand the news on (the web side posts a wake-up to its
+  /// sessions). May be set or cleared while the model is fed; empty: none.
+  void SetOnChange(std::function<void()> on_change);
   /// {"type":"state", …}: everything but the images (docs/view.md lists the fields).
   std::shared_ptr<const std::string> StateJson() const;
-  /// {"type":"frame", "stamp_s", "width", "height", "rgb", "depth"} with data: URLs; null when no
+  /// {"type":"frame", "stamp_s", "received_s", "width", "height", "rgb", "depth"} with data: URLs; null when no
   /// frame came yet.
   std::shared_ptr<const std::string> FrameJson() const;
 
   TableCounts table() const;
 
  private:
-  void Changed();  // with mutex_ held
+  void Changed(bool urgent = false);  // with mutex_ held
+
+  std::function<void()> on_change_;
 
   const ViewSettings settings_;
   mutable std::mutex mutex_;
   std::uint64_t version_ = 0;
   std::uint64_t frame_version_ = 0;
+  std::uint64_t urgent_version_ = 0;
   mutable std::shared_ptr<const std::string> state_json_;  ///< cached until the next change
   std::shared_ptr<const std::string> frame_json_;
   std::optional<messaging::DetectReply> reply_;

@@ -1,11 +1,14 @@
 #include "view/view_server.h"
 
 #include <array>
+#include <atomic>
+#include <chrono>
 #include <deque>
 #include <mutex>
 #include <optional>
 #include <stdexcept>
 #include <utility>
+#include <vector>
 
 #include <boost/asio.hpp>
 #include <boost/beast/core.hpp>
@@ -21,11 +24,15 @@ namespace http = beast::http;
 namespace websocket = beast::websocket;
 using tcp = asio::ip::tcp;
 
-/// What every session shares: the model, the limits, the counters. Touched only from the
-/// server's one io thread, but read by stats() from others: the counters are atomic.
+class LiveSession;
+
+/// What every session shares: the model, the limits, the counters, the live sessions. Touched
+/// only from the server's one io thread, but read by stats() from others: the counters are
+/// atomic.
 struct Shared {
   const ViewModel& model;
   ViewServerOptions options;
+  std::vector<std::weak_ptr<LiveSession>> live{};  ///< woken when the model changes
   std::atomic<std::uint64_t> requests{0};
   std::atomic<std::uint64_t> refused{0};
   std::atomic<std::uint64_t> websockets{0};
@@ -46,9 +53,10 @@ class Open {
   Shared& shared_;
 };
 
-/// One browser's live picture: a state message when the model changed, a frame message when a
-/// new frame came, at most one of each a push period, never more than one write in flight (a
-/// slow reader skips updates instead of queueing them).
+/// One browser's live picture, pushed when the model changes (Wake): a new frame, a new
+/// detection reply or the sequencer's choice go at once; other state changes (the crane moving,
+/// graspd's status) at most once a push period. Never more than one write in flight: a slow
+/// reader skips updates instead of queueing them.
 class LiveSession : public std::enable_shared_from_this<LiveSession> {
  public:
   LiveSession(tcp::socket socket, Shared& shared)
@@ -70,9 +78,16 @@ class LiveSession : public std::enable_shared_from_this<LiveSession> {
         return;
       }
       ++self->shared_.websockets;
+      self->shared_.live.push_back(self);
       self->Read();
-      self->Tick();
+      self->Push();
     });
+  }
+
+  /// The model changed (on the io thread).
+  void Wake() {
+    if (closed_) return;
+    Push();
   }
 
  private:
@@ -89,33 +104,37 @@ class LiveSession : public std::enable_shared_from_this<LiveSession> {
     });
   }
 
-  void Tick() {
-    if (closed_) return;
-    Push();
-    timer_.expires_after(shared_.options.push_period);
-    timer_.async_wait([self = shared_from_this()](beast::error_code ec) {
-      if (!ec) self->Tick();
-    });
-  }
-
+  /// Sends what is due: the newest frame if it is new, else the state if something urgent
+  /// changed or a push period has passed since the last state went (else a timer sends it then).
   void Push() {
+    if (closed_ || writing_) return;  // a write in flight pushes again when it is done
     const std::uint64_t frame_version = shared_.model.frame_version();
     const std::uint64_t version = shared_.model.version();
-    if (frame_version == sent_frame_version_ && version == sent_version_) return;
-    if (writing_) {
-      ++shared_.dropped;
+    const std::uint64_t urgent = shared_.model.urgent_version();
+    if (frame_version != sent_frame_version_) {
+      if (std::shared_ptr<const std::string> frame = shared_.model.FrameJson()) {
+        if (sent_frame_version_ != 0) shared_.dropped += frame_version - sent_frame_version_ - 1;
+        sent_frame_version_ = frame_version;
+        return Write(frame);
+      }
+    }
+    if (version == sent_version_) return;
+    const auto now = std::chrono::steady_clock::now();
+    if (urgent == sent_urgent_ && now < last_state_ + shared_.options.push_period) {
+      if (!timer_armed_) {
+        timer_armed_ = true;
+        timer_.expires_at(last_state_ + shared_.options.push_period);
+        timer_.async_wait([self = shared_from_this()](beast::error_code ec) {
+          self->timer_armed_ = false;
+          if (!ec) self->Push();
+        });
+      }
       return;
     }
-    std::shared_ptr<const std::string> message;
-    if (frame_version != sent_frame_version_) {
-      message = shared_.model.FrameJson();
-      sent_frame_version_ = frame_version;
-    }
-    if (!message) {
-      message = shared_.model.StateJson();
-      sent_version_ = version;
-    }
-    Write(message);
+    sent_version_ = version;
+    sent_urgent_ = urgent;
+    last_state_ = now;
+    Write(shared_.model.StateJson());
   }
 
   void Write(const std::shared_ptr<const std::string>& message) {
@@ -130,9 +149,9 @@ class LiveSession : public std::enable_shared_from_this<LiveSession> {
                         return;
                       }
                       ++self->shared_.messages;
-                      // A frame went: the state that belongs with it goes at once, not a period
-                      // later.
-                      if (self->sent_version_ != self->shared_.model.version()) self->Push();
+                      // What changed while this was on its way (the state that belongs with a
+                      // frame, a newer frame) goes now.
+                      self->Push();
                     });
   }
 
@@ -143,8 +162,11 @@ class LiveSession : public std::enable_shared_from_this<LiveSession> {
   Open open_;
   bool writing_ = false;
   bool closed_ = false;
+  bool timer_armed_ = false;
   std::uint64_t sent_version_ = ~std::uint64_t{0};
   std::uint64_t sent_frame_version_ = 0;
+  std::uint64_t sent_urgent_ = ~std::uint64_t{0};
+  std::chrono::steady_clock::time_point last_state_{};
 };
 
 /// One HTTP connection: requests in turn, each answered, until the browser closes, a request is
@@ -278,8 +300,8 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
 }  // namespace
 
 struct ViewServer::Impl {
-  Impl(ViewServerOptions options, const ViewModel& model)
-      : shared{model, std::move(options)}, acceptor(io) {
+  Impl(ViewServerOptions options, ViewModel& view_model)
+      : model(view_model), shared{view_model, std::move(options)}, acceptor(io) {
     beast::error_code ec;
     const asio::ip::address address = asio::ip::make_address(shared.options.address, ec);
     if (ec) {
@@ -301,12 +323,26 @@ struct ViewServer::Impl {
     if (ec) fail("listen");
     port = acceptor.local_endpoint().port();
     Accept();
+    // From the feed's thread, with the model locked: one wake-up posted for a burst of changes.
+    model.SetOnChange([this] {
+      if (!wake_posted.exchange(true)) asio::post(io, [this] { WakeSessions(); });
+    });
     thread = std::thread([this] { io.run(); });
   }
 
   ~Impl() {
+    model.SetOnChange(nullptr);
     io.stop();
     thread.join();
+  }
+
+  void WakeSessions() {
+    wake_posted = false;
+    std::vector<std::weak_ptr<LiveSession>>& live = shared.live;
+    std::erase_if(live, [](const std::weak_ptr<LiveSession>& s) { return s.expired(); });
+    for (const std::weak_ptr<LiveSession>& weak : live) {
+      if (const std::shared_ptr<LiveSession> session = weak.lock()) session->Wake();
+    }
   }
 
   void Accept() {
@@ -325,16 +361,18 @@ struct ViewServer::Impl {
     });
   }
 
+  ViewModel& model;
   // Declared before the io context: sessions that die with its pending handlers still count
   // themselves out of `shared`.
   Shared shared;
+  std::atomic<bool> wake_posted{false};
   asio::io_context io{1};
   tcp::acceptor acceptor;
   unsigned short port = 0;
   std::thread thread;
 };
 
-ViewServer::ViewServer(ViewServerOptions options, const ViewModel& model)
+ViewServer::ViewServer(ViewServerOptions options, ViewModel& model)
     : impl_(std::make_unique<Impl>(std::move(options), model)) {}
 
 ViewServer::~ViewServer() = default;

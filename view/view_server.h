@@ -24,7 +24,8 @@ struct ViewServerOptions {
   std::chrono::milliseconds request_timeout{10000};
   std::size_t max_header_bytes = 8192;
   int max_connections = 32;  ///< beyond: 503 and close
-  /// At most one state message per client this often (and one frame message per new frame).
+  /// A new frame, detection reply or choice goes to each page at once; other state changes at
+  /// most once per client this often.
   std::chrono::milliseconds push_period{100};
 };
 
@@ -34,15 +35,16 @@ struct ViewServerStats {
   std::uint64_t refused = 0;     ///< answered 4xx/5xx, or closed for a timeout or a bad request
   std::uint64_t websockets = 0;  ///< WebSocket clients accepted
   std::uint64_t messages = 0;    ///< WebSocket messages sent
-  std::uint64_t dropped = 0;     ///< updates a slow WebSocket client skipped
+  std::uint64_t dropped = 0;     ///< frames a slow WebSocket client skipped
   int open_connections = 0;
 };
 
 class ViewServer {
  public:
-  /// Binds and starts serving on a thread of its own. Throws std::runtime_error naming the
-  /// address and port when it cannot listen there.
-  ViewServer(ViewServerOptions options, const ViewModel& model);
+  /// Binds and starts serving on a thread of its own, and takes the model's change hook
+  /// (ViewModel::SetOnChange) until it ends: the pages are pushed what changed when it changes.
+  /// Throws std::runtime_error naming the address and port when it cannot listen there.
+  ViewServer(ViewServerOptions options, ViewModel& model);
   ~ViewServer();
   ViewServer(const ViewServer&) = delete;
   ViewServer& operator=(const ViewServer&) = delete;

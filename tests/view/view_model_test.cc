@@ -147,12 +147,14 @@ TEST(ViewModel, FramesBecomeTwoJpegImages) {
   frame.depth.at<float>(3, 3) = std::numeric_limits<float>::quiet_NaN();
   frame.stamp_s = 12.5;
   frame.frame_id = "zed-ceiling";
-  model.OnFrame(frame);
+  model.OnFrame(frame, 1766400000.25);
   EXPECT_EQ(model.frame_version(), 1u);
   const nlohmann::json f = nlohmann::json::parse(*model.FrameJson());
   EXPECT_EQ(f["type"], "frame");
   EXPECT_EQ(f["width"], 64);
   EXPECT_EQ(f["frame_id"], "zed-ceiling");
+  EXPECT_DOUBLE_EQ(f["stamp_s"].get<double>(), 12.5);
+  EXPECT_DOUBLE_EQ(f["received_s"].get<double>(), 1766400000.25);
   EXPECT_THAT(f["rgb"].get<std::string>(), ::testing::StartsWith("data:image/jpeg;base64,/9j/"));
   EXPECT_THAT(f["depth"].get<std::string>(), ::testing::StartsWith("data:image/jpeg;base64,/9j/"));
 }

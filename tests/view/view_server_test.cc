@@ -6,6 +6,7 @@
 #include "view/view_server.h"
 
 #include <chrono>
+#include <stdexcept>
 #include <string>
 #include <thread>
 
@@ -161,26 +162,49 @@ TEST_F(ViewServerTest, TooManyConnectionsGet503) {
   ExpectStillServing();
 }
 
-/// A WebSocket client of the test: the page's side of /ws.
+/// A WebSocket client of the test: the page's side of /ws. Every operation is asynchronous under
+/// the stream's 5 s expiry (a synchronous Beast call would ignore it and could wait for ever).
 class LiveClient {
  public:
   explicit LiveClient(unsigned short port) : ws_(io_) {
-    beast::get_lowest_layer(ws_).connect({asio::ip::make_address("127.0.0.1"), port});
+    beast::error_code ec = asio::error::timed_out;
     beast::get_lowest_layer(ws_).expires_after(5s);
-    ws_.handshake("127.0.0.1", "/ws");
+    beast::get_lowest_layer(ws_).async_connect({asio::ip::make_address("127.0.0.1"), port},
+                                               [&](beast::error_code e) { ec = e; });
+    Run();
+    if (!ec) {
+      ec = asio::error::timed_out;
+      beast::get_lowest_layer(ws_).expires_after(5s);
+      ws_.async_handshake("127.0.0.1", "/ws", [&](beast::error_code e) { ec = e; });
+      Run();
+    }
+    if (ec) throw std::runtime_error("no WebSocket at 127.0.0.1:" + std::to_string(port) + "/ws: " + ec.message());
   }
-  /// The next message's JSON ("" when none came within 5 s).
+  /// The next message's JSON (null when none came within 5 s, or the socket closed).
   nlohmann::json Next() {
     beast::flat_buffer buffer;
+    beast::error_code ec = asio::error::timed_out;
     beast::get_lowest_layer(ws_).expires_after(5s);
-    beast::error_code ec;
-    ws_.read(buffer, ec);
+    ws_.async_read(buffer, [&](beast::error_code e, std::size_t) { ec = e; });
+    Run();
     if (ec) return nullptr;
     return nlohmann::json::parse(beast::buffers_to_string(buffer.data()));
   }
-  beast::websocket::stream<beast::tcp_stream>& ws() { return ws_; }
+  /// Sends `text` as one message; the error, if it could not (within 5 s).
+  beast::error_code Send(const std::string& text) {
+    beast::error_code ec = asio::error::timed_out;
+    beast::get_lowest_layer(ws_).expires_after(5s);
+    ws_.async_write(asio::buffer(text), [&](beast::error_code e, std::size_t) { ec = e; });
+    Run();
+    return ec;
+  }
 
  private:
+  void Run() {
+    io_.restart();
+    io_.run();  // until the operation ends: done, failed, or the expiry closed the socket
+  }
+
   asio::io_context io_;
   beast::websocket::stream<beast::tcp_stream> ws_;
 };
@@ -206,7 +230,7 @@ TEST_F(ViewServerTest, TheLivePictureFollowsTheModel) {
   frame.bgr = cv::Mat(24, 32, CV_8UC3, cv::Scalar(1, 2, 3));
   frame.depth = cv::Mat(24, 32, CV_32F, cv::Scalar(1.0f));
   frame.stamp_s = 3.0;
-  model_.OnFrame(frame);
+  model_.OnFrame(frame, WallClockS());
   bool saw_frame = false;
   for (int i = 0; i < 3 && !saw_frame; ++i) {
     const nlohmann::json m = client.Next();
@@ -227,11 +251,42 @@ TEST_F(ViewServerTest, TheLivePictureFollowsTheModel) {
   EXPECT_EQ(server_->stats().websockets, 2u);
 }
 
+// Frames, replies and the sequencer's choice are what the operator watches: they go the moment
+// they come, not at the next push period; the crane's state and graspd's status wait for it.
+TEST_F(ViewServerTest, NewsGoesAtOnceTheRestOncePerPeriod) {
+  server_.reset();  // one server per model: it holds the model's change hook
+  ViewServerOptions options = Options();
+  options.push_period = 60s;  // far beyond the 5 s a client here waits for a message
+  server_ = std::make_unique<ViewServer>(options, model_);
+  LiveClient client(server_->port());
+  ASSERT_FALSE(client.Next().is_null()) << "no state on connecting";
+
+  CraneStateView crane;
+  crane.stamp_s = 7.0;
+  model_.OnCraneState(crane);  // waits for the period
+  messaging::DetectReply reply;
+  reply.seq = 42;
+  reply.status = messaging::DetectStatus::kOk;
+  model_.OnReply(reply);  // goes at once, with the crane's change
+  const nlohmann::json state = client.Next();
+  ASSERT_FALSE(state.is_null()) << "the reply did not go at once";
+  EXPECT_EQ(state["detection"]["seq"], 42);
+  EXPECT_DOUBLE_EQ(state["crane"]["stamp_s"].get<double>(), 7.0);
+
+  camera::RgbdFrame frame;
+  frame.bgr = cv::Mat(24, 32, CV_8UC3, cv::Scalar(1, 2, 3));
+  frame.stamp_s = 8.0;
+  model_.OnFrame(frame, WallClockS());
+  const nlohmann::json next = client.Next();
+  ASSERT_FALSE(next.is_null()) << "the frame did not go at once";
+  EXPECT_EQ(next["type"], "frame");
+  EXPECT_DOUBLE_EQ(next["stamp_s"].get<double>(), 8.0);
+}
+
 TEST_F(ViewServerTest, AWebSocketClientThatSendsTooMuchIsClosed) {
   LiveClient client(server_->port());
   ASSERT_FALSE(client.Next().is_null());
-  beast::error_code ec;
-  client.ws().write(asio::buffer(std::string(std::size_t{64} * 1024, 'x')), ec);
+  client.Send(std::string(std::size_t{64} * 1024, 'x'));  // refused or cut: either is right
   // The server closes: reads end with an error (a close or a reset), not with more pictures.
   bool closed = false;
   for (int i = 0; i < 50 && !closed; ++i) closed = client.Next().is_null();

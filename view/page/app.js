@@ -9,7 +9,31 @@ let frameImage = null;  // the newest colour frame, decoded
 let depthImage = null;
 let state = null;       // the newest state message
 let framesDrawn = 0;
-const frameDelays = [];  // ms from a frame's stamp (the camera's wall clock) to its drawing here
+
+// How long after a moment something was on screen, p50/p95 of the last 100, written to
+// <body data-NAME-p50-ms/-p95-ms> (bench/view_bench.py reads them). Same host: Date.now() and the
+// daemons' wall clocks are one clock.
+class Delays {
+  constructor(name) {
+    this.name = name;
+    this.ms = [];
+  }
+
+  since(wall_s) {
+    this.ms.push(Date.now() - wall_s * 1000);
+    if (this.ms.length > 100) this.ms.shift();
+    const sorted = this.ms.slice().sort((a, b) => a - b);
+    body.dataset[this.name + "P50Ms"] = sorted[Math.floor(sorted.length / 2)].toFixed(1);
+    body.dataset[this.name + "P95Ms"] = sorted[Math.floor(sorted.length * 0.95)].toFixed(1);
+  }
+}
+const sinceStamp = new Delays("frameDelay");         // from the frame's stamp (the camera's exposure)
+const sinceViewFrame = new Delays("viewFrameDelay");  // from crane-view taking the frame from DDS
+const sinceViewReply = new Delays("viewReplyDelay");  // from crane-view taking a detection reply
+let lastReplyTimed = null;
+// What a (re)connected page gets first is what crane-view already had, maybe long ago: not timed.
+let firstFrame = true;
+let firstState = true;
 
 function fmt(x, digits = 1) {
   return x === null || x === undefined || Number.isNaN(x) ? "–" : Number(x).toFixed(digits);
@@ -267,6 +291,8 @@ function decode(url) {
 function connect() {
   const ws = new WebSocket(`ws://${location.host}/ws`);
   ws.onopen = () => {
+    firstFrame = true;
+    firstState = true;
     $("link").textContent = "live";
     $("link").className = "good";
     body.dataset.connected = "true";
@@ -287,16 +313,25 @@ function connect() {
       $("frame-info").textContent = `${message.frame_id}, stamp ${fmt(message.stamp_s, 2)}`;
       body.dataset.frameStamp = message.stamp_s;
       body.dataset.framesDrawn = ++framesDrawn;
-      frameDelays.push(Date.now() - message.stamp_s * 1000);
-      if (frameDelays.length > 100) frameDelays.shift();
-      const sorted = frameDelays.slice().sort((a, b) => a - b);
-      body.dataset.frameDelayP50Ms = sorted[Math.floor(sorted.length / 2)].toFixed(1);
-      body.dataset.frameDelayP95Ms = sorted[Math.floor(sorted.length * 0.95)].toFixed(1);
     } else if (message.type === "state") {
       state = message;
       body.dataset.version = message.version;
     }
     draw();
+    if (message.type === "frame") {
+      if (!firstFrame) {
+        sinceStamp.since(message.stamp_s);
+        sinceViewFrame.since(message.received_s);
+      }
+      firstFrame = false;
+    } else if (state.detection) {
+      const reply = `${state.detection.guid}/${state.detection.seq}`;
+      if (reply !== lastReplyTimed && !firstState) sinceViewReply.since(state.detection.received_s);
+      lastReplyTimed = reply;
+      firstState = false;
+    } else {
+      firstState = false;
+    }
   };
 }
 
