@@ -7,9 +7,11 @@ LIST has one frame per line: ``<rgb.png> <depth.png> <instances>`` (depth 16-bit
 instances: how many instance masks the C++ pipeline computed on that frame). For every frame the
 timed forward is what the network's modules compute, in eval mode without gradients: the trunk
 on the pre-processed image, multi-scale RoIAlign and the grasp head on the frame's proposals, and
-the instance head once per mask for the first ``instances`` grasps. Pre-processing, anchor and
-proposal decoding, NMS, CoordConv maps and mask thresholds are not timed (they are not the
-network). The first frame is run once untimed to warm up. Prints one line per frame and ends with
+the instance head once per mask for the first ``instances`` grasps, and where the weights folder
+ships a mask refiner (the manifest's ``refiner`` section with its ``checkpoint``), its features once
+and its point head once per mask over the mask's points. Pre-processing, anchor and proposal
+decoding, NMS, CoordConv maps, the refiner's band and point gathering and mask thresholds are not
+timed (they are not the network). The first frame is run once untimed to warm up. Prints one line per frame and ends with
 ``torch_forward: p50_ms=T p95_ms=T frames=N threads=T``. Prints figures; never passes or fails.
 
 With ``--serve`` (detect-bench's way, so that graspd and PyTorch take turns on each frame) the
@@ -51,7 +53,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from cranepick_model import coordconv, runtime  # noqa: E402
+from cranepick_model import coordconv, data, refine, runtime  # noqa: E402
 from cranepick_model.checkpoint import load_network  # noqa: E402
 from cranepick_model.roi_head import multiscale_roi_align, postprocess  # noqa: E402
 from cranepick_model.rpn import flatten_level  # noqa: E402
@@ -67,10 +69,20 @@ def read_frame(rgb_path: str, depth_path: str):
     return bgr, depth
 
 
+def load_refiner(weights_dir: str, manifest: dict):
+    """The folder's refiner as PyTorch modules, or None where it ships none."""
+    section = manifest.get("refiner")
+    if not section or "checkpoint" not in section:
+        return None
+    refiner = refine.load(os.path.join(weights_dir, section["checkpoint"]))
+    return refiner, float(section.get("max_abs_logit", 0.0))
+
+
 @torch.no_grad()
-def timed_forward(net, pipe: runtime.Pipeline, bgr, depth_m, instances: int) -> dict:
+def timed_forward(net, pipe: runtime.Pipeline, bgr, depth_m, instances: int, refiner=None) -> dict:
     """Seconds spent in the network's modules on one frame: ``total`` and its parts ``trunk``,
-    ``grasp_head`` (RoIAlign and the head) and ``instance`` (every mask's instance head)."""
+    ``grasp_head`` (RoIAlign and the head) and ``instance`` (every mask's instance head, and the
+    refiner's modules where there is one: ``refiner`` is load_refiner's)."""
     blob, depth = pipe.preprocess(bgr, depth_m)
     h, w = pipe.size
     image = torch.from_numpy(blob)
@@ -98,6 +110,15 @@ def timed_forward(net, pipe: runtime.Pipeline, bgr, depth_m, instances: int) -> 
     depth_feat = coordconv.feature_depth(depth, pipe.stride, pipe.instance_cfg["depth_min_m"],
                                          pipe.instance_cfg["depth_max_m"])
     _, _, fh, fw = seg.shape
+    if refiner is not None:
+        module, max_abs_logit = refiner
+        dc = torch.from_numpy(refine.depth_channels(depth, module.cfg["depth_min_m"], module.cfg["depth_max_m"])[None])
+        t0 = time.perf_counter()
+        fine, context = module.features(image, dc, seg)
+        spent["instance"] += time.perf_counter() - t0
+        fine, context = fine[0], context[0]
+        to_camera = np.linalg.inv(np.vstack([data.input_affine(bgr.shape[:2], (h, w)), [0, 0, 1]]))[:2]
+        camera_grasps = data.transform_grasps(grasps, to_camera)
     for i in range(min(instances, len(grasps), pipe.max_masks)):
         p = grasps[i, :2]
         maps = coordconv.maps_from_config(depth_feat, p, pipe.instance_cfg, pipe.stride)
@@ -110,8 +131,20 @@ def timed_forward(net, pipe: runtime.Pipeline, bgr, depth_m, instances: int) -> 
         desc = torch.from_numpy(np.ascontiguousarray(seg_np[:, :, row, col][:, :, None, None]))
         maps_t = torch.from_numpy(np.ascontiguousarray(maps[None], dtype=np.float32))
         t0 = time.perf_counter()
-        net.instance_head(seg, maps_t, desc)
+        logits = net.instance_head(seg, maps_t, desc)
         spent["instance"] += time.perf_counter() - t0
+        if refiner is not None:
+            coarse = refine.coarse_at_camera(logits[0, 0].numpy(), bgr.shape[:2])
+            rows, cols = refine.band_points(coarse, module.cfg["band_px"], max_abs_logit)
+            if len(rows):
+                g = camera_grasps[i]
+                raw = refine.raw_point_features(bgr, depth_m, rows, cols, g, module.cfg)
+                xy = refine.normalised_xy(cols, rows, bgr.shape[:2])
+                centre = refine.normalised_xy([float(g[0])], [float(g[1])], bgr.shape[:2])[0]
+                x = refine.point_features(fine, context, coarse[rows, cols], raw, xy, centre).t()[None, :, :, None]
+                t0 = time.perf_counter()
+                module.head(x.contiguous())
+                spent["instance"] += time.perf_counter() - t0
     spent["total"] = spent["trunk"] + spent["grasp_head"] + spent["instance"]
     return spent
 
@@ -136,7 +169,7 @@ def stage_figures(spent: dict) -> str:
             f"grasp_head_ms={1000 * spent['grasp_head']:.1f} instance_ms={1000 * spent['instance']:.1f}")
 
 
-def serve(net, pipe: runtime.Pipeline) -> int:
+def serve(net, pipe: runtime.Pipeline, refiner=None) -> int:
     """Answers frame lines from stdin until its end (--serve)."""
     for number, line in enumerate(sys.stdin, 1):
         try:
@@ -145,7 +178,7 @@ def serve(net, pipe: runtime.Pipeline) -> int:
         except (FileNotFoundError, ValueError) as e:
             print(f"error: {e}", flush=True)
             continue
-        print(f"{stage_figures(timed_forward(net, pipe, bgr, depth, instances))} instances={instances}",
+        print(f"{stage_figures(timed_forward(net, pipe, bgr, depth, instances, refiner))} instances={instances}",
               flush=True)
     return 0
 
@@ -163,6 +196,7 @@ def main(argv=None) -> int:
     try:
         manifest = runtime.load_manifest(args.model)
         net, _ = load_network(os.path.join(args.model, "model.pt"))
+        refiner = load_refiner(args.model, manifest)
         frames = []
         if not args.serve:
             with open(args.frames, encoding="utf-8") as f:
@@ -173,17 +207,17 @@ def main(argv=None) -> int:
         print(f"torch_forward: {e}", file=sys.stderr)
         return 2
     if args.serve:
-        return serve(net, runtime.Pipeline(manifest, runtime.TorchEngine(net)))
+        return serve(net, runtime.Pipeline(manifest, runtime.TorchEngine(net)), refiner)
     if not frames:
         print(f"torch_forward: {args.frames}: no frames", file=sys.stderr)
         return 2
     pipe = runtime.Pipeline(manifest, runtime.TorchEngine(net))
     bgr, depth = read_frame(frames[0][0], frames[0][1])
-    timed_forward(net, pipe, bgr, depth, frames[0][2])
+    timed_forward(net, pipe, bgr, depth, frames[0][2], refiner)
     times_ms = []
     for i, (rgb_path, depth_path, instances) in enumerate(frames):
         bgr, depth = read_frame(rgb_path, depth_path)
-        spent = timed_forward(net, pipe, bgr, depth, instances)
+        spent = timed_forward(net, pipe, bgr, depth, instances, refiner)
         times_ms.append(1000.0 * spent["total"])
         print(f"frame {i}: {stage_figures(spent)} instances={instances}")
     p50, p95 = np.percentile(times_ms, [50, 95])

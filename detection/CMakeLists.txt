@@ -7,6 +7,7 @@ add_library(cranepick_detection
   coordconv.cc
   fast_convolution.cc
   manifest.cc
+  mask_refiner.cc
   pipeline.cc
   roi_align.cc
   sanity_checks.cc)

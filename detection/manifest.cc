@@ -144,6 +144,9 @@ class Reader {
 
 constexpr int kMaxPixels = 1 << 16;
 
+/// The refiner's raw point features: colour (3), relative depth, has depth, across, along.
+constexpr int kRefineRawChannels = 7;
+
 /// The graphs this runtime knows under `graphs`; any other is refused, not ignored.
 constexpr const char* kGraphs[] = {"trunk", "grasp_head", "instance_head", "instance_shared",
                                    "instance_tail"};
@@ -380,6 +383,64 @@ class ManifestParser {
     }
   }
 
+  /// The optional mask refiner: its two graphs' shapes against the input size and the trunk's
+  /// segmentation features, and the settings of the points' features.
+  void Refiner() {
+    if (!r_.Has("refiner")) return;
+    if (!r_.At("refiner").is_object()) r_.Fail("refiner", "must be an object");
+    m_.refiner = true;
+    const int h = m_.input_height;
+    const int w = m_.input_width;
+    if (h % 2 != 0 || w % 2 != 0) r_.Fail("refiner", "needs an even input size");
+    m_.refine_features_file = r_.String("refiner.features.file");
+    m_.refine_points_file = r_.String("refiner.points.file");
+    const auto need_shape = [&](const std::string& key, int channels, int rows, int cols,
+                                const std::string& what) {
+      const std::vector<int> shape = Shape(r_, key);
+      if (shape[0] != 1 || (channels > 0 && shape[1] != channels) || shape[2] != rows ||
+          shape[3] != cols) {
+        r_.Fail(key, "must be (1, " + (channels > 0 ? std::to_string(channels) : "C") + ", " +
+                         std::to_string(rows) + ", " + std::to_string(cols) + "): " + what);
+      }
+      return shape[1];
+    };
+    const std::string in = "refiner.features.inputs.";
+    need_shape(in + "image", 3, h, w, "the trunk's image blob");
+    need_shape(in + "depth", 2, h, w, "normalised depth and has-depth at the input size");
+    need_shape(in + "seg_features", m_.seg_channels, h / m_.seg_stride, w / m_.seg_stride,
+               "the trunk's seg_features");
+    NeedNames("refiner.features.outputs", {"fine", "context"});
+    const std::string out = "refiner.features.output_shapes.";
+    m_.refine_fine_channels = need_shape(out + "fine", 0, h / 2, w / 2, "stride 2");
+    m_.refine_context_channels =
+        need_shape(out + "context", 0, h / m_.seg_stride, w / m_.seg_stride, "segmentation stride");
+    if (m_.refine_fine_channels < 1 || m_.refine_context_channels < 1) {
+      r_.Fail(out + "fine", "fine and context need at least one channel each");
+    }
+    m_.refine_point_channels =
+        1 + 2 * m_.refine_fine_channels + 2 * m_.refine_context_channels + kRefineRawChannels;
+    const std::string pk = "refiner.points.inputs.point_features";
+    const std::vector<int> points = Shape(r_, pk);
+    if (points[0] != 1 || points[1] != m_.refine_point_channels || points[2] != -1 ||
+        points[3] != 1) {
+      r_.Fail(pk, "must be (1, " + std::to_string(m_.refine_point_channels) +
+                      ", -1, 1): 1 + 2 fine + 2 context + " + std::to_string(kRefineRawChannels) +
+                      " channels, any number of points");
+    }
+    NeedNames("refiner.points.outputs", {"logit_delta"});
+    m_.refine_band_px = r_.Integer("refiner.band_px", 0, 64);
+    m_.refine_depth_min_m = r_.Number("refiner.depth_min_m", 0.0, 100.0);
+    m_.refine_depth_max_m = r_.Number("refiner.depth_max_m", 0.0, 100.0);
+    if (!(m_.refine_depth_max_m > m_.refine_depth_min_m)) {
+      r_.Fail("refiner.depth_max_m", "must exceed refiner.depth_min_m");
+    }
+    m_.refine_radius_px = r_.Number("refiner.radius_px", 1e-6);
+    m_.refine_centre_half_px = r_.Integer("refiner.centre_depth_half_px", 0, 64);
+    if (r_.Has("refiner.max_abs_logit")) {
+      m_.refine_max_abs_logit = r_.Number("refiner.max_abs_logit", 0.0, 1000.0);
+    }
+  }
+
  private:
   int StrideOf(const std::string& key, int level) const {
     const auto it = m_.fpn_stride.find(level);
@@ -470,6 +531,7 @@ ModelManifest ParseManifest(const std::string& text, const std::string& source) 
   parse.SegmentationAndGraspHead();
   parse.InstanceMaps();
   parse.InstanceGraphs();
+  parse.Refiner();
   return m;
 }
 

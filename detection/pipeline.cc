@@ -7,6 +7,7 @@
 #include <limits>
 #include <map>
 #include <numeric>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <utility>
@@ -23,6 +24,7 @@
 #include "detection/coordconv.h"
 #include "detection/fast_convolution.h"
 #include "detection/manifest.h"
+#include "detection/mask_refiner.h"
 #include "detection/roi_align.h"
 #include "detection/sanity_checks.h"
 
@@ -204,19 +206,22 @@ class Pipeline::Impl {
     if (settings.threads > 0) cv::setNumThreads(settings.threads);
     m_ = LoadManifest(model_dir / "manifest.json");
     fast_convolution_ = UseFastConvolution(settings.convolution);
-    // OpenCV DNN builds a net's layers while it reads the graph: the scope decides whose
-    // convolution they get.
-    const ConvolutionScope convolution(fast_convolution_);
-    trunk_ = LoadGraph(model_dir, m_.trunk_file);
-    grasp_head_ = LoadGraph(model_dir, m_.grasp_head_file);
-    if (m_.instance_split) instance_shared_ = LoadGraph(model_dir, m_.instance_shared_file);
-    // One per-mask graph per worker: a Net runs one forward at a time, and masks run side by
-    // side (Detect). The first worker's is the graph the checks of the model use.
     const int workers = std::clamp(settings.threads > 0 ? settings.threads : cv::getNumThreads(), 1,
                                    kMaxMaskWorkers);
-    for (int k = 0; k < workers; ++k) {
-      mask_heads_.push_back(LoadGraph(model_dir, m_.instance_head_file));
+    {
+      // OpenCV DNN builds a net's layers while it reads the graph: the scope decides whose
+      // convolution they get.
+      const ConvolutionScope convolution(fast_convolution_);
+      trunk_ = LoadGraph(model_dir, m_.trunk_file);
+      grasp_head_ = LoadGraph(model_dir, m_.grasp_head_file);
+      if (m_.instance_split) instance_shared_ = LoadGraph(model_dir, m_.instance_shared_file);
+      // One per-mask graph per worker: a Net runs one forward at a time, and masks run side by
+      // side (Detect). The first worker's is the graph the checks of the model use.
+      for (int k = 0; k < workers; ++k) {
+        mask_heads_.push_back(LoadGraph(model_dir, m_.instance_head_file));
+      }
     }
+    if (m_.refiner) refiner_.emplace(model_dir, m_, workers, fast_convolution_);
     coordconv_ = {m_.coordconv_variant, m_.coord_stride,  m_.coord_radius_px,
                   m_.coord_alpha,       m_.coord_beta,    m_.coord_depth_min_m,
                   m_.coord_depth_max_m, m_.coord_focal_px};
@@ -526,10 +531,12 @@ class Pipeline::Impl {
 
   /// The instance mask (CV_8U 0/255, camera size) of the grasp centred at `p_input` (input pixels)
   /// whose jaws close along `theta` (rad; used by the axis maps); `context` is the frame's
-  /// InstanceContext(seg).
+  /// InstanceContext(seg). With a refiner, `refine` is the frame's RefineFrame and `grasp` the
+  /// candidate in camera pixels; without, both are unused.
   cv::Mat Mask(std::size_t worker, const cv::Mat& seg, const cv::Mat& context,
                const cv::Mat& feature_depth, cv::Point2d p_input, double theta,
-               const cv::Size& camera) {
+               const RgbdFrame& frame, const RefineFrame& refine, const GraspRectangle& grasp) {
+    const cv::Size camera = frame.bgr.size();
     const int c = seg.size[1];
     const int fh = seg.size[2];
     const int fw = seg.size[3];
@@ -551,6 +558,10 @@ class Pipeline::Impl {
     const cv::Mat logits_2d(fh, fw, CV_32F, const_cast<float*>(logits.ptr<float>()));
     cv::Mat up;
     cv::resize(logits_2d, up, camera, 0, 0, cv::INTER_LINEAR);
+    if (refiner_) {
+      return refiner_->Refine(worker, refine, up, {grasp.x, grasp.y, grasp.theta}, frame.bgr,
+                              frame.depth);
+    }
     return up > m_.mask_threshold_logit;
   }
 
@@ -562,6 +573,7 @@ class Pipeline::Impl {
   cv::dnn::Net instance_shared_;  ///< empty unless the manifest splits the instance head
   /// The per-mask graph (instance_head or instance_tail), one copy per mask worker.
   std::vector<cv::dnn::Net> mask_heads_;
+  std::optional<MaskRefiner> refiner_;  ///< where the manifest has a refiner section
   CoordConvParams coordconv_;
   std::map<std::tuple<std::size_t, int, int>, std::vector<Box>> anchors_;
 };
@@ -652,6 +664,7 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
   const cv::Mat& seg = out.at("seg_features");
   cv::Mat feature_depth;
   cv::Mat instance_context;
+  RefineFrame refine_frame;
   int passed = 0;
   for (std::size_t next = 0; next < todo.size() && passed < options.max_candidates;) {
     const std::size_t n = std::min(mask_heads_.size(), todo.size() - next);
@@ -662,13 +675,15 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
       feature_depth =
           FeatureDepth(depth_input, m_.seg_stride, m_.coord_depth_min_m, m_.coord_depth_max_m);
       instance_context = InstanceContext(seg);
+      if (refiner_) refine_frame = refiner_->Frame(blob, depth_input, seg);
     }
     SideBySide(n, [&](std::size_t k) {
       const InputGrasp& g = grasps[todo[next + k].first];
       const cv::Point2d p_input((static_cast<double>(g.box.x1) + g.box.x2) / 2.0,
                                 (static_cast<double>(g.box.y1) + g.box.y2) / 2.0);
       masks[k] = Mask(k, seg, instance_context, feature_depth, p_input,
-                      Radians(m_.ClassToThetaDeg(g.label)), camera);
+                      Radians(m_.ClassToThetaDeg(g.label)), frame, refine_frame,
+                      todo[next + k].second.rect);
     });
     result.timing.instance_ms += MsSince(t);
 

@@ -1,13 +1,15 @@
 """Evaluation of a model on a dataset with the metrics of :mod:`metrics`.
 
     cd model && /usr/bin/python3 -m cranepick_model.evaluate --weights weights/default --data DIR \
-        [--split validation_0] [--engine opencv|torch] [--limit N] [--json OUT] [--breakdown] [--refiner PT]
+        [--split validation_0] [--engine opencv|torch] [--limit N] [--json OUT] [--breakdown] [--refiner PT | --no-refiner]
 
 ``--weights`` is an exported weights folder (manifest.json + graphs, run through OpenCV DNN, the
 runtime's own path) or, with ``--engine torch``, a folder or file holding model.pt / checkpoint.pt.
 The last line printed is ``eval: images=N grasp_acc=A inst_iou=I fgbg_iou=F``. ``--breakdown``
 prints before it where the instance IoU goes (:mod:`mask_errors`: boundary band, another log,
-background, missing interior; by touching or not and by width; the cap of the mask grid).
+background, missing interior; by touching or not and by width; the cap of the mask grid). A folder
+whose manifest has a ``refiner`` section is evaluated with it (as graspd runs it); ``--no-refiner``
+scores its coarse masks, ``--refiner PT`` a trained refiner.pt instead.
 """
 
 from __future__ import annotations
@@ -89,11 +91,13 @@ class _Limited:
 
 def evaluate_weights(weights: str, data_root: str, split: str = "validation_0", engine: str = "opencv",
                      limit: int | None = None, progress: bool = False, breakdown: bool = False,
-                     refiner: str | None = None) -> dict:
+                     refiner: str | None = None, no_refiner: bool = False) -> dict:
     dataset = open_dataset(data_root, split)
     pipeline = pipeline_for(weights, engine)
     if refiner:
         pipeline.refiner = refine.TorchRefiner(refine.load(refiner))
+    elif no_refiner:
+        pipeline.refiner = None
     return evaluate_items(pipeline, _Limited(dataset, limit), progress, breakdown)
 
 
@@ -107,7 +111,10 @@ def main(argv=None) -> int:
     parser.add_argument("--json", help="also write the summary as JSON to this file")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--breakdown", action="store_true", help="where the instance IoU goes (mask_errors)")
-    parser.add_argument("--refiner", help="refine each mask at camera resolution with this refiner.pt (refine.py)")
+    choice = parser.add_mutually_exclusive_group()
+    choice.add_argument("--refiner", help="refine each mask at camera resolution with this refiner.pt (refine.py)")
+    choice.add_argument("--no-refiner", action="store_true",
+                        help="the coarse masks, even where the weights folder ships a refiner")
     args = parser.parse_args(argv)
     torch.set_num_threads(2)
     import cv2
@@ -124,7 +131,7 @@ def main(argv=None) -> int:
         return 2
     try:
         summary = evaluate_weights(args.weights, args.data, args.split, args.engine, args.limit,
-                                   not args.no_progress, args.breakdown, args.refiner)
+                                   not args.no_progress, args.breakdown, args.refiner, args.no_refiner)
     except (FileNotFoundError, ValueError, DatasetFormatError) as e:
         print(f"evaluate: {e}", file=sys.stderr)
         return 2

@@ -95,12 +95,16 @@ def coarse_at_camera(logits: np.ndarray, camera_size) -> np.ndarray:
     return cv2.resize(np.ascontiguousarray(logits, np.float32), (w0, h0), interpolation=cv2.INTER_LINEAR)
 
 
-def band_points(coarse_camera: np.ndarray, band_px: int) -> tuple[np.ndarray, np.ndarray]:
-    """Rows and columns of the camera pixels of the coarse mask (logit > 0) grown by ``band_px``."""
+def band_points(coarse_camera: np.ndarray, band_px: int, max_abs_logit: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns of the camera pixels of the coarse mask (logit > 0) grown by ``band_px``; with
+    ``max_abs_logit`` > 0 only those whose coarse logit is nearer zero than that (the rest keep the
+    coarse decision: the refiner almost never overturns a confident one, docs/model.md)."""
     mask = (coarse_camera > 0).astype(np.uint8)
     if band_px > 0:
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * band_px + 1, 2 * band_px + 1))
         mask = cv2.dilate(mask, kernel)
+    if max_abs_logit > 0:
+        mask &= (np.abs(coarse_camera) < max_abs_logit).astype(np.uint8)
     rows, cols = np.nonzero(mask)
     return rows, cols
 
@@ -169,9 +173,10 @@ class TorchRefiner:
     """What :class:`runtime.Pipeline` calls: ``frame(image_blob, depth_input, seg_features)`` once per
     frame, then ``mask(state, logits, grasp, bgr, depth_m)`` per mask -> bool (H0, W0)."""
 
-    def __init__(self, refiner: Refiner):
+    def __init__(self, refiner: Refiner, max_abs_logit: float = 0.0):
         self.refiner = refiner.eval()
         self.cfg = refiner.cfg
+        self.max_abs_logit = max_abs_logit  # 0: every band point decided again
 
     @torch.no_grad()
     def frame(self, image_blob: np.ndarray, depth_input_m: np.ndarray, seg_features: np.ndarray):
@@ -185,8 +190,8 @@ class TorchRefiner:
         fine, context = state
         size = bgr.shape[:2]
         coarse = coarse_at_camera(logits, size)
-        rows, cols = band_points(coarse, self.cfg["band_px"])
-        out = np.zeros(size, bool)
+        rows, cols = band_points(coarse, self.cfg["band_px"], self.max_abs_logit)
+        out = coarse > 0  # what the refiner does not decide again stays as it was
         if len(rows) == 0:
             return out
         raw = raw_point_features(bgr, depth_m, rows, cols, grasp, self.cfg)
@@ -194,6 +199,54 @@ class TorchRefiner:
         centre = normalised_xy([float(grasp[0])], [float(grasp[1])], size)[0]
         refined = refine_logits(self.refiner, fine, context, coarse[rows, cols], raw, xy, centre)
         out[rows, cols] = refined.numpy() > 0
+        return out
+
+
+class OnnxRefiner:
+    """:class:`TorchRefiner`'s twin over a weights folder's two exported graphs (the manifest's
+    ``refiner`` section, written by ``refine_export --into``) in OpenCV DNN: what the C++ runtime
+    runs, and so what ``infer``, ``evaluate`` and the parity test see for shipped weights."""
+
+    def __init__(self, weights_dir: str, section: dict):
+        import os
+
+        self.cfg = {k: section[k] for k in ("band_px", "depth_min_m", "depth_max_m", "radius_px")}
+        self.max_abs_logit = float(section.get("max_abs_logit", 0.0))
+        self.nets = {}
+        for key in ("features", "points"):
+            path = os.path.join(weights_dir, section[key]["file"])
+            if not os.path.isfile(path):
+                raise FileNotFoundError(f"{path}: graph file named in manifest.json (refiner.{key}) is missing")
+            net = cv2.dnn.readNetFromONNX(path)
+            net.setPreferableBackend(cv2.dnn.DNN_BACKEND_OPENCV)
+            net.setPreferableTarget(cv2.dnn.DNN_TARGET_CPU)
+            self.nets[key] = net
+
+    def frame(self, image_blob: np.ndarray, depth_input_m: np.ndarray, seg_features: np.ndarray):
+        d = depth_channels(depth_input_m, self.cfg["depth_min_m"], self.cfg["depth_max_m"])[None]
+        net = self.nets["features"]
+        net.setInput(np.ascontiguousarray(image_blob, np.float32), "image")
+        net.setInput(np.ascontiguousarray(d, np.float32), "depth")
+        net.setInput(np.ascontiguousarray(seg_features, np.float32), "seg_features")
+        fine, context = net.forward(["fine", "context"])
+        return torch.from_numpy(fine[0].copy()), torch.from_numpy(context[0].copy())
+
+    def mask(self, state, logits: np.ndarray, grasp: np.ndarray, bgr: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
+        fine, context = state
+        size = bgr.shape[:2]
+        coarse = coarse_at_camera(logits, size)
+        rows, cols = band_points(coarse, self.cfg["band_px"], self.max_abs_logit)
+        out = coarse > 0  # what the refiner does not decide again stays as it was
+        if len(rows) == 0:
+            return out
+        raw = raw_point_features(bgr, depth_m, rows, cols, grasp, self.cfg)
+        xy = normalised_xy(cols, rows, size)
+        centre = normalised_xy([float(grasp[0])], [float(grasp[1])], size)[0]
+        x = point_features(fine, context, coarse[rows, cols], raw, xy, centre)
+        net = self.nets["points"]
+        net.setInput(np.ascontiguousarray(x.numpy().T[None, :, :, None]), "point_features")
+        delta = net.forward("logit_delta")[0, 0, :, 0]
+        out[rows, cols] = (x[:, 0].numpy() + delta) > 0
         return out
 
 

@@ -10,10 +10,11 @@ Two graphs, the split the C++ runtime will run (docs/model.md, "Mask refinement"
   itself (bilinear samples of ``fine`` and ``context``, the raw pixel features) in
   :func:`refine.point_features`' order.
 
-Not yet part of a shipped weights folder: the C++ manifest parser refuses graphs it does not run.
-Until it is, ``python3 -m cranepick_model.refine_export --refiner R/refiner.pt [--cache R/cache]``
+``python3 -m cranepick_model.refine_export --refiner R/refiner.pt [--cache R/cache] [--into WEIGHTS]``
 exports, checks parity and prints what the graphs cost in OpenCV DNN (and, with a cache, how many
-band points the runtime's masks have), the figures docs/benchmarks.md quotes.
+band points the runtime's masks have), the figures docs/benchmarks.md quotes. ``--into`` writes the
+graphs into a weights folder and its manifest's ``refiner`` section (:func:`manifest_section`), which
+graspd, ``infer`` and ``evaluate`` then run.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import glob
 import os
+import shutil
 import sys
 import time
 
@@ -45,6 +47,73 @@ def export_refiner(refiner: refine.Refiner, input_hw=(288, 384)) -> dict[str, by
     heads = _export(refiner.head, (points,), ["point_features"], ["logit_delta"],
                     {"point_features": {2: "n"}, "logit_delta": {2: "n"}})
     return {"refine_features.onnx": features, "refine_points.onnx": heads}
+
+
+FILES = {"features": "refine_features.onnx", "points": "refine_points.onnx"}
+
+
+def manifest_section(refiner: refine.Refiner, input_hw, training: dict, max_abs_logit: float = 0.0) -> dict:
+    """The manifest's ``refiner`` section: the two graphs, the settings the runtime's gathering needs,
+    and how the refiner was trained (no paths of the machine that made it)."""
+    cfg = refiner.cfg
+    h, w = input_hw
+    k = refine.point_channels(cfg)
+    return {
+        "features": {"file": FILES["features"],
+                     "inputs": {"image": [1, 3, h, w], "depth": [1, 2, h, w],
+                                "seg_features": [1, cfg["seg_channels"], h // 4, w // 4]},
+                     "outputs": ["fine", "context"],
+                     "output_shapes": {"fine": [1, cfg["fine_channels"], h // 2, w // 2],
+                                       "context": [1, cfg["context_channels"], h // 4, w // 4]}},
+        "points": {"file": FILES["points"], "inputs": {"point_features": [1, k, -1, 1]},
+                   "outputs": ["logit_delta"]},
+        "band_px": int(cfg["band_px"]),
+        "depth_min_m": float(cfg["depth_min_m"]),
+        "depth_max_m": float(cfg["depth_max_m"]),
+        "radius_px": float(cfg["radius_px"]),
+        "centre_depth_half_px": 3,
+        "max_abs_logit": float(max_abs_logit),
+        "checkpoint": "refiner.pt",
+        "definition": ("cranepick_model/refine.py and docs/model.md 'Mask refinement': once a frame, "
+                       "features(image blob, depth_channels(input-size depth), seg_features) -> fine "
+                       "(stride 2), context (stride 4); per mask, the camera pixels of cv2.resize(logits, "
+                       "camera, INTER_LINEAR) > 0 dilated by an ellipse of 2 band_px + 1 whose coarse logit lies "
+                       "within +-max_abs_logit (0: all of them; the others keep the coarse decision); each point's "
+                       "features in this order: coarse logit, fine, fine - fine(centre), context, "
+                       "context - context(centre), colour (B, G, R) / 255 - 0.5, depth - median depth of "
+                       "the (2 centre_depth_half_px + 1)^2 window at the rounded grasp centre in dm "
+                       "clamped to +-3 (0 where either is missing), has depth, |dx cos t - dy sin t| / "
+                       "radius_px and |dx sin t + dy cos t| / radius_px clamped to 1.5 (t the camera "
+                       "grasp's angle); maps sampled bilinearly at ((x + 0.5) / W0 * 2 - 1, ...) "
+                       "with clamped borders (grid_sample, align_corners False); mask = coarse logit + "
+                       "logit_delta > 0 at those points, the coarse decision elsewhere"),
+        "training": training,
+    }
+
+
+def write_into(weights_dir: str, graphs: dict[str, bytes], section: dict, refiner_pt: str | None = None) -> None:
+    """The graphs into ``weights_dir`` and ``section`` as its manifest's ``refiner``, each file
+    written whole before it replaces the old one."""
+    import json
+
+    path = os.path.join(weights_dir, "manifest.json")
+    with open(path, encoding="utf-8") as f:
+        manifest = json.load(f)
+    for key, name in FILES.items():
+        tmp = os.path.join(weights_dir, name + ".tmp")
+        with open(tmp, "wb") as f:
+            f.write(graphs[name])
+        os.replace(tmp, os.path.join(weights_dir, name))
+    manifest["refiner"] = section
+    if refiner_pt is not None:  # the PyTorch modules too, for detect-bench's reference forward
+        shutil.copyfile(refiner_pt, os.path.join(weights_dir, section["checkpoint"] + ".tmp"))
+        os.replace(os.path.join(weights_dir, section["checkpoint"] + ".tmp"),
+                   os.path.join(weights_dir, section["checkpoint"]))
+    tmp = path + ".tmp"
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(manifest, f, indent=1)
+        f.write("\n")
+    os.replace(tmp, path)
 
 
 def parity(refiner: refine.Refiner, graphs: dict[str, bytes], input_hw=(288, 384),
@@ -130,6 +199,12 @@ def main(argv=None) -> int:
                                      description="export a refiner, check parity and time its graphs in OpenCV DNN")
     parser.add_argument("--refiner", required=True, help="refiner.pt (train_refine)")
     parser.add_argument("--out", help="also write the two graphs into this folder")
+    parser.add_argument("--into", help="a weights folder: write the graphs there and add the manifest's refiner section")
+    parser.add_argument("--max-abs-logit", type=float, default=0.0,
+                        help="with --into: decide again only the band points whose coarse logit is within "
+                             "+-this (0: all)")
+    parser.add_argument("--training", default="{}",
+                        help="with --into: JSON of how the refiner was trained, kept in the manifest")
     parser.add_argument("--cache", help="a train_refine cache folder: band points per mask from its scenes")
     parser.add_argument("--scenes", type=int, default=10, help="scenes of --cache to count (default 10)")
     parser.add_argument("--points", type=int, default=7000, help="points per mask without --cache (default 7000)")
@@ -150,6 +225,30 @@ def main(argv=None) -> int:
     if max(diffs.values()) > 1e-4:
         print("refine_export: OpenCV DNN differs from PyTorch by more than 1e-4", file=sys.stderr)
         return 1
+    if args.into:
+        import json
+
+        try:
+            training = json.loads(args.training)
+        except json.JSONDecodeError as e:
+            print(f"refine_export: --training is not JSON: {e}", file=sys.stderr)
+            return 2
+        state = torch.load(args.refiner, map_location="cpu")
+        training = dict({k: state[k] for k in ("iterations", "split") if k in state}, **training)
+        try:
+            with open(os.path.join(args.into, "manifest.json"), encoding="utf-8") as f:
+                size = json.load(f)["input"]
+        except (OSError, ValueError, KeyError) as e:
+            print(f"refine_export: --into {args.into}: no readable manifest.json with an input section ({e})",
+                  file=sys.stderr)
+            return 2
+        if (size["height"], size["width"]) != (288, 384):
+            print(f"refine_export: --into {args.into}: input {size['width']}x{size['height']}, the graphs are "
+                  "exported for 384x288", file=sys.stderr)
+            return 2
+        write_into(args.into, graphs, manifest_section(refiner, (288, 384), training, args.max_abs_logit),
+                   args.refiner)
+        print(f"refine_export: wrote {', '.join(FILES.values())} and the manifest's refiner section into {args.into}")
     if args.out:
         os.makedirs(args.out, exist_ok=True)
         for name, blob in graphs.items():

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 import torch
 
-from . import coordconv, data
+from . import coordconv, data, refine
 from .anchors import AnchorGenerator
 from .graphs import GraspHeadGraph, InstanceHeadGraph, TrunkGraph
 from .roi_head import multiscale_roi_align, postprocess
@@ -71,6 +71,8 @@ class OpenCVEngine:
             self.nets[key] = net
         self.trunk_names = graphs["trunk"]["outputs"]
         self.cv_threads_set = False
+        # The mask refiner at camera resolution, where the folder ships one (refine.py).
+        self.refiner = refine.OnnxRefiner(weights_dir, manifest["refiner"]) if "refiner" in manifest else None
 
     def trunk(self, image: np.ndarray) -> dict:
         net = self.nets["trunk"]
@@ -131,7 +133,9 @@ class Pipeline:
     def __init__(self, manifest: dict, engine, refiner=None):
         self.m = manifest
         self.engine = engine
-        self.refiner = refiner  # refine.TorchRefiner or None: the coarse masks as they are
+        # refine.TorchRefiner / OnnxRefiner, or None: the coarse masks as they are. By default the
+        # engine's (an OpenCVEngine of a folder that ships a refiner).
+        self.refiner = refiner if refiner is not None else getattr(engine, "refiner", None)
         inp = manifest["input"]
         self.size = (inp["height"], inp["width"])
         anc = manifest["anchors"]

@@ -127,3 +127,39 @@ def test_refine_export_command_checks_parity_and_prints_its_timings(tmp_path, ca
     assert "points_ms=" in out and "(N=100)" in out and "masks=3" in out
     assert sorted(p.name for p in (tmp_path / "graphs").iterdir()) == ["refine_features.onnx", "refine_points.onnx"]
     assert refine_export.main(["--refiner", str(tmp_path / "missing.pt")]) == 2
+
+
+def test_onnx_refiner_in_a_weights_folder_matches_the_torch_refiner(tmp_path):
+    """refine_export --into: the two graphs and the manifest's refiner section, which
+    OnnxRefiner (what infer, evaluate and, in C++, graspd run) reads back; its masks are the
+    PyTorch refiner's on a drawn scene, with a point head whose corrections are not zero."""
+    import json
+
+    from cranepick_model import refine_export
+
+    torch.manual_seed(5)
+    refiner = refine.Refiner()
+    torch.nn.init.normal_(refiner.head.mlp[-1].weight, std=0.3)
+    item, coarse, grasp = drawn_scene()
+    (tmp_path / "manifest.json").write_text(json.dumps({"format": "cranepick-model/1", "input": {}}))
+    graphs = refine_export.export_refiner(refiner, input_hw=(96, 128))
+    section = refine_export.manifest_section(refiner, (96, 128), {"iterations": 0})
+    refine_export.write_into(str(tmp_path), graphs, section)
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["format"] == "cranepick-model/1"  # the rest is kept
+    assert manifest["refiner"]["points"]["inputs"]["point_features"] == [1, refine.point_channels(refiner.cfg), -1, 1]
+    assert str(tmp_path) not in json.dumps(manifest)  # no path of this machine in the artefact
+    image, depth, seg = frame_inputs(item, refiner)
+    seg = torch.randn(seg.shape, generator=torch.Generator().manual_seed(1))
+    torch_runner = refine.TorchRefiner(refiner)
+    onnx_runner = refine.OnnxRefiner(str(tmp_path), manifest["refiner"])
+    want = torch_runner.mask(torch_runner.frame(image.numpy(), item["depth"], seg.numpy()), coarse, grasp,
+                             item["rgb"], item["depth"])
+    got = onnx_runner.mask(onnx_runner.frame(image.numpy(), item["depth"], seg.numpy()), coarse, grasp,
+                           item["rgb"], item["depth"])
+    coarse_mask = refine.coarse_at_camera(coarse, item["rgb"].shape[:2]) > 0
+    assert not np.array_equal(want, coarse_mask)  # the head does change the mask
+    assert (want != got).sum() <= 2, (want != got).sum()
+    (tmp_path / "refine_points.onnx").unlink()
+    with pytest.raises(FileNotFoundError, match="refine_points.onnx"):
+        refine.OnnxRefiner(str(tmp_path), manifest["refiner"])

@@ -44,7 +44,8 @@ class EditedModel {
  public:
   explicit EditedModel(const std::function<void(nlohmann::json&)>& edit) : dir_("cranepick-model") {
     for (const char* graph : {"trunk.onnx", "grasp_head.onnx", "instance_head.onnx",
-                              "instance_shared.onnx", "instance_tail.onnx"}) {
+                              "instance_shared.onnx", "instance_tail.onnx",
+                              "refine_features.onnx", "refine_points.onnx"}) {
       fs::create_symlink(DefaultModel() / graph, dir_ / graph);
     }
     nlohmann::json manifest = ReadJson(DefaultModel() / "manifest.json");
@@ -245,6 +246,35 @@ TEST(PipelineModel, BothInstanceHeadLayoutsGiveTheSameCandidates) {
     const double union_area = cv::countNonZero(x.mask | y.mask);
     EXPECT_GE(intersection / std::max(union_area, 1.0), 0.99) << "candidate " << i;
   }
+}
+
+TEST(PipelineModel, TheRefinerDecidesTheMasksAgainAndNothingElse) {
+  // The shipped manifest refines its masks at camera resolution; without its refiner section
+  // the same graphs give the coarse masks. Grasps, scores and order are the same either way.
+  const EditedModel coarse_model([](nlohmann::json& m) { m.erase("refiner"); });
+  Pipeline coarse(coarse_model.dir());
+  DetectOptions options;
+  options.max_candidates = 100;
+  options.sanity_checks = false;
+  options.return_masks = true;
+  const DetectionResult refined = SharedPipeline().Detect(Scene(), options);
+  const DetectionResult plain = coarse.Detect(Scene(), options);
+  ASSERT_EQ(refined.candidates.size(), plain.candidates.size());
+  ASSERT_GE(refined.candidates.size(), 5u);
+  int changed = 0;
+  for (std::size_t i = 0; i < refined.candidates.size(); ++i) {
+    const Candidate& x = refined.candidates[i];
+    const Candidate& y = plain.candidates[i];
+    EXPECT_EQ(x.score, y.score);
+    EXPECT_EQ(x.rect.x, y.rect.x);
+    const double intersection = cv::countNonZero(x.mask & y.mask);
+    const double union_area = std::max<double>(cv::countNonZero(x.mask | y.mask), 1.0);
+    // Edges move by a few pixels; a mask is never replaced by another.
+    EXPECT_GT(intersection / union_area, 0.5) << "candidate " << i;
+    if (cv::countNonZero(x.mask != y.mask) > 0) ++changed;
+  }
+  EXPECT_GT(changed, static_cast<int>(refined.candidates.size()) / 2)
+      << "the refiner changed almost no mask";
 }
 
 TEST(PipelineModel, MasksSideBySideGiveTheSameCandidatesAsOneAtATime) {

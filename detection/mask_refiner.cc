@@ -1,0 +1,276 @@
+#include "detection/mask_refiner.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include <opencv2/imgproc.hpp>
+
+#include "detection/errors.h"
+#include "detection/fast_convolution.h"
+
+namespace cranepick::detection {
+namespace {
+
+/// Where camera pixel (x, y) falls on a map of `map_size` covering the whole camera image, for
+/// bilinear reading with clamped borders (grid_sample, align_corners=False, border padding).
+struct Tap {
+  int x0, x1, y0, y1;
+  float ax, ay;
+};
+
+Tap TapAt(double x, double y, cv::Size camera, int w, int h) {
+  const double mx = std::clamp((x + 0.5) * w / camera.width - 0.5, 0.0, w - 1.0);
+  const double my = std::clamp((y + 0.5) * h / camera.height - 0.5, 0.0, h - 1.0);
+  Tap t{};
+  t.x0 = static_cast<int>(mx);
+  t.y0 = static_cast<int>(my);
+  t.x1 = std::min(t.x0 + 1, w - 1);
+  t.y1 = std::min(t.y0 + 1, h - 1);
+  t.ax = static_cast<float>(mx - t.x0);
+  t.ay = static_cast<float>(my - t.y0);
+  return t;
+}
+
+/// Every channel of an interleaved map (CV_32FC(C)) read through `t` into out[0 … C).
+void Read(const cv::Mat& map, const Tap& t, float* out) {
+  const int c = map.channels();
+  const auto* top = map.ptr<float>(t.y0);
+  const auto* bottom = map.ptr<float>(t.y1);
+  const float* a = top + static_cast<std::ptrdiff_t>(t.x0) * c;
+  const float* b = top + static_cast<std::ptrdiff_t>(t.x1) * c;
+  const float* d = bottom + static_cast<std::ptrdiff_t>(t.x0) * c;
+  const float* e = bottom + static_cast<std::ptrdiff_t>(t.x1) * c;
+  const float w00 = (1.0f - t.ax) * (1.0f - t.ay);
+  const float w01 = t.ax * (1.0f - t.ay);
+  const float w10 = (1.0f - t.ax) * t.ay;
+  const float w11 = t.ax * t.ay;
+  for (int k = 0; k < c; ++k) out[k] = a[k] * w00 + b[k] * w01 + d[k] * w10 + e[k] * w11;
+}
+
+/// A (1, C, h, w) blob as h x w pixels of C interleaved channels (one transpose of the C x hw
+/// planes: cv::merge is several times slower for 16 channels).
+cv::Mat Interleaved(const cv::Mat& blob) {
+  const int c = blob.size[1];
+  const int h = blob.size[2];
+  const int w = blob.size[3];
+  const cv::Mat planes(c, h * w, CV_32F, const_cast<float*>(blob.ptr<float>()));
+  cv::Mat out(h, w, CV_32FC(c));
+  cv::Mat pixels(h * w, c, CV_32F, out.ptr<float>());
+  cv::transpose(planes, pixels);
+  return out;
+}
+
+bool Valid(float z) { return std::isfinite(z) && z > 0.0f; }
+
+cv::dnn::Net Load(const std::filesystem::path& dir, const std::string& file) {
+  const std::filesystem::path path = dir / file;
+  if (!std::filesystem::is_regular_file(path)) {
+    throw ModelError(path.string() + ": graph file named in manifest.json (refiner) is missing");
+  }
+  try {
+    cv::dnn::Net net = cv::dnn::readNetFromONNX(path.string());
+    net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+    net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
+    return net;
+  } catch (const cv::Exception& e) {
+    throw ModelError(path.string() + ": OpenCV DNN cannot load the graph: " + e.what());
+  }
+}
+
+cv::Mat Zeros(std::initializer_list<int> shape) {
+  const std::vector<int> sizes(shape);
+  return cv::Mat(static_cast<int>(sizes.size()), sizes.data(), CV_32F, cv::Scalar(0));
+}
+
+}  // namespace
+
+std::vector<cv::Point> BandPoints(const cv::Mat& coarse, int band_px, double max_abs_logit,
+                                  const cv::Mat& positive) {
+  const cv::Mat mask = positive.empty() ? cv::Mat(coarse > 0.0f) : positive;
+  const cv::Rect box = cv::boundingRect(mask);
+  if (box.empty()) return {};
+  // Only the box about the mask, grown by the band: nothing beyond it can be reached.
+  const cv::Rect grown =
+      cv::Rect(box.x - band_px, box.y - band_px, box.width + 2 * band_px,
+               box.height + 2 * band_px) &
+      cv::Rect(0, 0, mask.cols, mask.rows);
+  cv::Mat band = mask(grown).clone();
+  if (band_px > 0) {
+    cv::dilate(band, band,
+               cv::getStructuringElement(cv::MORPH_ELLIPSE,
+                                         cv::Size(2 * band_px + 1, 2 * band_px + 1)));
+  }
+  if (max_abs_logit > 0.0) {
+    band &= cv::abs(coarse(grown)) < max_abs_logit;
+  }
+  std::vector<cv::Point> points;
+  cv::findNonZero(band, points);
+  for (cv::Point& p : points) p += grown.tl();
+  return points;
+}
+
+double CentreDepth(const cv::Mat& depth, double x, double y, int half) {
+  // Python's round() halves to even, as lrint does in the default rounding mode.
+  const long c = std::lrint(x);
+  const long r = std::lrint(y);
+  std::vector<float> valid;
+  for (long row = std::max(r - half, 0L); row < std::min(r + half + 1, long{depth.rows}); ++row) {
+    const auto* z = depth.ptr<float>(static_cast<int>(row));
+    for (long col = std::max(c - half, 0L); col < std::min(c + half + 1, long{depth.cols});
+         ++col) {
+      if (Valid(z[col])) valid.push_back(z[col]);
+    }
+  }
+  if (valid.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(valid.begin(), valid.end());
+  const std::size_t n = valid.size();
+  return n % 2 == 1 ? valid[n / 2] : (static_cast<double>(valid[n / 2 - 1]) + valid[n / 2]) / 2.0;
+}
+
+RefineFrame FrameFromBlobs(const cv::Mat& fine, const cv::Mat& context) {
+  return {Interleaved(fine), Interleaved(context)};
+}
+
+cv::Mat PointFeatures(const ModelManifest& m, const RefineFrame& frame,
+                      const std::vector<cv::Point>& points, const cv::Mat& coarse,
+                      const RefineGrasp& grasp, const cv::Mat& bgr, const cv::Mat& depth) {
+  const int n = static_cast<int>(points.size());
+  const int cf = m.refine_fine_channels;
+  const int cc = m.refine_context_channels;
+  const int k = m.refine_point_channels;
+  if (frame.fine.channels() != cf || frame.context.channels() != cc) {
+    throw std::invalid_argument("refiner: the frame's maps have " +
+                                std::to_string(frame.fine.channels()) + " and " +
+                                std::to_string(frame.context.channels()) +
+                                " channels, the manifest says " + std::to_string(cf) + " and " +
+                                std::to_string(cc));
+  }
+  const cv::Size camera = bgr.size();
+  const int fw = frame.fine.cols;
+  const int fh = frame.fine.rows;
+  const int gw = frame.context.cols;
+  const int gh = frame.context.rows;
+  std::vector<float> fine_centre(static_cast<std::size_t>(cf));
+  std::vector<float> context_centre(static_cast<std::size_t>(cc));
+  Read(frame.fine, TapAt(grasp.x, grasp.y, camera, fw, fh), fine_centre.data());
+  Read(frame.context, TapAt(grasp.x, grasp.y, camera, gw, gh), context_centre.data());
+  const double zc = CentreDepth(depth, grasp.x, grasp.y, m.refine_centre_half_px);
+  const double cos_t = std::cos(grasp.theta_rad);
+  const double sin_t = std::sin(grasp.theta_rad);
+  const int raw = 1 + 2 * cf + 2 * cc;
+
+  // Point by point into rows of K (each point's channels side by side), then turned into the
+  // graph's channel-major (1, K, N, 1).
+  cv::Mat rows(n, k, CV_32F);
+  for (int i = 0; i < n; ++i) {
+    const cv::Point p = points[static_cast<std::size_t>(i)];
+    float* x = rows.ptr<float>(i);
+    x[0] = coarse.at<float>(p.y, p.x);
+    Read(frame.fine, TapAt(p.x, p.y, camera, fw, fh), x + 1);
+    for (int c = 0; c < cf; ++c) x[1 + cf + c] = x[1 + c] - fine_centre[static_cast<std::size_t>(c)];
+    float* g = x + 1 + 2 * cf;
+    Read(frame.context, TapAt(p.x, p.y, camera, gw, gh), g);
+    for (int c = 0; c < cc; ++c) g[cc + c] = g[c] - context_centre[static_cast<std::size_t>(c)];
+    const auto& colour = bgr.at<cv::Vec3b>(p.y, p.x);
+    for (int c = 0; c < 3; ++c) x[raw + c] = colour[c] / 255.0f - 0.5f;
+    const float z = depth.at<float>(p.y, p.x);
+    const bool has = Valid(z);
+    x[raw + 3] =
+        has && std::isfinite(zc) ? static_cast<float>(std::clamp((z - zc) * 10.0, -3.0, 3.0)) : 0.0f;
+    x[raw + 4] = has ? 1.0f : 0.0f;
+    const double dx = p.x - grasp.x;
+    const double dy = p.y - grasp.y;
+    x[raw + 5] = static_cast<float>(
+        std::clamp(std::abs(dx * cos_t - dy * sin_t) / m.refine_radius_px, 0.0, 1.5));
+    x[raw + 6] = static_cast<float>(
+        std::clamp(std::abs(dx * sin_t + dy * cos_t) / m.refine_radius_px, 0.0, 1.5));
+  }
+  cv::Mat out = Zeros({1, k, n, 1});
+  if (n > 0) cv::transpose(rows, cv::Mat(k, n, CV_32F, out.ptr<float>()));
+  return out;
+}
+
+MaskRefiner::MaskRefiner(const std::filesystem::path& dir, const ModelManifest& manifest,
+                         int workers, bool fast_convolution)
+    : m_(manifest) {
+  {
+    const ConvolutionScope convolution(fast_convolution);
+    features_ = Load(dir, manifest.refine_features_file);
+  }
+  {
+    const ConvolutionScope convolution(false);
+    for (int k = 0; k < workers; ++k) points_.push_back(Load(dir, manifest.refine_points_file));
+  }
+  // Both graphs once on zeros, their shapes against the manifest, before the first frame.
+  const std::string file = (dir / "manifest.json").string();
+  const int h = m_.input_height;
+  const int w = m_.input_width;
+  try {
+    const RefineFrame f =
+        Frame(Zeros({1, 3, h, w}), cv::Mat(h, w, CV_32F, cv::Scalar(1.5f)),
+              Zeros({1, m_.seg_channels, h / m_.seg_stride, w / m_.seg_stride}));
+    if (f.fine.channels() != m_.refine_fine_channels || f.fine.rows != h / 2 ||
+        f.fine.cols != w / 2 || f.context.channels() != m_.refine_context_channels ||
+        f.context.rows != h / m_.seg_stride || f.context.cols != w / m_.seg_stride) {
+      throw ModelError(file + ": refiner.features: its outputs do not have the manifest's shapes");
+    }
+    for (cv::dnn::Net& net : points_) {
+      net.setInput(Zeros({1, m_.refine_point_channels, 3, 1}), "point_features");
+      if (net.forward("logit_delta").total() != 3) {
+        throw ModelError(file + ": refiner.points: logit_delta is not one value a point");
+      }
+    }
+  } catch (const cv::Exception& e) {
+    throw ModelError(file + ": refiner: OpenCV DNN cannot run its graphs: " + e.what());
+  }
+}
+
+RefineFrame MaskRefiner::Frame(const cv::Mat& blob, const cv::Mat& depth_input,
+                               const cv::Mat& seg) {
+  const int h = depth_input.rows;
+  const int w = depth_input.cols;
+  cv::Mat channels = Zeros({1, 2, h, w});
+  auto* norm = channels.ptr<float>();
+  float* has = norm + static_cast<std::size_t>(h) * w;
+  const double lo = m_.refine_depth_min_m;
+  const double span = m_.refine_depth_max_m - m_.refine_depth_min_m;
+  for (int row = 0; row < h; ++row) {
+    const auto* z = depth_input.ptr<float>(row);
+    for (int col = 0; col < w; ++col) {
+      const std::size_t at = static_cast<std::size_t>(row) * w + col;
+      const bool valid = Valid(z[col]);
+      const double zm = valid ? z[col] : m_.refine_depth_max_m;
+      norm[at] = static_cast<float>(std::clamp((zm - lo) / span, 0.0, 1.0));
+      has[at] = valid ? 1.0f : 0.0f;
+    }
+  }
+  features_.setInput(blob, "image");
+  features_.setInput(channels, "depth");
+  features_.setInput(seg, "seg_features");
+  std::vector<cv::Mat> outs;
+  features_.forward(outs, std::vector<std::string>{"fine", "context"});
+  return FrameFromBlobs(outs[0], outs[1]);
+}
+
+cv::Mat MaskRefiner::Refine(std::size_t worker, const RefineFrame& frame, const cv::Mat& coarse,
+                            const RefineGrasp& grasp, const cv::Mat& bgr, const cv::Mat& depth) {
+  cv::Mat mask = coarse > 0.0f;  // what is not decided again stays as it was
+  const std::vector<cv::Point> points =
+      BandPoints(coarse, m_.refine_band_px, m_.refine_max_abs_logit, mask);
+  if (points.empty()) return mask;
+  const cv::Mat features = PointFeatures(m_, frame, points, coarse, grasp, bgr, depth);
+  cv::dnn::Net& net = points_[worker];
+  net.setInput(features, "point_features");
+  const cv::Mat delta = net.forward("logit_delta");
+  const auto* d = delta.ptr<float>();
+  const auto* logit = features.ptr<float>();  // channel 0: the coarse logits at the points
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    mask.at<unsigned char>(points[i]) = logit[i] + d[i] > 0.0f ? 255 : 0;
+  }
+  return mask;
+}
+
+}  // namespace cranepick::detection
