@@ -113,20 +113,20 @@ struct ModelManifest {
 
   /// The mask refiner at camera resolution (the manifest's optional `refiner` section; without
   /// it the masks are the coarse ones): docs/model.md "Mask refinement", mask_refiner.h.
-  bool refiner = false;
   std::string refine_features_file;  ///< once a frame: image, depth, seg_features -> fine, context
   std::string refine_points_file;    ///< once a mask: point_features (1, K, N, 1) -> logit_delta
-  int refine_fine_channels = 0;      ///< of `fine`, at half the input size
-  int refine_context_channels = 0;   ///< of `context`, at the segmentation stride
-  int refine_point_channels = 0;     ///< K = 1 + 2 fine + 2 context + 7
-  int refine_band_px = 0;            ///< the coarse mask is grown by this (camera pixels)
   double refine_depth_min_m = 0.0;   ///< of the features graph's depth channels
   double refine_depth_max_m = 0.0;
-  double refine_radius_px = 0.0;     ///< of the across/along features (camera pixels)
-  int refine_centre_half_px = 0;     ///< half the window of the grasp centre's median depth
+  double refine_radius_px = 0.0;  ///< of the across/along features (camera pixels)
   /// Only band points whose coarse logit lies within ± this are decided again (0: all); the
   /// others keep the coarse decision.
   double refine_max_abs_logit = 0.0;
+  int refine_fine_channels = 0;     ///< of `fine`, at half the input size
+  int refine_context_channels = 0;  ///< of `context`, at the segmentation stride
+  int refine_point_channels = 0;    ///< K = 1 + 2 fine + 2 context + 7
+  int refine_band_px = 0;           ///< the coarse mask is grown by this (camera pixels)
+  int refine_centre_half_px = 0;    ///< half the window of the grasp centre's median depth
+  bool refiner = false;             ///< the section is there
 
   /// theta in degrees of a grasp-head class c >= 1: bin_deg * (c - 1) + bin_deg / 2.
   double ClassToThetaDeg(int c) const { return bin_deg * (c - 1) + bin_deg / 2.0; }

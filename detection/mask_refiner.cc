@@ -93,15 +93,14 @@ std::vector<cv::Point> BandPoints(const cv::Mat& coarse, int band_px, double max
   const cv::Rect box = cv::boundingRect(mask);
   if (box.empty()) return {};
   // Only the box about the mask, grown by the band: nothing beyond it can be reached.
-  const cv::Rect grown =
-      cv::Rect(box.x - band_px, box.y - band_px, box.width + 2 * band_px,
-               box.height + 2 * band_px) &
-      cv::Rect(0, 0, mask.cols, mask.rows);
+  const cv::Rect grown = cv::Rect(box.x - band_px, box.y - band_px, box.width + 2 * band_px,
+                                  box.height + 2 * band_px) &
+                         cv::Rect(0, 0, mask.cols, mask.rows);
   cv::Mat band = mask(grown).clone();
   if (band_px > 0) {
-    cv::dilate(band, band,
-               cv::getStructuringElement(cv::MORPH_ELLIPSE,
-                                         cv::Size(2 * band_px + 1, 2 * band_px + 1)));
+    cv::dilate(
+        band, band,
+        cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * band_px + 1, 2 * band_px + 1)));
   }
   if (max_abs_logit > 0.0) {
     band &= cv::abs(coarse(grown)) < max_abs_logit;
@@ -119,8 +118,7 @@ double CentreDepth(const cv::Mat& depth, double x, double y, int half) {
   std::vector<float> valid;
   for (long row = std::max(r - half, 0L); row < std::min(r + half + 1, long{depth.rows}); ++row) {
     const auto* z = depth.ptr<float>(static_cast<int>(row));
-    for (long col = std::max(c - half, 0L); col < std::min(c + half + 1, long{depth.cols});
-         ++col) {
+    for (long col = std::max(c - half, 0L); col < std::min(c + half + 1, long{depth.cols}); ++col) {
       if (Valid(z[col])) valid.push_back(z[col]);
     }
   }
@@ -142,11 +140,10 @@ cv::Mat PointFeatures(const ModelManifest& m, const RefineFrame& frame,
   const int cc = m.refine_context_channels;
   const int k = m.refine_point_channels;
   if (frame.fine.channels() != cf || frame.context.channels() != cc) {
-    throw std::invalid_argument("refiner: the frame's maps have " +
-                                std::to_string(frame.fine.channels()) + " and " +
-                                std::to_string(frame.context.channels()) +
-                                " channels, the manifest says " + std::to_string(cf) + " and " +
-                                std::to_string(cc));
+    throw std::invalid_argument(
+        "refiner: the frame's maps have " + std::to_string(frame.fine.channels()) + " and " +
+        std::to_string(frame.context.channels()) + " channels, the manifest says " +
+        std::to_string(cf) + " and " + std::to_string(cc));
   }
   const cv::Size camera = bgr.size();
   const int fw = frame.fine.cols;
@@ -170,16 +167,18 @@ cv::Mat PointFeatures(const ModelManifest& m, const RefineFrame& frame,
     float* x = rows.ptr<float>(i);
     x[0] = coarse.at<float>(p.y, p.x);
     Read(frame.fine, TapAt(p.x, p.y, camera, fw, fh), x + 1);
-    for (int c = 0; c < cf; ++c) x[1 + cf + c] = x[1 + c] - fine_centre[static_cast<std::size_t>(c)];
-    float* g = x + 1 + 2 * cf;
+    for (int c = 0; c < cf; ++c)
+      x[1 + cf + c] = x[1 + c] - fine_centre[static_cast<std::size_t>(c)];
+    float* g = x + 1 + static_cast<std::ptrdiff_t>(2 * cf);
     Read(frame.context, TapAt(p.x, p.y, camera, gw, gh), g);
     for (int c = 0; c < cc; ++c) g[cc + c] = g[c] - context_centre[static_cast<std::size_t>(c)];
     const auto& colour = bgr.at<cv::Vec3b>(p.y, p.x);
-    for (int c = 0; c < 3; ++c) x[raw + c] = colour[c] / 255.0f - 0.5f;
+    for (int c = 0; c < 3; ++c) x[raw + c] = static_cast<float>(colour[c]) / 255.0f - 0.5f;
     const float z = depth.at<float>(p.y, p.x);
     const bool has = Valid(z);
-    x[raw + 3] =
-        has && std::isfinite(zc) ? static_cast<float>(std::clamp((z - zc) * 10.0, -3.0, 3.0)) : 0.0f;
+    x[raw + 3] = has && std::isfinite(zc)
+                     ? static_cast<float>(std::clamp((z - zc) * 10.0, -3.0, 3.0))
+                     : 0.0f;
     x[raw + 4] = has ? 1.0f : 0.0f;
     const double dx = p.x - grasp.x;
     const double dy = p.y - grasp.y;
@@ -209,9 +208,8 @@ MaskRefiner::MaskRefiner(const std::filesystem::path& dir, const ModelManifest& 
   const int h = m_.input_height;
   const int w = m_.input_width;
   try {
-    const RefineFrame f =
-        Frame(Zeros({1, 3, h, w}), cv::Mat(h, w, CV_32F, cv::Scalar(1.5f)),
-              Zeros({1, m_.seg_channels, h / m_.seg_stride, w / m_.seg_stride}));
+    const RefineFrame f = Frame(Zeros({1, 3, h, w}), cv::Mat(h, w, CV_32F, cv::Scalar(1.5f)),
+                                Zeros({1, m_.seg_channels, h / m_.seg_stride, w / m_.seg_stride}));
     if (f.fine.channels() != m_.refine_fine_channels || f.fine.rows != h / 2 ||
         f.fine.cols != w / 2 || f.context.channels() != m_.refine_context_channels ||
         f.context.rows != h / m_.seg_stride || f.context.cols != w / m_.seg_stride) {

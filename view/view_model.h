@@ -120,8 +120,8 @@ class ViewModel {
   void SetOnChange(std::function<void()> on_change);
   /// {"type":"state", …}: everything but the images (docs/view.md lists the fields).
   std::shared_ptr<const std::string> StateJson() const;
-  /// {"type":"frame", "stamp_s", "received_s", "width", "height", "rgb", "depth"} with data: URLs; null when no
-  /// frame came yet.
+  /// {"type":"frame", "stamp_s", "received_s", "width", "height", "rgb", "depth"} with data: URLs;
+  /// null when no frame came yet.
   std::shared_ptr<const std::string> FrameJson() const;
 
   TableCounts table() const;

@@ -108,17 +108,17 @@ TEST(MaskRefiner, PointFeaturesFollowTheReferenceLayout) {
   const auto at = [&](int channel, int point) { return x.ptr<float>()[channel * 3 + point]; };
   // Camera pixel 9 lies at fine column (9.5) * 8 / 16 - 0.5 = 4.25, row (6.5) * 6 / 12 - 0.5 =
   // 2.75; the centre (8, 6) at 3.75, 2.75; pixel 0 at -0.25, clamped to 0.
-  EXPECT_FLOAT_EQ(at(0, 0), 1.25f);                  // the coarse logit
-  EXPECT_FLOAT_EQ(at(1, 0), 4.25f);                  // fine channel 0
-  EXPECT_FLOAT_EQ(at(2, 0), 12.75f);                 // fine channel 1
-  EXPECT_FLOAT_EQ(at(3, 0), 0.5f);                   // minus the centre's 3.75
-  EXPECT_NEAR(at(4, 0), 0.0f, 1e-6);                 // the same row as the centre
+  EXPECT_FLOAT_EQ(at(0, 0), 1.25f);                 // the coarse logit
+  EXPECT_FLOAT_EQ(at(1, 0), 4.25f);                 // fine channel 0
+  EXPECT_FLOAT_EQ(at(2, 0), 12.75f);                // fine channel 1
+  EXPECT_FLOAT_EQ(at(3, 0), 0.5f);                  // minus the centre's 3.75
+  EXPECT_NEAR(at(4, 0), 0.0f, 1e-6);                // the same row as the centre
   EXPECT_FLOAT_EQ(at(5, 0), 9.5f * 4 / 16 - 0.5f);  // context
-  EXPECT_FLOAT_EQ(at(6, 0), 0.25f);                  // minus the centre's 1.625
-  EXPECT_FLOAT_EQ(at(1, 2), 0.0f);                   // clamped at the border
-  EXPECT_FLOAT_EQ(at(7, 0), 0.0f - 0.5f);            // B
-  EXPECT_FLOAT_EQ(at(8, 0), 0.2f - 0.5f);            // G
-  EXPECT_FLOAT_EQ(at(9, 0), 1.0f - 0.5f);            // R
+  EXPECT_FLOAT_EQ(at(6, 0), 0.25f);                 // minus the centre's 1.625
+  EXPECT_FLOAT_EQ(at(1, 2), 0.0f);                  // clamped at the border
+  EXPECT_FLOAT_EQ(at(7, 0), 0.0f - 0.5f);           // B
+  EXPECT_FLOAT_EQ(at(8, 0), 0.2f - 0.5f);           // G
+  EXPECT_FLOAT_EQ(at(9, 0), 1.0f - 0.5f);           // R
   // Depth: the centre's window median is 1.5 m; 1.62 m is 1.2 dm farther; a hole is 0, no depth.
   EXPECT_NEAR(at(10, 0), 1.2f, 1e-5);
   EXPECT_FLOAT_EQ(at(11, 0), 1.0f);
@@ -148,16 +148,14 @@ TEST(MaskRefiner, TheManifestSectionIsCheckedAgainstTheModel) {
   ASSERT_TRUE(shipped.refiner) << "the shipped weights refine their masks";
   EXPECT_EQ(shipped.refine_point_channels,
             1 + 2 * shipped.refine_fine_channels + 2 * shipped.refine_context_channels + 7);
-  EXPECT_EQ(RefinerError([](nlohmann::json& r) {
-              r["points"]["inputs"]["point_features"][1] = 71;
-            }),
-            "weights/x/manifest.json: refiner.points.inputs.point_features: must be (1, 72, -1, "
-            "1): 1 + 2 fine + 2 context + 7 channels, any number of points");
-  EXPECT_EQ(RefinerError([](nlohmann::json& r) {
-              r["features"]["inputs"]["seg_features"][1] = 64;
-            }),
-            "weights/x/manifest.json: refiner.features.inputs.seg_features: must be (1, 128, 72, "
-            "96): the trunk's seg_features");
+  EXPECT_EQ(
+      RefinerError([](nlohmann::json& r) { r["points"]["inputs"]["point_features"][1] = 71; }),
+      "weights/x/manifest.json: refiner.points.inputs.point_features: must be (1, 72, -1, "
+      "1): 1 + 2 fine + 2 context + 7 channels, any number of points");
+  EXPECT_EQ(
+      RefinerError([](nlohmann::json& r) { r["features"]["inputs"]["seg_features"][1] = 64; }),
+      "weights/x/manifest.json: refiner.features.inputs.seg_features: must be (1, 128, 72, "
+      "96): the trunk's seg_features");
   EXPECT_EQ(RefinerError([](nlohmann::json& r) { r["depth_max_m"] = 0.5; }),
             "weights/x/manifest.json: refiner.depth_max_m: must exceed refiner.depth_min_m");
   EXPECT_EQ(RefinerError([](nlohmann::json& r) { r.erase("band_px"); }),

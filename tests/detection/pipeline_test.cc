@@ -43,9 +43,9 @@ const RgbdFrame& Scene() {
 class EditedModel {
  public:
   explicit EditedModel(const std::function<void(nlohmann::json&)>& edit) : dir_("cranepick-model") {
-    for (const char* graph : {"trunk.onnx", "grasp_head.onnx", "instance_head.onnx",
-                              "instance_shared.onnx", "instance_tail.onnx",
-                              "refine_features.onnx", "refine_points.onnx"}) {
+    for (const char* graph :
+         {"trunk.onnx", "grasp_head.onnx", "instance_head.onnx", "instance_shared.onnx",
+          "instance_tail.onnx", "refine_features.onnx", "refine_points.onnx"}) {
       fs::create_symlink(DefaultModel() / graph, dir_ / graph);
     }
     nlohmann::json manifest = ReadJson(DefaultModel() / "manifest.json");

@@ -178,7 +178,9 @@ class LiveClient {
       ws_.async_handshake("127.0.0.1", "/ws", [&](beast::error_code e) { ec = e; });
       Run();
     }
-    if (ec) throw std::runtime_error("no WebSocket at 127.0.0.1:" + std::to_string(port) + "/ws: " + ec.message());
+    if (ec)
+      throw std::runtime_error("no WebSocket at 127.0.0.1:" + std::to_string(port) +
+                               "/ws: " + ec.message());
   }
   /// The next message's JSON (null when none came within 5 s, or the socket closed).
   nlohmann::json Next() {
