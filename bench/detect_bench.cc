@@ -191,6 +191,7 @@ struct BenchOptions {
   int threads = 1;
   bool inline_frames = false;
   std::string convolution;
+  bool refine_masks = false;  ///< graspd runs the model's mask refiner (and torch_forward times it)
   std::uint32_t domain = 225;
   std::uint64_t seed = 2024;
   /// DDS Security (docs/security.md): a throwaway site whose graspd and operator (this bench)
@@ -251,6 +252,7 @@ std::vector<std::string> GraspdCommand(const BenchOptions& options, const fs::pa
   if (!options.convolution.empty()) {
     command.insert(command.end(), {"--convolution", options.convolution});
   }
+  command.insert(command.end(), {"--refine-masks", options.refine_masks ? "true" : "false"});
   if (options.dds_security) {
     command.insert(command.end(),
                    {"--dds-security", (options.site / "participants" / "graspd").string()});
@@ -277,11 +279,12 @@ std::string WaitForGraspdReady(Child& graspd, const fs::path& log) {
 /// frame.
 class TorchForward {
  public:
-  TorchForward(const fs::path& model_dir, int threads, const fs::path& log)
+  TorchForward(const fs::path& model_dir, int threads, bool refiner, const fs::path& log)
       : log_(log),
         child_({"/usr/bin/python3",
                 (fs::path(CRANEPICK_SOURCE_DIR) / "bench/torch_forward.py").string(), "--model",
-                model_dir.string(), "--serve", "--threads", std::to_string(threads)},
+                model_dir.string(), "--serve", "--threads", std::to_string(threads),
+                refiner ? "--refiner" : "--no-refiner"},
                log) {}
 
   /// The forward's time on frame `i` (the first `instances` grasps' masks), ms; NaN (and a line
@@ -413,7 +416,8 @@ int RunBench(BenchOptions options) {
 
   Child graspd(GraspdCommand(options, model_dir), scratch.path() / "graspd.log");
   std::printf("graspd %s\n", WaitForGraspdReady(graspd, scratch.path() / "graspd.log").c_str());
-  TorchForward torch(model_dir, options.threads, scratch.path() / "torch_forward.log");
+  TorchForward torch(model_dir, options.threads, options.refine_masks,
+                     scratch.path() / "torch_forward.log");
   const Samples samples = Measure(options, frames, torch);
   graspd.Signal(SIGTERM);
   graspd.Wait();
@@ -454,6 +458,9 @@ int main(int argc, char** argv) {
   app.add_option("--convolution", options.convolution,
                  "graspd's convolution auto|opencv|fast (default: graspd.yaml's)")
       ->check(CLI::IsMember({"auto", "opencv", "fast"}));
+  app.add_flag("--refine-masks", options.refine_masks,
+               "graspd refines the masks with the model's refiner (graspd.yaml ships it off), and "
+               "the PyTorch reference times the refiner too");
   app.add_flag("--inline", options.inline_frames,
                "send the frames in the requests (default: camera/rgbd)");
   app.add_option("--domain", options.domain, "DDS domain (ddsperf uses the next one)")

@@ -189,6 +189,11 @@ def main(argv=None) -> int:
     parser.add_argument("--frames", help="list file: <rgb> <depth> <instances> per line")
     parser.add_argument("--serve", action="store_true", help="answer frame lines from stdin")
     parser.add_argument("--threads", type=int, default=os.cpu_count() or 1)
+    choice = parser.add_mutually_exclusive_group()
+    choice.add_argument("--refiner", dest="refiner", action="store_true", default=True,
+                        help="time the folder's mask refiner too, where it ships one (default)")
+    choice.add_argument("--no-refiner", dest="refiner", action="store_false",
+                        help="leave the refiner out (graspd runs without it: model.refine_masks)")
     args = parser.parse_args(argv)
     if args.serve == (args.frames is not None):
         parser.error("give exactly one of --frames LIST and --serve")
@@ -196,7 +201,7 @@ def main(argv=None) -> int:
     try:
         manifest = runtime.load_manifest(args.model)
         net, _ = load_network(os.path.join(args.model, "model.pt"))
-        refiner = load_refiner(args.model, manifest)
+        refiner = load_refiner(args.model, manifest) if args.refiner else None
         frames = []
         if not args.serve:
             with open(args.frames, encoding="utf-8") as f:

@@ -221,7 +221,9 @@ class Pipeline::Impl {
         mask_heads_.push_back(LoadGraph(model_dir, m_.instance_head_file));
       }
     }
-    if (m_.refiner) refiner_.emplace(model_dir, m_, workers, fast_convolution_);
+    if (m_.refiner && settings.refine_masks) {
+      refiner_.emplace(model_dir, m_, workers, fast_convolution_);
+    }
     coordconv_ = {m_.coordconv_variant, m_.coord_stride,  m_.coord_radius_px,
                   m_.coord_alpha,       m_.coord_beta,    m_.coord_depth_min_m,
                   m_.coord_depth_max_m, m_.coord_focal_px};
@@ -231,6 +233,7 @@ class Pipeline::Impl {
   DetectionResult Detect(const RgbdFrame& frame, const DetectOptions& options);
   const std::string& name() const { return m_.name; }
   bool fast_convolution() const { return fast_convolution_; }
+  bool refines_masks() const { return refiner_.has_value(); }
 
  private:
   static cv::dnn::Net LoadGraph(const std::filesystem::path& dir, const std::string& file) {
@@ -732,5 +735,7 @@ DetectionResult Pipeline::Detect(const RgbdFrame& frame, const DetectOptions& op
 const std::string& Pipeline::model_id() const { return impl_->name(); }
 
 bool Pipeline::fast_convolution() const { return impl_->fast_convolution(); }
+
+bool Pipeline::refines_masks() const { return impl_->refines_masks(); }
 
 }  // namespace cranepick::detection

@@ -45,6 +45,10 @@ class Pipeline final {
   /// True when the graphs' convolutions are ours (fast_convolution.h), false when OpenCV's.
   bool fast_convolution() const;
 
+  /// True when the masks are refined at camera resolution (the model ships a refiner and
+  /// PipelineSettings::refine_masks is on), false when they are the instance head's coarse ones.
+  bool refines_masks() const;
+
  private:
   class Impl;
   std::unique_ptr<Impl> impl_;

@@ -40,6 +40,9 @@ enum class Convolution {
 /// The sanity-check parameters (graspd reads them from its YAML). Lengths in metres in the scene,
 /// converted to pixels at the log's depth.
 struct PipelineSettings {
+  /// Refine the masks at camera resolution where the model ships a refiner (its manifest's
+  /// `refiner` section; docs/model.md "Mask refinement"); false: the coarse masks.
+  bool refine_masks = true;
   double safety_margin_m = 0.02;       ///< added on each side of the mask's extent (check 2)
   double landing_zone_depth_m = 0.04;  ///< each jaw's landing zone reaches this beyond the opening
   /// ...from this beyond the mask's edge (the jaw sweeps all of it while it closes)

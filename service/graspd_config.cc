@@ -64,9 +64,11 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   config.reply_match_timeout = Milliseconds(dds, "reply_match_timeout_s", 0.0, 60.0);
 
   const ConfigNode model = root.Child("model");
-  model.ExpectOnlyKeys({"dir", "threads", "convolution"});
+  model.ExpectOnlyKeys({"dir", "threads", "convolution", "refine_masks"});
   config.model_dir = PathAt(model, "dir", base_dir);
   config.pipeline.threads = model.Integer("threads", 0, 256);
+  // optional: older configs follow the model (a refiner where it ships one)
+  if (model.Has("refine_masks")) config.pipeline.refine_masks = model.Boolean("refine_masks");
   if (model.Has("convolution")) {  // optional: older configs get auto
     const std::string convolution = model.String("convolution");
     try {

@@ -35,7 +35,8 @@ int Serve(const cranepick::service::GraspdConfig& config, const sigset_t& signal
   const std::string ready = "model " + pipeline.model_id() + ", frame source " +
                             cranepick::service::ToString(config.source) + ", DDS domain " +
                             std::to_string(config.domain) + ", convolution " +
-                            (pipeline.fast_convolution() ? "cranepick AVX-512F" : "OpenCV");
+                            (pipeline.fast_convolution() ? "cranepick AVX-512F" : "OpenCV") +
+                            (pipeline.refines_masks() ? ", masks refined" : ", coarse masks");
   cranepick::service::Notify("READY=1\nSTATUS=serving: " + ready);
   Log(LogPriority::kNotice, "ready: " + ready);
 
@@ -71,6 +72,7 @@ int main(int argc, char** argv) {
   std::string frames_dir;
   std::optional<int> threads;
   std::string convolution;
+  std::optional<bool> refine_masks;
   std::string record_dir;
   std::string dds_security;
   app.add_option("--config", config_file, "graspd.yaml")->required();
@@ -89,6 +91,8 @@ int main(int argc, char** argv) {
   app.add_option(
       "--convolution", convolution,
       "auto|opencv|fast: whose convolution runs the graphs (overrides model.convolution)");
+  app.add_option("--refine-masks", refine_masks,
+                 "true|false: the model's mask refiner (overrides model.refine_masks)");
   CLI11_PARSE(app, argc, argv);
 
   cranepick::service::GraspdConfig config;
@@ -102,6 +106,7 @@ int main(int argc, char** argv) {
     if (!convolution.empty()) {
       config.pipeline.convolution = cranepick::service::ParseConvolution(convolution);
     }
+    if (refine_masks) config.pipeline.refine_masks = *refine_masks;
     if (!record_dir.empty()) {
       std::filesystem::create_directories(record_dir);
       config.record_dir = record_dir;

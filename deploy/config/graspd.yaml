@@ -15,6 +15,10 @@ model:
   dir: ../../model/weights/default   # manifest.json + the ONNX graphs it names (docs/model.md)
   threads: 0                 # OpenCV threads and masks computed side by side; 0 keeps OpenCV's default (all cores)
   convolution: auto          # auto: cranepick's AVX-512F convolution where the CPU has it, else OpenCV's | opencv | fast
+  # The model's mask refiner (docs/model.md "Mask refinement"): off until the checks below are
+  # tuned to its masks. They were tuned on the coarse masks, and the refined ones move the mask
+  # edges the openings and landing zones are measured from (docs/service.md).
+  refine_masks: false
 
 frames:
   source: dds                # dds | files | inline; --source overrides

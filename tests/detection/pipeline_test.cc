@@ -275,6 +275,20 @@ TEST(PipelineModel, TheRefinerDecidesTheMasksAgainAndNothingElse) {
   }
   EXPECT_GT(changed, static_cast<int>(refined.candidates.size()) / 2)
       << "the refiner changed almost no mask";
+  EXPECT_TRUE(SharedPipeline().refines_masks());
+  EXPECT_FALSE(coarse.refines_masks());
+
+  // PipelineSettings::refine_masks off (graspd.yaml's model.refine_masks): the same coarse masks.
+  PipelineSettings off;
+  off.refine_masks = false;
+  Pipeline without(DefaultModel(), off);
+  EXPECT_FALSE(without.refines_masks());
+  const DetectionResult unrefined = without.Detect(Scene(), options);
+  ASSERT_EQ(unrefined.candidates.size(), plain.candidates.size());
+  for (std::size_t i = 0; i < plain.candidates.size(); ++i) {
+    EXPECT_EQ(cv::countNonZero(unrefined.candidates[i].mask != plain.candidates[i].mask), 0)
+        << "candidate " << i;
+  }
 }
 
 TEST(PipelineModel, MasksSideBySideGiveTheSameCandidatesAsOneAtATime) {
