@@ -6,6 +6,7 @@ add_library(cranepick_detection
   conv_kernel.cc
   coordconv.cc
   fast_convolution.cc
+  graph_io.cc
   manifest.cc
   mask_refiner.cc
   pipeline.cc

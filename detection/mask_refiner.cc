@@ -10,6 +10,7 @@
 
 #include "detection/errors.h"
 #include "detection/fast_convolution.h"
+#include "detection/graph_io.h"
 
 namespace cranepick::detection {
 namespace {
@@ -64,26 +65,6 @@ cv::Mat Interleaved(const cv::Mat& blob) {
 }
 
 bool Valid(float z) { return std::isfinite(z) && z > 0.0f; }
-
-cv::dnn::Net Load(const std::filesystem::path& dir, const std::string& file) {
-  const std::filesystem::path path = dir / file;
-  if (!std::filesystem::is_regular_file(path)) {
-    throw ModelError(path.string() + ": graph file named in manifest.json (refiner) is missing");
-  }
-  try {
-    cv::dnn::Net net = cv::dnn::readNetFromONNX(path.string());
-    net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
-    net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
-    return net;
-  } catch (const cv::Exception& e) {
-    throw ModelError(path.string() + ": OpenCV DNN cannot load the graph: " + e.what());
-  }
-}
-
-cv::Mat Zeros(std::initializer_list<int> shape) {
-  const std::vector<int> sizes(shape);
-  return cv::Mat(static_cast<int>(sizes.size()), sizes.data(), CV_32F, cv::Scalar(0));
-}
 
 }  // namespace
 
@@ -187,7 +168,7 @@ cv::Mat PointFeatures(const ModelManifest& m, const RefineFrame& frame,
     x[raw + 6] = static_cast<float>(
         std::clamp(std::abs(dx * sin_t + dy * cos_t) / m.refine_radius_px, 0.0, 1.5));
   }
-  cv::Mat out = Zeros({1, k, n, 1});
+  cv::Mat out = Blob({1, k, n, 1});
   if (n > 0) cv::transpose(rows, cv::Mat(k, n, CV_32F, out.ptr<float>()));
   return out;
 }
@@ -197,26 +178,27 @@ MaskRefiner::MaskRefiner(const std::filesystem::path& dir, const ModelManifest& 
     : m_(manifest) {
   {
     const ConvolutionScope convolution(fast_convolution);
-    features_ = Load(dir, manifest.refine_features_file);
+    features_ = LoadGraph(dir, manifest.refine_features_file);
   }
   {
     const ConvolutionScope convolution(false);
-    for (int k = 0; k < workers; ++k) points_.push_back(Load(dir, manifest.refine_points_file));
+    for (int k = 0; k < workers; ++k)
+      points_.push_back(LoadGraph(dir, manifest.refine_points_file));
   }
   // Both graphs once on zeros, their shapes against the manifest, before the first frame.
   const std::string file = (dir / "manifest.json").string();
   const int h = m_.input_height;
   const int w = m_.input_width;
   try {
-    const RefineFrame f = Frame(Zeros({1, 3, h, w}), cv::Mat(h, w, CV_32F, cv::Scalar(1.5f)),
-                                Zeros({1, m_.seg_channels, h / m_.seg_stride, w / m_.seg_stride}));
+    const RefineFrame f = Frame(Blob({1, 3, h, w}), cv::Mat(h, w, CV_32F, cv::Scalar(1.5f)),
+                                Blob({1, m_.seg_channels, h / m_.seg_stride, w / m_.seg_stride}));
     if (f.fine.channels() != m_.refine_fine_channels || f.fine.rows != h / 2 ||
         f.fine.cols != w / 2 || f.context.channels() != m_.refine_context_channels ||
         f.context.rows != h / m_.seg_stride || f.context.cols != w / m_.seg_stride) {
       throw ModelError(file + ": refiner.features: its outputs do not have the manifest's shapes");
     }
     for (cv::dnn::Net& net : points_) {
-      net.setInput(Zeros({1, m_.refine_point_channels, 3, 1}), "point_features");
+      net.setInput(Blob({1, m_.refine_point_channels, 3, 1}), "point_features");
       if (net.forward("logit_delta").total() != 3) {
         throw ModelError(file + ": refiner.points: logit_delta is not one value a point");
       }
@@ -230,7 +212,7 @@ RefineFrame MaskRefiner::Frame(const cv::Mat& blob, const cv::Mat& depth_input,
                                const cv::Mat& seg) {
   const int h = depth_input.rows;
   const int w = depth_input.cols;
-  cv::Mat channels = Zeros({1, 2, h, w});
+  cv::Mat channels = Blob({1, 2, h, w});
   auto* norm = channels.ptr<float>();
   float* has = norm + static_cast<std::size_t>(h) * w;
   const double lo = m_.refine_depth_min_m;

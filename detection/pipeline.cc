@@ -23,6 +23,7 @@
 #include "detection/boxes.h"
 #include "detection/coordconv.h"
 #include "detection/fast_convolution.h"
+#include "detection/graph_io.h"
 #include "detection/manifest.h"
 #include "detection/mask_refiner.h"
 #include "detection/roi_align.h"
@@ -136,11 +137,6 @@ std::string ShapeText(const cv::Mat& blob) {
   return s + ")";
 }
 
-cv::Mat Blob(std::initializer_list<int> shape) {
-  const std::vector<int> sizes(shape);
-  return cv::Mat(static_cast<int>(sizes.size()), sizes.data(), CV_32F, cv::Scalar(0));
-}
-
 /// One grasp before the move to camera pixels.
 struct InputGrasp {
   Box box;
@@ -236,21 +232,6 @@ class Pipeline::Impl {
   bool refines_masks() const { return refiner_.has_value(); }
 
  private:
-  static cv::dnn::Net LoadGraph(const std::filesystem::path& dir, const std::string& file) {
-    const std::filesystem::path path = dir / file;
-    if (!std::filesystem::is_regular_file(path)) {
-      throw ModelError(path.string() + ": graph file named in manifest.json is missing");
-    }
-    try {
-      cv::dnn::Net net = cv::dnn::readNetFromONNX(path.string());
-      net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
-      net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
-      return net;
-    } catch (const cv::Exception& e) {
-      throw ModelError(path.string() + ": OpenCV DNN cannot load the graph: " + e.what());
-    }
-  }
-
   std::map<std::string, cv::Mat> RunTrunk(const cv::Mat& blob) {
     trunk_.setInput(blob, m_.trunk_input);
     std::vector<cv::Mat> outs;

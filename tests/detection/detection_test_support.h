@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -80,5 +81,18 @@ inline std::vector<Box> Boxes(const nlohmann::json& j) {
 
 /// The shipped model's directory.
 inline std::filesystem::path DefaultModel() { return RepoFile("model/weights/default"); }
+
+/// The ModelError message of parsing the shipped manifest edited by `edit` (as
+/// weights/x/manifest.json); "(accepted)" when it parses.
+inline std::string ManifestError(const std::function<void(nlohmann::json&)>& edit) {
+  nlohmann::json manifest = ReadJson(DefaultModel() / "manifest.json");
+  edit(manifest);
+  try {
+    ParseManifest(manifest.dump(), "weights/x/manifest.json");
+  } catch (const ModelError& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
 
 }  // namespace cranepick::detection::testing

@@ -19,7 +19,6 @@ namespace cranepick::detection {
 namespace {
 
 using testing::DefaultModel;
-using testing::ReadJson;
 
 TEST(MaskRefiner, BandPointsAreTheCoarseMaskGrownByAnEllipse) {
   cv::Mat coarse(40, 50, CV_32F, cv::Scalar(-1.0f));
@@ -131,16 +130,9 @@ TEST(MaskRefiner, PointFeaturesFollowTheReferenceLayout) {
   EXPECT_NEAR(at(13, 1), 0.5f, 1e-6);
 }
 
+/// ManifestError of the shipped manifest with its refiner section edited by `edit`.
 std::string RefinerError(const std::function<void(nlohmann::json&)>& edit) {
-  nlohmann::json manifest = ReadJson(DefaultModel() / "manifest.json");
-  if (!manifest.contains("refiner")) return "(the shipped manifest has no refiner)";
-  edit(manifest["refiner"]);
-  try {
-    ParseManifest(manifest.dump(), "weights/x/manifest.json");
-  } catch (const ModelError& e) {
-    return e.what();
-  }
-  return "(accepted)";
+  return testing::ManifestError([&](nlohmann::json& m) { edit(m["refiner"]); });
 }
 
 TEST(MaskRefiner, TheManifestSectionIsCheckedAgainstTheModel) {

@@ -25,6 +25,7 @@ namespace {
 namespace fs = std::filesystem;
 using testing::DefaultModel;
 using testing::LoadFixtureFrame;
+using testing::ManifestError;
 using testing::ReadJson;
 using testing::RepoFile;
 
@@ -57,18 +58,6 @@ class EditedModel {
  private:
   TempDir dir_;
 };
-
-/// The ModelError message of loading a manifest edited by `edit`.
-std::string ManifestError(const std::function<void(nlohmann::json&)>& edit) {
-  nlohmann::json manifest = ReadJson(DefaultModel() / "manifest.json");
-  edit(manifest);
-  try {
-    ParseManifest(manifest.dump(), "weights/x/manifest.json");
-  } catch (const ModelError& e) {
-    return e.what();
-  }
-  return "(accepted)";
-}
 
 TEST(Manifest, ReadsTheShippedModel) {
   const ModelManifest m = LoadManifest(DefaultModel() / "manifest.json");
