@@ -134,16 +134,12 @@ def timed_forward(net, pipe: runtime.Pipeline, bgr, depth_m, instances: int, ref
         logits = net.instance_head(seg, maps_t, desc)
         spent["instance"] += time.perf_counter() - t0
         if refiner is not None:
-            coarse = refine.coarse_at_camera(logits[0, 0].numpy(), bgr.shape[:2])
-            rows, cols = refine.band_points(coarse, module.cfg["band_px"], max_abs_logit)
-            if len(rows):
-                g = camera_grasps[i]
-                raw = refine.raw_point_features(bgr, depth_m, rows, cols, g, module.cfg)
-                xy = refine.normalised_xy(cols, rows, bgr.shape[:2])
-                centre = refine.normalised_xy([float(g[0])], [float(g[1])], bgr.shape[:2])[0]
-                x = refine.point_features(fine, context, coarse[rows, cols], raw, xy, centre).t()[None, :, :, None]
+            _, _, _, x = refine.mask_points(fine, context, logits[0, 0].numpy(), camera_grasps[i], bgr, depth_m,
+                                            module.cfg, max_abs_logit)
+            if x is not None:
+                x = x.t()[None, :, :, None].contiguous()
                 t0 = time.perf_counter()
-                module.head(x.contiguous())
+                module.head(x)
                 spent["instance"] += time.perf_counter() - t0
     spent["total"] = spent["trunk"] + spent["grasp_head"] + spent["instance"]
     return spent

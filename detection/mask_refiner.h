@@ -2,7 +2,7 @@
 
 /// @file
 /// The mask refiner at camera resolution (docs/model.md "Mask refinement"; the Python reference
-/// is model/cranepick_model/refine.py, `OnnxRefiner`). The instance head decides on a grid of
+/// is model/cranepick_model/runtime.py, `OnnxRefiner`). The instance head decides on a grid of
 /// 6.7 camera pixels a cell while most logs are 15-25 pixels across; the refiner decides again,
 /// pixel by pixel, on the pixels near each coarse mask:
 /// - once a frame, `refine_features.onnx` turns the trunk's image blob, the depth and the trunk's

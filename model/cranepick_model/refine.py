@@ -169,9 +169,36 @@ def refine_logits(refiner: Refiner, fine, context, coarse, raw, xy, centre_xy) -
     return x[:, 0] + delta
 
 
+def mask_points(fine, context, logits: np.ndarray, grasp: np.ndarray, bgr: np.ndarray, depth_m: np.ndarray,
+                cfg: dict, max_abs_logit: float = 0.0):
+    """One mask's coarse logits at camera size, and the points the refiner decides again with their
+    features: (coarse (H0, W0), rows, cols, x (N, K)); x is None where there are no points."""
+    size = bgr.shape[:2]
+    coarse = coarse_at_camera(logits, size)
+    rows, cols = band_points(coarse, cfg["band_px"], max_abs_logit)
+    if len(rows) == 0:
+        return coarse, rows, cols, None
+    raw = raw_point_features(bgr, depth_m, rows, cols, grasp, cfg)
+    xy = normalised_xy(cols, rows, size)
+    centre = normalised_xy([float(grasp[0])], [float(grasp[1])], size)[0]
+    return coarse, rows, cols, point_features(fine, context, coarse[rows, cols], raw, xy, centre)
+
+
+def refined_mask(state, logits, grasp, bgr, depth_m, cfg: dict, max_abs_logit: float, correction) -> np.ndarray:
+    """The mask (H0, W0) bool: coarse logit + ``correction(x)`` (the point head's (N,) output on the
+    features x (N, K)) > 0 at the points decided again, the coarse decision elsewhere."""
+    fine, context = state
+    coarse, rows, cols, x = mask_points(fine, context, logits, grasp, bgr, depth_m, cfg, max_abs_logit)
+    out = coarse > 0  # what the refiner does not decide again stays as it was
+    if x is not None:
+        out[rows, cols] = (x[:, 0].numpy() + correction(x)) > 0
+    return out
+
+
 class TorchRefiner:
     """What :class:`runtime.Pipeline` calls: ``frame(image_blob, depth_input, seg_features)`` once per
-    frame, then ``mask(state, logits, grasp, bgr, depth_m)`` per mask -> bool (H0, W0)."""
+    frame, then ``mask(state, logits, grasp, bgr, depth_m)`` per mask -> bool (H0, W0). Its twin over
+    the exported graphs is :class:`runtime.OnnxRefiner`."""
 
     def __init__(self, refiner: Refiner, max_abs_logit: float = 0.0):
         self.refiner = refiner.eval()
@@ -187,67 +214,10 @@ class TorchRefiner:
 
     @torch.no_grad()
     def mask(self, state, logits: np.ndarray, grasp: np.ndarray, bgr: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
-        fine, context = state
-        size = bgr.shape[:2]
-        coarse = coarse_at_camera(logits, size)
-        rows, cols = band_points(coarse, self.cfg["band_px"], self.max_abs_logit)
-        out = coarse > 0  # what the refiner does not decide again stays as it was
-        if len(rows) == 0:
-            return out
-        raw = raw_point_features(bgr, depth_m, rows, cols, grasp, self.cfg)
-        xy = normalised_xy(cols, rows, size)
-        centre = normalised_xy([float(grasp[0])], [float(grasp[1])], size)[0]
-        refined = refine_logits(self.refiner, fine, context, coarse[rows, cols], raw, xy, centre)
-        out[rows, cols] = refined.numpy() > 0
-        return out
+        def correction(x):
+            return self.refiner.head(x.t()[None, :, :, None])[0, 0, :, 0].numpy()
 
-
-class OnnxRefiner:
-    """:class:`TorchRefiner`'s twin over a weights folder's two exported graphs (the manifest's
-    ``refiner`` section, written by ``refine_export --into``) in OpenCV DNN: what the C++ runtime
-    runs, and so what ``infer``, ``evaluate`` and the parity test see for shipped weights."""
-
-    def __init__(self, weights_dir: str, section: dict):
-        import os
-
-        self.cfg = {k: section[k] for k in ("band_px", "depth_min_m", "depth_max_m", "radius_px")}
-        self.max_abs_logit = float(section.get("max_abs_logit", 0.0))
-        self.nets = {}
-        for key in ("features", "points"):
-            path = os.path.join(weights_dir, section[key]["file"])
-            if not os.path.isfile(path):
-                raise FileNotFoundError(f"{path}: graph file named in manifest.json (refiner.{key}) is missing")
-            net = cv2.dnn.readNetFromONNX(path)
-            net.setPreferableBackend(cv2.dnn.DNN_BACKEND_OPENCV)
-            net.setPreferableTarget(cv2.dnn.DNN_TARGET_CPU)
-            self.nets[key] = net
-
-    def frame(self, image_blob: np.ndarray, depth_input_m: np.ndarray, seg_features: np.ndarray):
-        d = depth_channels(depth_input_m, self.cfg["depth_min_m"], self.cfg["depth_max_m"])[None]
-        net = self.nets["features"]
-        net.setInput(np.ascontiguousarray(image_blob, np.float32), "image")
-        net.setInput(np.ascontiguousarray(d, np.float32), "depth")
-        net.setInput(np.ascontiguousarray(seg_features, np.float32), "seg_features")
-        fine, context = net.forward(["fine", "context"])
-        return torch.from_numpy(fine[0].copy()), torch.from_numpy(context[0].copy())
-
-    def mask(self, state, logits: np.ndarray, grasp: np.ndarray, bgr: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
-        fine, context = state
-        size = bgr.shape[:2]
-        coarse = coarse_at_camera(logits, size)
-        rows, cols = band_points(coarse, self.cfg["band_px"], self.max_abs_logit)
-        out = coarse > 0  # what the refiner does not decide again stays as it was
-        if len(rows) == 0:
-            return out
-        raw = raw_point_features(bgr, depth_m, rows, cols, grasp, self.cfg)
-        xy = normalised_xy(cols, rows, size)
-        centre = normalised_xy([float(grasp[0])], [float(grasp[1])], size)[0]
-        x = point_features(fine, context, coarse[rows, cols], raw, xy, centre)
-        net = self.nets["points"]
-        net.setInput(np.ascontiguousarray(x.numpy().T[None, :, :, None]), "point_features")
-        delta = net.forward("logit_delta")[0, 0, :, 0]
-        out[rows, cols] = (x[:, 0].numpy() + delta) > 0
-        return out
+        return refined_mask(state, logits, grasp, bgr, depth_m, self.cfg, self.max_abs_logit, correction)
 
 
 def save(refiner: Refiner, path: str, **extra) -> None:

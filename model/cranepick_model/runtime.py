@@ -24,6 +24,45 @@ from .roi_head import multiscale_roi_align, postprocess
 from .rpn import RegionProposals, flatten_level
 
 
+def read_graph(weights_dir: str, file: str):
+    """A graph file of a weights folder in OpenCV DNN on the CPU; FileNotFoundError naming it."""
+    path = os.path.join(weights_dir, file)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"{path}: graph file named in manifest.json is missing")
+    net = cv2.dnn.readNetFromONNX(path)
+    net.setPreferableBackend(cv2.dnn.DNN_BACKEND_OPENCV)
+    net.setPreferableTarget(cv2.dnn.DNN_TARGET_CPU)
+    return net
+
+
+class OnnxRefiner:
+    """:class:`refine.TorchRefiner`'s twin over a weights folder's two exported graphs (the
+    manifest's ``refiner`` section, written by ``refine_export --into``) in OpenCV DNN: what the C++
+    runtime runs, and so what ``infer``, ``evaluate`` and the parity test see for shipped weights."""
+
+    def __init__(self, weights_dir: str, section: dict):
+        self.cfg = {k: section[k] for k in ("band_px", "depth_min_m", "depth_max_m", "radius_px")}
+        self.max_abs_logit = float(section.get("max_abs_logit", 0.0))
+        self.nets = {key: read_graph(weights_dir, section[key]["file"]) for key in ("features", "points")}
+
+    def frame(self, image_blob: np.ndarray, depth_input_m: np.ndarray, seg_features: np.ndarray):
+        d = refine.depth_channels(depth_input_m, self.cfg["depth_min_m"], self.cfg["depth_max_m"])[None]
+        net = self.nets["features"]
+        net.setInput(np.ascontiguousarray(image_blob, np.float32), "image")
+        net.setInput(np.ascontiguousarray(d, np.float32), "depth")
+        net.setInput(np.ascontiguousarray(seg_features, np.float32), "seg_features")
+        fine, context = net.forward(["fine", "context"])
+        return torch.from_numpy(fine[0].copy()), torch.from_numpy(context[0].copy())
+
+    def mask(self, state, logits: np.ndarray, grasp: np.ndarray, bgr: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
+        def correction(x):
+            net = self.nets["points"]
+            net.setInput(np.ascontiguousarray(x.numpy().T[None, :, :, None]), "point_features")
+            return net.forward("logit_delta")[0, 0, :, 0]
+
+        return refine.refined_mask(state, logits, grasp, bgr, depth_m, self.cfg, self.max_abs_logit, correction)
+
+
 class TorchEngine:
     """The graphs as PyTorch modules of a CranePickNet (in eval mode); the instance head is the
     trained module as it is (its context is the segmentation features themselves)."""
@@ -59,20 +98,12 @@ class OpenCVEngine:
     def __init__(self, weights_dir: str, manifest: dict):
         graphs = manifest["graphs"]
         self.split = "instance_shared" in graphs and "instance_tail" in graphs
-        self.nets = {}
         instance = ("instance_shared", "instance_tail") if self.split else ("instance_head",)
-        for key in ("trunk", "grasp_head") + instance:
-            path = os.path.join(weights_dir, graphs[key]["file"])
-            if not os.path.isfile(path):
-                raise FileNotFoundError(f"{path}: graph file named in manifest.json is missing")
-            net = cv2.dnn.readNetFromONNX(path)
-            net.setPreferableBackend(cv2.dnn.DNN_BACKEND_OPENCV)
-            net.setPreferableTarget(cv2.dnn.DNN_TARGET_CPU)
-            self.nets[key] = net
+        self.nets = {key: read_graph(weights_dir, graphs[key]["file"]) for key in ("trunk", "grasp_head") + instance}
         self.trunk_names = graphs["trunk"]["outputs"]
         self.cv_threads_set = False
         # The mask refiner at camera resolution, where the folder ships one (refine.py).
-        self.refiner = refine.OnnxRefiner(weights_dir, manifest["refiner"]) if "refiner" in manifest else None
+        self.refiner = OnnxRefiner(weights_dir, manifest["refiner"]) if "refiner" in manifest else None
 
     def trunk(self, image: np.ndarray) -> dict:
         net = self.nets["trunk"]

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from cranepick_model import refine, train_refine
+from cranepick_model import refine, runtime, train_refine
 
 
 def drawn_scene(h=96, w=128):
@@ -152,7 +152,7 @@ def test_onnx_refiner_in_a_weights_folder_matches_the_torch_refiner(tmp_path):
     image, depth, seg = frame_inputs(item, refiner)
     seg = torch.randn(seg.shape, generator=torch.Generator().manual_seed(1))
     torch_runner = refine.TorchRefiner(refiner)
-    onnx_runner = refine.OnnxRefiner(str(tmp_path), manifest["refiner"])
+    onnx_runner = runtime.OnnxRefiner(str(tmp_path), manifest["refiner"])
     want = torch_runner.mask(torch_runner.frame(image.numpy(), item["depth"], seg.numpy()), coarse, grasp,
                              item["rgb"], item["depth"])
     got = onnx_runner.mask(onnx_runner.frame(image.numpy(), item["depth"], seg.numpy()), coarse, grasp,
@@ -161,5 +161,5 @@ def test_onnx_refiner_in_a_weights_folder_matches_the_torch_refiner(tmp_path):
     assert not np.array_equal(want, coarse_mask)  # the head does change the mask
     assert (want != got).sum() <= 2, (want != got).sum()
     (tmp_path / "refine_points.onnx").unlink()
-    with pytest.raises(FileNotFoundError, match="refine_points.onnx"):
-        refine.OnnxRefiner(str(tmp_path), manifest["refiner"])
+    with pytest.raises(FileNotFoundError, match="refine_points.onnx: graph file named in manifest.json is missing"):
+        runtime.OnnxRefiner(str(tmp_path), manifest["refiner"])
