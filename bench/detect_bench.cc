@@ -3,7 +3,7 @@
 // fails on them.
 //
 //   detect-bench --model DIR [--frames N] [--threads T] [--convolution C] [--inline] [--domain D]
-//                [--seed S] [--dds-security]
+//                [--seed S] [--dds-security] [--graspd PATH]
 //
 // 1. Renders N crane-sim scenes (5…10 logs, 640x480) into a scratch directory.
 // 2. Starts graspd (--model DIR, --threads T, and --convolution C where given) over loopback DDS
@@ -13,7 +13,10 @@
 //    participants of a throwaway cranepick-pki site (docs/security.md), with --inline.
 // 3. e2e: request written to reply taken, measured by the client (DetectClient::Detect), after two
 //    untimed warm-up requests; dds_overhead = e2e − the pipeline time graspd reports for that
-//    request (reply timing.pipeline_ms); instances = instance masks computed per frame.
+//    request (reply timing.pipeline_ms), split into dds_in_graspd (the reply's service_ms minus the
+//    pipeline: queue, frame fetch, the reply's encoding) and dds_wire (e2e minus service_ms: the
+//    client's encoding and write, both DDS hops, graspd's dds_write, the client's take and
+//    decoding); instances = instance masks computed per frame.
 // 4. torch_forward: bench/torch_forward.py --serve in /usr/bin/python3 (started with graspd, the
 //    model loaded once), T torch threads, the same number of instance-head runs per frame; each
 //    frame goes to graspd and then to PyTorch before the next, so that both sides see the
@@ -22,10 +25,10 @@
 //    back; ddsperf_rtt_5hz: the same at 5 pings a second (5 s), each finding both sides idle as
 //    a detection request finds graspd.
 //
-// Ends with:
+// Ends with (one line; "nan" for a figure that could not be measured):
 // detect-bench: e2e_p50_ms=T e2e_p95_ms=T torch_forward_p50_ms=T ratio=R dds_overhead_p50_ms=T
-// ddsperf_rtt_p50_ms=T ddsperf_rtt_5hz_p50_ms=T instances=K   (one line; "nan" for a figure that
-// could not be measured)
+// dds_in_graspd_p50_ms=T dds_wire_p50_ms=T ddsperf_rtt_p50_ms=T ddsperf_rtt_5hz_p50_ms=T
+// instances=K
 
 #include <algorithm>
 #include <chrono>
@@ -198,6 +201,8 @@ struct BenchOptions {
   /// join the domain; inline frames only (the operator role publishes no camera frames).
   bool dds_security = false;
   fs::path site;  ///< made by RunBench when dds_security
+  /// The graspd executable: another build's, to compare two graspds on the same machine.
+  std::string graspd = (fs::path(CRANEPICK_BIN_DIR) / "graspd").string();
 };
 
 /// The rendered scenes: their file names under dataset/rgb (and depth, scenes) and the frames.
@@ -236,9 +241,8 @@ BenchFrames RenderFrames(const BenchOptions& options, const fs::path& scratch) {
 
 /// Step 2's command line: graspd on the bench's model, domain, frame source and threads.
 std::vector<std::string> GraspdCommand(const BenchOptions& options, const fs::path& model_dir) {
-  const fs::path bin = CRANEPICK_BIN_DIR;
   const fs::path source = CRANEPICK_SOURCE_DIR;
-  std::vector<std::string> command = {(bin / "graspd").string(),
+  std::vector<std::string> command = {options.graspd,
                                       "--config",
                                       (source / "deploy/config/graspd.yaml").string(),
                                       "--domain",
@@ -314,6 +318,8 @@ struct Samples {
   std::vector<double> e2e_ms;
   std::vector<double> torch_ms;
   std::vector<double> overhead_ms;
+  std::vector<double> in_graspd_ms;  // service_ms − pipeline: queue, frame, reply's encoding
+  std::vector<double> wire_ms;       // e2e − service_ms: both DDS hops and the client's side
   std::vector<double> instances;
 };
 
@@ -388,6 +394,8 @@ Samples Measure(const BenchOptions& options, const BenchFrames& frames, TorchFor
     const auto& [reply, ms] = *result;
     samples.e2e_ms.push_back(ms);
     samples.overhead_ms.push_back(ms - reply.timing.pipeline.total_ms);
+    samples.in_graspd_ms.push_back(reply.timing.service_ms - reply.timing.pipeline.total_ms);
+    samples.wire_ms.push_back(ms - reply.timing.service_ms);
     samples.instances.push_back(static_cast<double>(reply.candidates.size()));
     samples.torch_ms.push_back(torch.MsOn(frames, i, reply.candidates.size()));
     PrintFrame(i, reply, ms, samples.torch_ms.back(), torch.stages());
@@ -433,10 +441,13 @@ int RunBench(BenchOptions options) {
   const double e2e_p50 = Percentile(samples.e2e_ms, 50);
   std::printf(
       "detect-bench: e2e_p50_ms=%s e2e_p95_ms=%s torch_forward_p50_ms=%s ratio=%s "
-      "dds_overhead_p50_ms=%s ddsperf_rtt_p50_ms=%s ddsperf_rtt_5hz_p50_ms=%s instances=%s\n",
+      "dds_overhead_p50_ms=%s dds_in_graspd_p50_ms=%s dds_wire_p50_ms=%s ddsperf_rtt_p50_ms=%s "
+      "ddsperf_rtt_5hz_p50_ms=%s instances=%s\n",
       Figure(e2e_p50).c_str(), Figure(Percentile(samples.e2e_ms, 95)).c_str(),
       Figure(torch_p50).c_str(), Figure(e2e_p50 / torch_p50, 2).c_str(),
-      Figure(Percentile(samples.overhead_ms, 50), 2).c_str(), Figure(rtt_ms, 3).c_str(),
+      Figure(Percentile(samples.overhead_ms, 50), 2).c_str(),
+      Figure(Percentile(samples.in_graspd_ms, 50), 3).c_str(),
+      Figure(Percentile(samples.wire_ms, 50), 3).c_str(), Figure(rtt_ms, 3).c_str(),
       Figure(idle_rtt_ms, 3).c_str(), Figure(Percentile(samples.instances, 50), 0).c_str());
   return 0;
 }
@@ -463,6 +474,9 @@ int main(int argc, char** argv) {
                "the PyTorch reference times the refiner too");
   app.add_flag("--inline", options.inline_frames,
                "send the frames in the requests (default: camera/rgbd)");
+  app.add_option("--graspd", options.graspd, "the graspd to start")
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
   app.add_option("--domain", options.domain, "DDS domain (ddsperf uses the next one)")
       ->check(CLI::Range(0, 231))
       ->capture_default_str();
