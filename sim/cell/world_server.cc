@@ -113,6 +113,7 @@ void WorldServer::TickLoop() {
         const std::lock_guard lock(mutex_);
         events = world_->Update(now, q, axes[kGrapple]);
         obstacle = world_->jaw_obstacle();
+        world_events_ += events.size();
       }
       core_->SetObstacle(kGrapple, obstacle);
       if (on_event_) {
@@ -142,14 +143,21 @@ void WorldServer::CameraLoop() {
     }
     WorldFrame out;
     Scene scene;
+    std::uint64_t events = 0;
     {
       const std::lock_guard lock(mutex_);
       scene = world_->SceneNow();
+      events = world_events_;
     }
     out.time = now;
     out.wall = std::chrono::system_clock::now();
     out.index = index;
-    scene.seed = MixSeed(scene_seed_, index);  // fresh sensor noise every frame
+    // The sensor's noise is drawn for the world's state, not for the frame: the frames of an
+    // unchanged world are the same frame, so which of them a detection gets (a matter of
+    // wall-clock timing) does not change what it sees, and a seed names the same closed-loop
+    // experiment. Every grasp or release draws new noise (a retry after a failed grasp sees
+    // another frame, as it would on a real camera). docs/sim.md, "The camera".
+    scene.seed = MixSeed(scene_seed_, events);
     out.frame = renderer.Render(scene, render_options);
     if (on_frame_) on_frame_(out);
     ++frames_;

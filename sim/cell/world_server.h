@@ -101,6 +101,7 @@ class WorldServer final {
   std::unique_ptr<plc::ScanRunner> runner_;
   mutable std::mutex mutex_;  // guards world_
   std::unique_ptr<World> world_;
+  std::uint64_t world_events_ = 0;  // grasps and releases so far; guarded by mutex_
   std::uint64_t scene_seed_ = 0;
   EventSink on_event_;
   FrameSink on_frame_;

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <cstring>
 #include <memory>
 #include <numbers>
 #include <optional>
@@ -315,6 +316,24 @@ TEST(WorldProcess, PublishesCameraFramesOfTheCell) {
   }
   EXPECT_GT(floor, 10000);
   EXPECT_GT(nearer, 50);
+  // Nothing happens in the world (no grasp, no release): once the crane has come to rest after
+  // the start, a frame is the frame before it, noise and all. The noise is drawn for the world's
+  // state, not for the frame, so which frame a detection gets does not change what it sees.
+  // Drawn per frame, no two frames would ever be the same.
+  const auto same_bytes = [](const cv::Mat& a, const cv::Mat& b) {
+    return a.size == b.size && a.type() == b.type() && a.isContinuous() && b.isContinuous() &&
+           std::memcmp(a.data, b.data, a.total() * a.elemSize()) == 0;
+  };
+  std::optional<detection::RgbdFrame> before = frame;
+  bool repeated = false;
+  for (int i = 0; i < 24 && !repeated; ++i) {  // 12 s of frames at most
+    std::optional<detection::RgbdFrame> next = camera.WaitForFrame(30s);
+    ASSERT_TRUE(next.has_value()) << world.Output();
+    if (next->stamp_s == before->stamp_s) continue;
+    repeated = same_bytes(next->bgr, before->bgr) && same_bytes(next->depth, before->depth);
+    before = std::move(next);
+  }
+  EXPECT_TRUE(repeated) << "every frame of the unchanged world differed from the one before";
   EXPECT_EQ(world.Terminate(), 0);
 }
 
