@@ -4,6 +4,7 @@
 #include <fstream>
 #include <string>
 
+#include <malloc.h>
 #include <opencv2/imgcodecs.hpp>
 #include <pthread.h>
 #include <unistd.h>
@@ -277,11 +278,22 @@ void GraspServer::PublishStatus(const char* state) {
 }
 
 void GraspServer::WorkLoop() {
+  bool trimmed = true;
   for (;;) {
     Job job;
     {
       std::unique_lock lock(queue_mutex_);
-      queue_changed_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
+      const auto work = [this] { return stopping_ || !queue_.empty(); };
+      if (!trimmed && !queue_changed_.wait_for(lock, config_.trim_when_idle, work)) {
+        // Idle: what the last requests freed goes back to the system, so graspd's resident set
+        // between requests is what it holds, not where the allocator's high water last stood
+        // (docs/reliability.md, "Soak"). On this thread, so a request that arrives meanwhile
+        // waits for the trim (its queue_ms) rather than for a lock inside malloc.
+        lock.unlock();
+        malloc_trim(0);
+        lock.lock();
+      }
+      queue_changed_.wait(lock, work);
       if (queue_.empty()) return;  // stopping, nothing left
       job = std::move(queue_.front());
       queue_.pop_front();
@@ -289,6 +301,7 @@ void GraspServer::WorkLoop() {
     const messaging::MaskEncoding masks = job.request->mask_encoding;
     messaging::DetectReply reply = Process(job);
     SendReply(job, std::move(reply), masks, true);
+    trimmed = config_.trim_when_idle.count() == 0;  // 0: never
   }
 }
 

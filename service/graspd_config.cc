@@ -51,7 +51,7 @@ detection::Convolution ParseConvolution(const std::string& name) {
 }
 
 GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::path& base_dir) {
-  root.ExpectOnlyKeys({"dds", "model", "frames", "checks", "watchdog"});
+  root.ExpectOnlyKeys({"dds", "model", "frames", "checks", "watchdog", "memory"});
   GraspdConfig config;
 
   const ConfigNode dds = root.Child("dds");
@@ -162,6 +162,13 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
     watchdog.Fail("stuck_after_s", "must be longer than frames.wait_s (" +
                                        std::to_string(config.frame_wait.count()) +
                                        " ms): a request may wait that long for a frame");
+  }
+
+  // Optional, so that a graspd.yaml kept from before it (a changed conffile) still loads.
+  if (root.Has("memory")) {
+    const ConfigNode memory = root.Child("memory");
+    memory.ExpectOnlyKeys({"trim_when_idle_s"});
+    config.trim_when_idle = Milliseconds(memory, "trim_when_idle_s", 0.0, 3600.0);
   }
   return config;
 }

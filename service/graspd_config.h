@@ -57,6 +57,12 @@ struct GraspdConfig {
 
   /// The serving loop stops its watchdog pings when one request has run longer than this.
   std::chrono::milliseconds stuck_after{60000};
+
+  /// After this long without a request the worker returns the memory the last requests freed to
+  /// the system (malloc_trim): graspd's resident set between requests is then what it holds. The
+  /// next request pays for the pages again (+23 ms on this machine). 0: never. Section `memory`,
+  /// optional (this default without it).
+  std::chrono::milliseconds trim_when_idle{1000};
 };
 
 /// Reads `file`. Relative paths in it are taken from the file's directory. Throws ConfigError

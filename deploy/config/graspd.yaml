@@ -66,3 +66,8 @@ checks:
 
 watchdog:
   stuck_after_s: 60          # no systemd watchdog pings while one request runs longer than this
+
+memory:
+  trim_when_idle_s: 1        # freed memory back to the system after this long without a request,
+                             # so the resident set between requests is what graspd holds (the
+                             # next request pays ~23 ms for the pages here); 0: never

@@ -34,6 +34,7 @@ TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
   EXPECT_EQ(config.model_dir, cranepick::testing::RepoFile("model/weights/default"));
   EXPECT_EQ(config.camera_file, cranepick::testing::RepoFile("deploy/config/camera.yaml"));
   EXPECT_EQ(config.max_frame_age, 1000ms);
+  EXPECT_EQ(config.trim_when_idle, 1000ms);
   EXPECT_DOUBLE_EQ(config.pipeline.safety_margin_m, 0.02);
   EXPECT_DOUBLE_EQ(config.pipeline.covered_ring_m, 0.02);  // check 5 on
   EXPECT_DOUBLE_EQ(config.pipeline.max_centroid_offset_m, 0.35);
@@ -49,6 +50,19 @@ TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
   EXPECT_EQ(config.pipeline.convolution, detection::Convolution::kAuto);
   EXPECT_FALSE(config.pipeline.refine_masks) << "off until the checks are tuned to refined masks";
   EXPECT_TRUE(std::filesystem::exists(config.model_dir / "manifest.json"));
+}
+
+TEST(GraspdConfig, AConfigFromBeforeTheMemorySectionLoadsWithItsDefault) {
+  std::string text =
+      cranepick::testing::ReadFile(cranepick::testing::RepoFile("deploy/config/graspd.yaml"));
+  const std::size_t at = text.find("\nmemory:");
+  ASSERT_NE(at, std::string::npos);
+  text.resize(at + 1);  // the section is the file's last
+  const GraspdConfig kept = ParseGraspdConfig(ConfigNode::Parse(text, "graspd.yaml"), "/etc");
+  EXPECT_EQ(kept.trim_when_idle, 1000ms);
+  const GraspdConfig never = ParseGraspdConfig(
+      ConfigNode::Parse(text + "memory:\n  trim_when_idle_s: 0\n", "graspd.yaml"), "/etc");
+  EXPECT_EQ(never.trim_when_idle, 0ms);
 }
 
 TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
@@ -100,6 +114,8 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
                         "(2000 ms)"));
   EXPECT_THAT(error("max_stamp_skew_s: 5.0", "max_stamp_skew_s: -1"),
               HasSubstr("graspd.yaml: frames.max_stamp_skew_s:"));
+  EXPECT_THAT(error("trim_when_idle_s: 1", "trim_when_idle_s: -1"),
+              HasSubstr("graspd.yaml: memory.trim_when_idle_s:"));
   const auto convolution = [&](const std::string& value) {
     std::string changed = text;
     changed.replace(changed.find("convolution: auto"), 17, "convolution: " + value);
