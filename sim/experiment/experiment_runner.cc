@@ -8,6 +8,8 @@
 #include <random>
 #include <stdexcept>
 #include <thread>
+#include <utility>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 #include <unistd.h>
@@ -91,7 +93,14 @@ RunEnd ReadEnd(const SequencerReport& report, std::optional<int> exit_code) {
 /// The soak figures (issue 19): the resident set of graspd (one process for the experiment) and
 /// of each run's world and sequencer, sampled with the run's 500 ms monitoring loop into
 /// `rss.tsv`. graspd's warm-up is the first run (its pools and the allocator's arenas grow
-/// there); a world's or sequencer's is its run until the first grasp.
+/// there); a world's or sequencer's is its run until the first grasp. graspd's resident set
+/// swings by ~12 MB with each request (buffers freed and taken again); its floor, the least of a
+/// run's samples (graspd idle, its freed memory returned after a second without requests), is
+/// what it holds between requests plus the heap's fragmentation, which differs from pile to pile
+/// by up to 13 MB and only ever adds. The soak's leak figure is the floor's growth: the least
+/// floor of the last third of the runs after warm-up minus the least of the first third (with
+/// one run after warm-up both are that run's); the same with medians, and end minus warm, are
+/// printed beside it.
 class ResidentLog {
  public:
   explicit ResidentLog(const std::filesystem::path& path) : tsv_(path), path_(path) {
@@ -115,6 +124,7 @@ class ResidentLog {
       }
       graspd_end_kb_ = g;
       graspd_max_kb_ = std::max(graspd_max_kb_, g);
+      run_graspd_floor_kb_ = std::min(run_graspd_floor_kb_.value_or(g), g);
       grasps_ = grasps;
     }
     if (grasps_in_run == 0) return;
@@ -122,22 +132,46 @@ class ResidentLog {
     if (q > 0) run_sequencer_.Add(q);
   }
 
-  /// Closes a run's world and sequencer figures.
-  void EndRun() {
+  /// Closes a run's figures (its world's and sequencer's growth, graspd's floor) and returns
+  /// graspd's floor in the run (nullopt without a sample).
+  std::optional<long> EndRun() {
+    const std::optional<long> floor = std::exchange(run_graspd_floor_kb_, std::nullopt);
+    // The first run is graspd's warm-up.
+    if (floor) {
+      if (++runs_ended_ > 1) graspd_floors_kb_.push_back(*floor);
+      last_floor_kb_ = *floor;
+    }
     world_growth_kb_ = std::max(world_growth_kb_, run_world_.Growth());
     sequencer_growth_kb_ = std::max(sequencer_growth_kb_, run_sequencer_.Growth());
     run_world_ = {};
     run_sequencer_ = {};
+    return floor;
   }
 
   /// One line of figures ("resident: graspd_warm_kb=… …"). With one run there is no warm-up
-  /// for graspd: warm is its last sample, and no grasp counts as after it.
+  /// for graspd: warm is its last sample, both floors are that run's, and no grasp counts as
+  /// after it.
   std::string Summary() const {
     const long warm = graspd_warm_kb_.value_or(graspd_end_kb_);
+    // Without a run after warm-up, both are the warm-up run's floor.
+    const std::vector<long> floors =
+        graspd_floors_kb_.empty() ? std::vector<long>{last_floor_kb_} : graspd_floors_kb_;
+    const std::size_t third = std::max<std::size_t>(1, floors.size() / 3);
+    const auto first = floors.begin();
+    const auto last_third = floors.end() - static_cast<std::ptrdiff_t>(third);
+    const long floor_warm = *std::min_element(first, first + static_cast<std::ptrdiff_t>(third));
+    const long floor_end = *std::min_element(last_third, floors.end());
+    const long median_growth =
+        MedianOf(floors, floors.size() - third, floors.size()) - MedianOf(floors, 0, third);
     return "resident: graspd_warm_kb=" + std::to_string(warm) +
            " graspd_end_kb=" + std::to_string(graspd_end_kb_) +
            " graspd_growth_kb=" + std::to_string(graspd_end_kb_ - warm) +
-           " graspd_max_kb=" + std::to_string(graspd_max_kb_) + " grasps_after_warmup=" +
+           " graspd_max_kb=" + std::to_string(graspd_max_kb_) +
+           " graspd_floor_warm_kb=" + std::to_string(floor_warm) +
+           " graspd_floor_end_kb=" + std::to_string(floor_end) +
+           " graspd_floor_growth_kb=" + std::to_string(floor_end - floor_warm) +
+           " graspd_floor_median_growth_kb=" + std::to_string(median_growth) +
+           " grasps_after_warmup=" +
            std::to_string(graspd_warm_kb_ ? grasps_ - grasps_at_warm_ : 0) +
            " world_growth_max_kb=" + std::to_string(world_growth_kb_) +
            " sequencer_growth_max_kb=" + std::to_string(sequencer_growth_kb_) +
@@ -145,6 +179,16 @@ class ResidentLog {
   }
 
  private:
+  /// The median of floors [begin, end) (the upper one of an even count); 0 when empty.
+  static long MedianOf(std::vector<long> floors, std::size_t begin, std::size_t end) {
+    if (begin >= end) return 0;
+    const auto first = floors.begin() + static_cast<std::ptrdiff_t>(begin);
+    const auto last = floors.begin() + static_cast<std::ptrdiff_t>(end);
+    const auto middle = first + static_cast<std::ptrdiff_t>((end - begin) / 2);
+    std::nth_element(first, middle, last);
+    return *middle;
+  }
+
   /// A run-long process: its first sample after warm-up and its last.
   struct Span {
     std::optional<long> first_kb;
@@ -164,6 +208,10 @@ class ResidentLog {
   int grasps_ = 0;
   long graspd_end_kb_ = 0;
   long graspd_max_kb_ = 0;
+  std::optional<long> run_graspd_floor_kb_;  // the least sample of the run in progress
+  int runs_ended_ = 0;
+  std::vector<long> graspd_floors_kb_;  // each run's after the first
+  long last_floor_kb_ = 0;
   Span run_world_;
   Span run_sequencer_;
   long world_growth_kb_ = 0;
@@ -396,7 +444,7 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
     std::this_thread::sleep_for(milliseconds(300));
     world.Stop();
     follow();
-    resident.EndRun();
+    const std::optional<long> graspd_floor_kb = resident.EndRun();
     grasps += run_grasps();
 
     run.attempts = AttemptsFromEvents(events);
@@ -412,7 +460,8 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
              std::to_string(row.attempts) + " successes=" + std::to_string(row.successes) +
              " logs_left=" + std::to_string(run.end.logs_left) +
              " camera_hz=" + (run.camera_hz ? Fixed(*run.camera_hz, 2) : std::string("?")) +
-             " in " + Fixed(wall_s, 0) + " s");
+             " in " + Fixed(wall_s, 0) + " s" +
+             (graspd_floor_kb ? " graspd_floor_kb=" + std::to_string(*graspd_floor_kb) : ""));
     runs.push_back(std::move(run));
   }
   progress(resident.Summary());

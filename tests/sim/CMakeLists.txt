@@ -75,7 +75,7 @@ add_test(NAME crane_sim_run_one_pile
 set_tests_properties(crane_sim_run_one_pile PROPERTIES
   ENVIRONMENT "${CRANEPICK_TEST_ENV}"
   TIMEOUT 600
-  PASS_REGULAR_EXPRESSION "crane-view: open http://127\\.0\\.0\\.1:[1-9][0-9]*/ in a browser\n.*run 1 ended [^\n]* camera_hz=0\\.[0-9][0-9] [^\n]*\n[^\n]*resident: graspd_warm_kb=[1-9][0-9]* graspd_end_kb=[1-9][0-9]* graspd_growth_kb=-?[0-9]+ graspd_max_kb=[1-9][0-9]* grasps_after_warmup=[0-9]+ world_growth_max_kb=-?[0-9]+ sequencer_growth_max_kb=-?[0-9]+ samples=rss.tsv\n.*crane-sim: runs=1 attempts=[1-9][0-9]* inaccurate_detection=[0-9]+ physical_failure=[0-9]+ success_rate=[0-9.]+ logs_left=[0-2]\n.*outcomes.svg\nreport.md\nrss.tsv.*attempt-1.png.*sequencer.json.*world.log.*rss.tsv rows with all three processes: [1-9]")
+  PASS_REGULAR_EXPRESSION "crane-view: open http://127\\.0\\.0\\.1:[1-9][0-9]*/ in a browser\n.*run 1 ended [^\n]* camera_hz=0\\.[0-9][0-9] [^\n]*\n[^\n]*resident: graspd_warm_kb=[1-9][0-9]* graspd_end_kb=[1-9][0-9]* graspd_growth_kb=-?[0-9]+ graspd_max_kb=[1-9][0-9]* graspd_floor_warm_kb=[1-9][0-9]* graspd_floor_end_kb=[1-9][0-9]* graspd_floor_growth_kb=-?[0-9]+ graspd_floor_median_growth_kb=-?[0-9]+ grasps_after_warmup=[0-9]+ world_growth_max_kb=-?[0-9]+ sequencer_growth_max_kb=-?[0-9]+ samples=rss.tsv\n.*crane-sim: runs=1 attempts=[1-9][0-9]* inaccurate_detection=[0-9]+ physical_failure=[0-9]+ success_rate=[0-9.]+ logs_left=[0-2]\n.*outcomes.svg\nreport.md\nrss.tsv.*attempt-1.png.*sequencer.json.*world.log.*rss.tsv rows with all three processes: [1-9]")
 
 # graspd's depth consumers (checks, 3-D grasp, CoordConv depth) on stereo-rendered scenes.
 cranepick_sim_gtest(sim_depth_consumers_test sim_depth_consumers
