@@ -136,11 +136,7 @@ class ResidentLog {
   /// graspd's floor in the run (nullopt without a sample).
   std::optional<long> EndRun() {
     const std::optional<long> floor = std::exchange(run_graspd_floor_kb_, std::nullopt);
-    // The first run is graspd's warm-up.
-    if (floor) {
-      if (++runs_ended_ > 1) graspd_floors_kb_.push_back(*floor);
-      last_floor_kb_ = *floor;
-    }
+    if (floor) graspd_floors_kb_.push_back(*floor);
     world_growth_kb_ = std::max(world_growth_kb_, run_world_.Growth());
     sequencer_growth_kb_ = std::max(sequencer_growth_kb_, run_sequencer_.Growth());
     run_world_ = {};
@@ -153,9 +149,11 @@ class ResidentLog {
   /// after it.
   std::string Summary() const {
     const long warm = graspd_warm_kb_.value_or(graspd_end_kb_);
-    // Without a run after warm-up, both are the warm-up run's floor.
+    // The first run is graspd's warm-up; without a run after it, both are its floor.
     const std::vector<long> floors =
-        graspd_floors_kb_.empty() ? std::vector<long>{last_floor_kb_} : graspd_floors_kb_;
+        graspd_floors_kb_.size() > 1
+            ? std::vector<long>(graspd_floors_kb_.begin() + 1, graspd_floors_kb_.end())
+            : std::vector<long>{graspd_floors_kb_.empty() ? 0 : graspd_floors_kb_.front()};
     const std::size_t third = std::max<std::size_t>(1, floors.size() / 3);
     const auto first = floors.begin();
     const auto last_third = floors.end() - static_cast<std::ptrdiff_t>(third);
@@ -209,9 +207,7 @@ class ResidentLog {
   long graspd_end_kb_ = 0;
   long graspd_max_kb_ = 0;
   std::optional<long> run_graspd_floor_kb_;  // the least sample of the run in progress
-  int runs_ended_ = 0;
-  std::vector<long> graspd_floors_kb_;  // each run's after the first
-  long last_floor_kb_ = 0;
+  std::vector<long> graspd_floors_kb_;       // each run's, the warm-up's first
   Span run_world_;
   Span run_sequencer_;
   long world_growth_kb_ = 0;
