@@ -5,10 +5,12 @@
 //
 //   dds-inject --domain N --seconds S [--dds-security DIR]
 //
-// Exit status: 0 after S seconds, 3 when security refuses one of its topics, readers or writers,
-// 4 when it refuses the participant.
+// Exit status: 0 after S seconds or at SIGTERM/SIGINT (the tests stop it once their client has
+// its answer), 3 when security refuses one of its topics, readers or writers, 4 when it refuses
+// the participant. It prints how many forged replies it wrote, either way.
 
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <optional>
 #include <string>
@@ -23,6 +25,14 @@
 
 namespace dds = cranepick::dds;
 namespace messaging = cranepick::messaging;
+
+namespace {
+
+volatile std::sig_atomic_t stop_requested = 0;
+
+extern "C" void RequestStop(int /*signal*/) { stop_requested = 1; }
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"dds-inject: forged detection replies (DDS Security tests)"};
@@ -58,9 +68,11 @@ int main(int argc, char** argv) {
       return 3;
     }
     std::fprintf(stderr, "dds-inject: answering detection requests for %.1f s\n", seconds);
+    std::signal(SIGTERM, RequestStop);
+    std::signal(SIGINT, RequestStop);
     const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
     int injected = 0;
-    while (std::chrono::steady_clock::now() < end) {
+    while (stop_requested == 0 && std::chrono::steady_clock::now() < end) {
       requests.TakeEach(
           [&](const cranepick_srv_dds__DetectGrasps_Request_& sample, const dds_sample_info_t&) {
             messaging::DetectReply reply;

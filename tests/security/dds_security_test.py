@@ -141,6 +141,14 @@ class Site:
         return os.path.join(self.dir, "participants", name)
 
 
+def stop_injector(inject):
+    """Stops a dds-inject started with --seconds 25 once the client has its answer (SIGTERM ends
+    its loop; it still prints its count) and returns its (stdout, stderr)."""
+    if inject.poll() is None:
+        inject.send_signal(signal.SIGTERM)
+    return inject.communicate(timeout=60)
+
+
 def frame_files(tmp):
     """One crane-sim scene: (rgb, depth) PNGs."""
     out = os.path.join(tmp, "frame")
@@ -223,7 +231,7 @@ class SecuredDomain(unittest.TestCase):
         try:
             done = self.detect(DOMAIN_ROGUE, self.site.folder("op"), timeout_ms=8000)
         finally:
-            out, err = inject.communicate(timeout=60)
+            out, err = stop_injector(inject)
         self.assertIn("answering detection requests", err)  # its own side let it write
         self.assertNotIn("INJECTED", done.stdout + done.stderr)
         self.assertNotEqual(done.returncode, 0)
@@ -238,7 +246,8 @@ class SecuredDomain(unittest.TestCase):
         try:
             done = self.detect(DOMAIN_OPEN_ROGUE, None, timeout_ms=15000)
         finally:
-            inject.communicate(timeout=60)
+            out, err = stop_injector(inject)
+        self.assertRegex(err, r"[1-9][0-9]* forged replies written")
         self.assertEqual(done.returncode, 0, done.stderr)
         self.assertEqual(json.loads(done.stdout)["message"], "INJECTED BY dds-inject")
 
