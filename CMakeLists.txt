@@ -9,6 +9,22 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE RelWithDebInfo)
 endif()
 
+# Compiles go through ccache when it is installed (scripts/bootstrap installs it): the three builds
+# of a CI run (build/, the sanitizer build, the package build) are mostly the same objects as the
+# last run's. base_dir makes the keys independent of where the checkout lies; hash_dir off lets a
+# fresh clone reuse objects compiled in another checkout (their debug info then names that
+# checkout's build folder). docs/architecture.md "Lint and the CI budget".
+option(CRANEPICK_CCACHE "compile through ccache when it is installed" ON)
+if(CRANEPICK_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  find_program(CRANEPICK_CCACHE_PROGRAM ccache)
+  if(CRANEPICK_CCACHE_PROGRAM)
+    set(launcher ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR} CCACHE_NOHASHDIR=true
+                 ${CRANEPICK_CCACHE_PROGRAM})
+    set(CMAKE_C_COMPILER_LAUNCHER ${launcher})
+    set(CMAKE_CXX_COMPILER_LAUNCHER ${launcher})
+  endif()
+endif()
+
 # Every executable of the project lands in build/bin.
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
