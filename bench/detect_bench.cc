@@ -3,7 +3,7 @@
 // fails on them.
 //
 //   detect-bench --model DIR [--frames N] [--threads T] [--convolution C] [--inline] [--domain D]
-//                [--seed S] [--dds-security] [--graspd PATH]
+//                [--seed S] [--dds-security] [--graspd PATH] [--idle-s G]
 //
 // 1. Renders N crane-sim scenes (5…10 logs, 640x480) into a scratch directory.
 // 2. Starts graspd (--model DIR, --threads T, and --convolution C where given) over loopback DDS
@@ -16,7 +16,10 @@
 //    request (reply timing.pipeline_ms), split into dds_in_graspd (the reply's service_ms minus the
 //    pipeline: queue, frame fetch, the reply's encoding) and dds_wire (e2e minus service_ms: the
 //    client's encoding and write, both DDS hops, graspd's dds_write, the client's take and
-//    decoding); instances = instance masks computed per frame.
+//    decoding); instances = instance masks computed per frame. --idle-s G: the client waits G s
+//    before each frame's send, so that every timed request finds graspd idle that long (the
+//    worker returns freed memory after memory.trim_when_idle_s; docs/service.md): what the first
+//    request after a pause costs, as every detection of the closed loop finds graspd.
 // 4. torch_forward: bench/torch_forward.py --serve in /usr/bin/python3 (started with graspd, the
 //    model loaded once), T torch threads, the same number of instance-head runs per frame; each
 //    frame goes to graspd and then to PyTorch before the next, so that both sides see the
@@ -28,7 +31,7 @@
 // Ends with (one line; "nan" for a figure that could not be measured):
 // detect-bench: e2e_p50_ms=T e2e_p95_ms=T torch_forward_p50_ms=T ratio=R dds_overhead_p50_ms=T
 // dds_in_graspd_p50_ms=T dds_wire_p50_ms=T ddsperf_rtt_p50_ms=T ddsperf_rtt_5hz_p50_ms=T
-// instances=K
+// instances=K idle_s=G
 
 #include <algorithm>
 #include <chrono>
@@ -195,6 +198,7 @@ struct BenchOptions {
   bool inline_frames = false;
   std::string convolution;
   bool refine_masks = false;  ///< graspd runs the model's mask refiner (and torch_forward times it)
+  double idle_s = 0.0;        ///< s graspd idles before each timed request (--idle-s)
   std::uint32_t domain = 225;
   std::uint64_t seed = 2024;
   /// DDS Security (docs/security.md): a throwaway site whose graspd and operator (this bench)
@@ -385,7 +389,9 @@ Samples Measure(const BenchOptions& options, const BenchFrames& frames, TorchFor
     }
   }
   Samples samples;
+  const auto idle = std::chrono::duration<double>(options.idle_s);
   for (std::size_t i = 0; i < frames.rgbd.size(); ++i) {
+    std::this_thread::sleep_for(idle);
     const auto result = detect(frames.rgbd[i]);
     if (!result) {
       std::fprintf(stderr, "detect-bench: frame %zu: graspd never detected on it\n", i);
@@ -442,13 +448,14 @@ int RunBench(BenchOptions options) {
   std::printf(
       "detect-bench: e2e_p50_ms=%s e2e_p95_ms=%s torch_forward_p50_ms=%s ratio=%s "
       "dds_overhead_p50_ms=%s dds_in_graspd_p50_ms=%s dds_wire_p50_ms=%s ddsperf_rtt_p50_ms=%s "
-      "ddsperf_rtt_5hz_p50_ms=%s instances=%s\n",
+      "ddsperf_rtt_5hz_p50_ms=%s instances=%s idle_s=%s\n",
       Figure(e2e_p50).c_str(), Figure(Percentile(samples.e2e_ms, 95)).c_str(),
       Figure(torch_p50).c_str(), Figure(e2e_p50 / torch_p50, 2).c_str(),
       Figure(Percentile(samples.overhead_ms, 50), 2).c_str(),
       Figure(Percentile(samples.in_graspd_ms, 50), 3).c_str(),
       Figure(Percentile(samples.wire_ms, 50), 3).c_str(), Figure(rtt_ms, 3).c_str(),
-      Figure(idle_rtt_ms, 3).c_str(), Figure(Percentile(samples.instances, 50), 0).c_str());
+      Figure(idle_rtt_ms, 3).c_str(), Figure(Percentile(samples.instances, 50), 0).c_str(),
+      Figure(options.idle_s, 1).c_str());
   return 0;
 }
 
@@ -474,6 +481,9 @@ int main(int argc, char** argv) {
                "the PyTorch reference times the refiner too");
   app.add_flag("--inline", options.inline_frames,
                "send the frames in the requests (default: camera/rgbd)");
+  app.add_option("--idle-s", options.idle_s, "seconds graspd idles before each timed request")
+      ->check(CLI::Range(0.0, 60.0))
+      ->capture_default_str();
   app.add_option("--graspd", options.graspd, "the graspd to start")
       ->check(CLI::ExistingFile)
       ->capture_default_str();

@@ -25,12 +25,19 @@ CameraSubscriber::CameraSubscriber(const dds::Participant& participant)
 }
 
 std::optional<camera::RgbdFrame> CameraSubscriber::TakeNewest() const {
+  camera::RgbdFrame frame;
+  if (!TakeNewestInto(frame)) return std::nullopt;
+  return frame;
+}
+
+bool CameraSubscriber::TakeNewestInto(camera::RgbdFrame& frame) const {
   // Keep-last 1 holds one frame per writer: with several writers a take can see several; the
-  // newest by source timestamp wins. Samples are Cyclone's loan, so the winner is decoded at once
-  // (a bad one remembered as its error, thrown only if it stays the newest).
-  std::optional<camera::RgbdFrame> frame;
+  // newest by source timestamp wins. Samples are Cyclone's loan, so each newer one is decoded at
+  // once (a bad one remembered as its error, thrown only if it stays the newest; DecodeFrameInto
+  // throws before it writes, so `frame` keeps the last good one meanwhile).
   std::string error;
   bool any = false;
+  bool decoded = false;
   dds_time_t newest_time = 0;
   reader_.TakeEach(
       [&](const cranepick_msg_RgbdFrame& sample, const dds_sample_info_t& info) {
@@ -38,16 +45,17 @@ std::optional<camera::RgbdFrame> CameraSubscriber::TakeNewest() const {
         any = true;
         newest_time = info.source_timestamp;
         try {
-          frame = DecodeFrame(sample);
+          DecodeFrameInto(sample, frame);
+          decoded = true;
           error.clear();
         } catch (const camera::FrameError& e) {
-          frame.reset();
+          decoded = false;
           error = e.what();
         }
       },
       8);
-  if (any && !frame) throw camera::FrameError(error);
-  return frame;
+  if (any && !decoded) throw camera::FrameError(error);
+  return decoded;
 }
 
 std::optional<camera::RgbdFrame> CameraSubscriber::WaitForFrame(

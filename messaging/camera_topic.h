@@ -51,6 +51,10 @@ class CameraSubscriber final {
   /// Takes every frame received since the last call and returns the newest one; nullopt when
   /// none came. Throws camera::FrameError (see DecodeFrame) when the newest is unusable.
   std::optional<camera::RgbdFrame> TakeNewest() const;
+  /// TakeNewest into `frame` (DecodeFrameInto: its buffers reused where nothing else holds
+  /// them); false, and `frame` untouched, when none came. Throws as TakeNewest (`frame` may then
+  /// hold an older good sample of the same take).
+  bool TakeNewestInto(camera::RgbdFrame& frame) const;
   /// Waits until a frame arrives and returns it (TakeNewest after a wait); nullopt after
   /// `timeout`.
   std::optional<camera::RgbdFrame> WaitForFrame(std::chrono::milliseconds timeout) const;

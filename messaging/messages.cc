@@ -118,7 +118,27 @@ void EncodedFrame::FillSample(cranepick_msg_RgbdFrame& sample) const {
   sample.depth = View<dds_sequence_octet>(depth_);
 }
 
+namespace {
+
+/// Drops `image`'s buffer when another cv::Mat shares it or it is a view into a larger one, so
+/// that create() allocates a new one instead of writing into data somebody else reads. OpenCV
+/// counts the holders atomically (CV_XADD); the count read here can only fall meanwhile (the
+/// other holders are copies that let go), so a stale read only costs an allocation.
+void ReleaseUnlessOwned(cv::Mat& image) {
+  if (image.u != nullptr && (CV_XADD(&image.u->refcount, 0) != 1 || !image.isContinuous())) {
+    image.release();
+  }
+}
+
+}  // namespace
+
 camera::RgbdFrame DecodeFrame(const cranepick_msg_RgbdFrame& sample) {
+  camera::RgbdFrame frame;
+  DecodeFrameInto(sample, frame);
+  return frame;
+}
+
+void DecodeFrameInto(const cranepick_msg_RgbdFrame& sample, camera::RgbdFrame& frame) {
   const cranepick_msg_CameraIntrinsics& k = sample.intrinsics;
   if (k.width == 0 || k.height == 0 ||
       static_cast<std::uint64_t>(k.width) * k.height > kMaxPixels) {
@@ -161,13 +181,14 @@ camera::RgbdFrame DecodeFrame(const cranepick_msg_RgbdFrame& sample) {
                              std::to_string(q_WC.norm()) + ", not 1");
   }
 
-  camera::RgbdFrame frame;
   const int width = static_cast<int>(k.width);
   const int height = static_cast<int>(k.height);
-  frame.bgr = cv::Mat(height, width, CV_8UC3);
+  ReleaseUnlessOwned(frame.bgr);
+  ReleaseUnlessOwned(frame.depth);
+  frame.bgr.create(height, width, CV_8UC3);
   std::memcpy(frame.bgr.data, sample.colour._buffer, sample.colour._length);
   if (depth_bytes_per_pixel == 4) {
-    frame.depth = cv::Mat(height, width, CV_32FC1);
+    frame.depth.create(height, width, CV_32FC1);
     std::memcpy(frame.depth.data, sample.depth._buffer, sample.depth._length);
   } else {
     const cv::Mat millimetres(height, width, CV_16UC1, sample.depth._buffer);
@@ -180,7 +201,6 @@ camera::RgbdFrame DecodeFrame(const cranepick_msg_RgbdFrame& sample) {
   frame.X_WC.translation() = Eigen::Vector3d(p.x, p.y, p.z);
   frame.stamp_s = sample.stamp_s;
   frame.frame_id = Text(sample.frame_id);
-  return frame;
 }
 
 EncodedRequest::EncodedRequest(const DetectRequest& request) {

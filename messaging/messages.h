@@ -123,6 +123,12 @@ class EncodedFrame final {
 /// quaternion is not of unit length.
 camera::RgbdFrame DecodeFrame(const cranepick_msg_RgbdFrame& sample);
 
+/// DecodeFrame into `frame`, reusing its images' buffers where they are of the sample's size and
+/// type and no other cv::Mat shares them (a shared buffer is left to its other holders and a new
+/// one allocated). A receiver at frame rate then allocates nothing in the steady state. Throws as
+/// DecodeFrame, before `frame` is touched.
+void DecodeFrameInto(const cranepick_msg_RgbdFrame& sample, camera::RgbdFrame& frame);
+
 /// A request sample.
 class EncodedRequest final {
  public:

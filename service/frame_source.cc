@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <fstream>
 #include <limits>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -58,11 +59,22 @@ LatestFrameSource::LatestFrameSource(std::chrono::milliseconds max_age,
 void LatestFrameSource::Offer(detection::RgbdFrame frame) {
   {
     const std::lock_guard lock(mutex_);
+    if (frame_) spare_ = std::move(*frame_);
     frame_ = std::move(frame);
     problem_.clear();
     arrival_ = Clock::now();
   }
   arrived_.notify_all();
+}
+
+detection::RgbdFrame LatestFrameSource::TakeSpare() {
+  const std::lock_guard lock(mutex_);
+  return std::exchange(spare_, detection::RgbdFrame{});
+}
+
+void LatestFrameSource::KeepSpare(detection::RgbdFrame frame) {
+  const std::lock_guard lock(mutex_);
+  spare_ = std::move(frame);
 }
 
 void LatestFrameSource::OfferError(std::string problem) {

@@ -57,8 +57,14 @@ class LatestFrameSource final : public FrameSource {
  public:
   LatestFrameSource(std::chrono::milliseconds max_age, std::chrono::milliseconds wait);
 
-  /// A new frame arrived now.
+  /// A new frame arrived now. The frame it replaces becomes the spare.
   void Offer(detection::RgbdFrame frame);
+  /// The spare (empty at first): the frame an Offer() replaced, for the DDS thread to decode the
+  /// next one into (messaging::DecodeFrameInto reuses its buffers once the worker has let go of
+  /// them), so that frames at camera rate do not churn the heap. Hand it back with KeepSpare()
+  /// when nothing is offered.
+  detection::RgbdFrame TakeSpare();
+  void KeepSpare(detection::RgbdFrame frame);
   /// A new sample arrived now that does not decode; a request that finds it the newest gets
   /// detection::FrameError with `problem`.
   void OfferError(std::string problem);
@@ -76,6 +82,7 @@ class LatestFrameSource final : public FrameSource {
   mutable std::mutex mutex_;
   std::condition_variable arrived_;
   std::optional<detection::RgbdFrame> frame_;  // the newest good frame
+  detection::RgbdFrame spare_;                 // the one before, its buffers to be reused
   std::string problem_;                        // the newest sample's error, if it was bad
   Clock::time_point arrival_{};
   bool stopped_ = false;

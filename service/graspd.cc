@@ -236,10 +236,13 @@ void GraspServer::TakeRequests() {
 }
 
 void GraspServer::TakeFrames() {
+  // Decoded into the buffers of the frame before last (LatestFrameSource::TakeSpare): graspd
+  // allocates no images at camera rate once the worker has let go of them.
+  detection::RgbdFrame frame = latest_->TakeSpare();
   try {
-    if (std::optional<detection::RgbdFrame> frame = camera_->TakeNewest()) {
+    if (camera_->TakeNewestInto(frame)) {
       if (const std::optional<FrameRefusal> refusal = CheckCameraFrame(
-              *frame, config_.frame_id, config_.max_stamp_skew, WallClockSeconds())) {
+              frame, config_.frame_id, config_.max_stamp_skew, WallClockSeconds())) {
         // Refused, not skipped: a request that finds it the newest is answered with the reason,
         // so frames from the wrong camera never stand in for the missing right ones. Logged once
         // a run of refusals by the same check, not at frame rate.
@@ -248,15 +251,18 @@ void GraspServer::TakeFrames() {
         }
         last_frame_refusal_ = refusal->check;
         latest_->OfferError(refusal->reason);
+        latest_->KeepSpare(std::move(frame));
         return;
       }
       last_frame_refusal_.clear();
-      latest_->Offer(std::move(*frame));
+      latest_->Offer(std::move(frame));
+      return;
     }
   } catch (const detection::FrameError& e) {
     Log(LogPriority::kWarning, std::string("camera/rgbd: ") + e.what());
     latest_->OfferError(e.what());
   }
+  latest_->KeepSpare(std::move(frame));
 }
 
 void GraspServer::PublishStatus(const char* state) {

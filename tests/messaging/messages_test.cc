@@ -61,6 +61,47 @@ TEST(Messages, MillimetreDepthDecodesToMetresWithNanForZero) {
   EXPECT_TRUE(std::isnan(back.depth.at<float>(1, 1)));
 }
 
+TEST(Messages, DecodingIntoAFrameReusesItsBuffersOnlyWhenNobodyElseHoldsThem) {
+  const EncodedFrame first(MakeFrame(16, 12, 1));
+  const camera::RgbdFrame second_frame = MakeFrame(16, 12, 2);
+  const EncodedFrame second(second_frame);
+  camera::RgbdFrame into;
+  DecodeFrameInto(first.sample(), into);
+  const uchar* const colour = into.bgr.data;
+  const uchar* const depth = into.depth.data;
+
+  // Nobody else holds them: the next frame lands in the same buffers.
+  DecodeFrameInto(second.sample(), into);
+  EXPECT_EQ(into.bgr.data, colour);
+  EXPECT_EQ(into.depth.data, depth);
+  EXPECT_EQ(cv::norm(into.bgr, second_frame.bgr, cv::NORM_INF), 0.0);
+  EXPECT_DOUBLE_EQ(into.stamp_s, second_frame.stamp_s);
+
+  // A reader (graspd's worker) still holds them: they are left to it, untouched.
+  const camera::RgbdFrame held = into;
+  const cv::Mat held_bgr = held.bgr.clone();
+  DecodeFrameInto(first.sample(), into);
+  EXPECT_NE(into.bgr.data, held.bgr.data);
+  EXPECT_NE(into.depth.data, held.depth.data);
+  EXPECT_EQ(cv::norm(held.bgr, held_bgr, cv::NORM_INF), 0.0) << "the held frame was overwritten";
+  EXPECT_EQ(cv::norm(into.bgr, MakeFrame(16, 12, 1).bgr, cv::NORM_INF), 0.0);
+
+  // A view into a larger image is not written through either, nor is a frame of another size.
+  cv::Mat larger(24, 32, CV_8UC3, cv::Scalar(9, 9, 9));
+  into.bgr = larger(cv::Rect(0, 0, 16, 12));
+  DecodeFrameInto(second.sample(), into);
+  EXPECT_EQ(cv::countNonZero(larger.reshape(1) != 9), 0);
+  const EncodedFrame small(MakeFrame(8, 6, 3));
+  DecodeFrameInto(small.sample(), into);
+  EXPECT_EQ(into.bgr.size(), cv::Size(8, 6));
+
+  // A bad sample leaves the frame as it was.
+  cranepick_msg_RgbdFrame bad = second.sample();
+  bad.colour._length -= 3;
+  EXPECT_THROW(DecodeFrameInto(bad, into), camera::FrameError);
+  EXPECT_EQ(into.bgr.size(), cv::Size(8, 6));
+}
+
 TEST(Messages, BadFramesNameTheProblem) {
   const camera::RgbdFrame frame = MakeFrame(8, 6, 2);
   const EncodedFrame encoded(frame);

@@ -201,6 +201,22 @@ TEST(FrameSources, LatestFrameIsUsedWhileFreshAndRefusedWhenStale) {
   EXPECT_DOUBLE_EQ(source.Next().stamp_s, 1002.0) << "a good frame replaces the bad one";
 }
 
+TEST(FrameSources, TheReplacedFrameBecomesTheSpareToDecodeTheNextInto) {
+  LatestFrameSource source(10s, 0ms);
+  EXPECT_TRUE(source.TakeSpare().bgr.empty()) << "no spare before two frames arrived";
+  source.Offer(MakeFrame(8, 6, 1));
+  EXPECT_TRUE(source.TakeSpare().bgr.empty());
+  detection::RgbdFrame second = MakeFrame(8, 6, 2);
+  source.Offer(second);
+  detection::RgbdFrame spare = source.TakeSpare();
+  EXPECT_DOUBLE_EQ(spare.stamp_s, 1001.0) << "the spare is the frame the second replaced";
+  EXPECT_DOUBLE_EQ(source.Next().stamp_s, 1002.0);
+  EXPECT_TRUE(source.TakeSpare().bgr.empty()) << "handed out once";
+  const uchar* const buffer = spare.bgr.data;
+  source.KeepSpare(std::move(spare));
+  EXPECT_EQ(source.TakeSpare().bgr.data, buffer) << "kept when nothing was offered";
+}
+
 TEST(FrameSources, LatestFrameWaitsForAFrameThatArrives) {
   LatestFrameSource source(10s, 30s);
   std::thread camera([&] {
