@@ -348,4 +348,34 @@ void WriteReport(const std::filesystem::path& folder, const std::string& command
   WriteAtomically(folder / "report.md", md.str());
 }
 
+std::optional<long> RestLevelKb(const std::vector<long>& samples_kb, int hold) {
+  std::optional<long> level;
+  int streak = 0;
+  for (std::size_t i = 0; i < samples_kb.size(); ++i) {
+    streak = (i > 0 && samples_kb[i] == samples_kb[i - 1]) ? streak + 1 : 1;
+    if (streak == hold) level = std::min(level.value_or(samples_kb[i]), samples_kb[i]);
+  }
+  return level;
+}
+
+namespace {
+
+/// The median of levels [begin, end) (the upper one of an even count).
+long MedianOf(std::vector<long> levels, std::size_t begin, std::size_t end) {
+  const auto first = levels.begin() + static_cast<std::ptrdiff_t>(begin);
+  const auto last = levels.begin() + static_cast<std::ptrdiff_t>(end);
+  const auto middle = first + static_cast<std::ptrdiff_t>((end - begin) / 2);
+  std::nth_element(first, middle, last);
+  return *middle;
+}
+
+}  // namespace
+
+long RestGrowthKb(const std::vector<long>& levels) {
+  const std::size_t third = levels.size() / 3;
+  if (third == 0) return 0;
+  return MedianOf(levels, levels.size() - third, levels.size()) -
+         MedianOf(levels, third, 2 * third);
+}
+
 }  // namespace cranepick::sim

@@ -128,4 +128,17 @@ void WriteReport(const std::filesystem::path& folder, const std::string& command
 /// of each attempt as a dot on a second axis.
 std::string OutcomeChartSvg(const std::vector<RunRecord>& runs);
 
+/// The level a daemon's resident set rests at in one run: the least value (kB) its samples hold
+/// for at least `hold` samples in a row (at the experiment's 500 ms, 3 is a second and more at
+/// rest). A single low sample is a moment between a trim and the next frame's buffers, not a level
+/// the daemon holds; nullopt when no value is held that long.
+std::optional<long> RestLevelKb(const std::vector<long>& samples_kb, int hold = 3);
+
+/// The growth of the rest levels of a run sequence after warm-up: the median level of the last
+/// third of `levels` minus the median of the middle third, the first third being the allocator's
+/// settling (its layout, and with it the level, moves by megabytes over the first piles). A leak
+/// raises every level and shows here in full; a pile that rests higher now and then does not
+/// move a median. 0 with fewer than three levels.
+long RestGrowthKb(const std::vector<long>& levels);
+
 }  // namespace cranepick::sim

@@ -97,10 +97,11 @@ RunEnd ReadEnd(const SequencerReport& report, std::optional<int> exit_code) {
 /// swings by ~12 MB with each request (buffers freed and taken again); its floor, the least of a
 /// run's samples (graspd idle, its freed memory returned after a second without requests), is
 /// what it holds between requests plus the heap's fragmentation, which differs from pile to pile
-/// by up to 13 MB and only ever adds. The soak's leak figure is the floor's growth: the least
-/// floor of the last third of the runs after warm-up minus the least of the first third (with
-/// one run after warm-up both are that run's); the same with medians, and end minus warm, are
-/// printed beside it.
+/// by up to 13 MB. Printed: the floor's growth (the least floor of the last third of the runs
+/// after warm-up minus the least of the first third; with one run after warm-up both are that
+/// run's), the same with medians, end minus warm, and the growth of the level graspd rests at
+/// (RestLevelKb, RestGrowthKb: a single sample is often a moment, not a level, and the floors
+/// scatter by ±2 MB from it; docs/reliability.md "Soak").
 class ResidentLog {
  public:
   explicit ResidentLog(const std::filesystem::path& path) : tsv_(path), path_(path) {
@@ -125,6 +126,7 @@ class ResidentLog {
       graspd_end_kb_ = g;
       graspd_max_kb_ = std::max(graspd_max_kb_, g);
       run_graspd_floor_kb_ = std::min(run_graspd_floor_kb_.value_or(g), g);
+      run_graspd_kb_.push_back(g);
       grasps_ = grasps;
     }
     if (grasps_in_run == 0) return;
@@ -132,16 +134,26 @@ class ResidentLog {
     if (q > 0) run_sequencer_.Add(q);
   }
 
-  /// Closes a run's figures (its world's and sequencer's growth, graspd's floor) and returns
-  /// graspd's floor in the run (nullopt without a sample).
-  std::optional<long> EndRun() {
+  /// graspd's figures of one run: the least sample and the level it rested at (nullopt without
+  /// a sample, or without one held for a second).
+  struct RunFigures {
+    std::optional<long> floor_kb;
+    std::optional<long> rest_kb;
+  };
+
+  /// Closes a run's figures (its world's and sequencer's growth, graspd's floor and rest level)
+  /// and returns graspd's.
+  RunFigures EndRun() {
     const std::optional<long> floor = std::exchange(run_graspd_floor_kb_, std::nullopt);
     if (floor) graspd_floors_kb_.push_back(*floor);
+    const std::optional<long> rest = RestLevelKb(std::exchange(run_graspd_kb_, {}));
+    // The first run is graspd's warm-up.
+    if (++runs_ended_ > 1 && rest) graspd_rest_kb_.push_back(*rest);
     world_growth_kb_ = std::max(world_growth_kb_, run_world_.Growth());
     sequencer_growth_kb_ = std::max(sequencer_growth_kb_, run_sequencer_.Growth());
     run_world_ = {};
     run_sequencer_ = {};
-    return floor;
+    return {floor, rest};
   }
 
   /// One line of figures ("resident: graspd_warm_kb=… …"). With one run there is no warm-up
@@ -169,6 +181,8 @@ class ResidentLog {
            " graspd_floor_end_kb=" + std::to_string(floor_end) +
            " graspd_floor_growth_kb=" + std::to_string(floor_end - floor_warm) +
            " graspd_floor_median_growth_kb=" + std::to_string(median_growth) +
+           " graspd_rest_growth_kb=" + std::to_string(RestGrowthKb(graspd_rest_kb_)) +
+           " graspd_rest_levels=" + std::to_string(graspd_rest_kb_.size()) +
            " grasps_after_warmup=" +
            std::to_string(graspd_warm_kb_ ? grasps_ - grasps_at_warm_ : 0) +
            " world_growth_max_kb=" + std::to_string(world_growth_kb_) +
@@ -208,6 +222,9 @@ class ResidentLog {
   long graspd_max_kb_ = 0;
   std::optional<long> run_graspd_floor_kb_;  // the least sample of the run in progress
   std::vector<long> graspd_floors_kb_;       // each run's, the warm-up's first
+  std::vector<long> run_graspd_kb_;          // the samples of the run in progress
+  std::vector<long> graspd_rest_kb_;         // each run's after warm-up that rested
+  int runs_ended_ = 0;
   Span run_world_;
   Span run_sequencer_;
   long world_growth_kb_ = 0;
@@ -440,7 +457,7 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
     std::this_thread::sleep_for(milliseconds(300));
     world.Stop();
     follow();
-    const std::optional<long> graspd_floor_kb = resident.EndRun();
+    const auto graspd_figures = resident.EndRun();
     grasps += run_grasps();
 
     run.attempts = AttemptsFromEvents(events);
@@ -457,7 +474,11 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
              " logs_left=" + std::to_string(run.end.logs_left) +
              " camera_hz=" + (run.camera_hz ? Fixed(*run.camera_hz, 2) : std::string("?")) +
              " in " + Fixed(wall_s, 0) + " s" +
-             (graspd_floor_kb ? " graspd_floor_kb=" + std::to_string(*graspd_floor_kb) : ""));
+             (graspd_figures.floor_kb
+                  ? " graspd_floor_kb=" + std::to_string(*graspd_figures.floor_kb)
+                  : "") +
+             (graspd_figures.rest_kb ? " graspd_rest_kb=" + std::to_string(*graspd_figures.rest_kb)
+                                     : ""));
     runs.push_back(std::move(run));
   }
   progress(resident.Summary());

@@ -3,7 +3,9 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <optional>
 #include <sstream>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -21,6 +23,29 @@ AttemptRecord Attempt(int number, const std::string& actual, const std::string& 
   a.delivered = delivered;
   a.cycle_time_s = cycle_s;
   return a;
+}
+
+TEST(ExperimentTest, TheRestLevelIsTheLeastValueHeldForAWhileNotTheLeastSample) {
+  // 500 ms samples of graspd: requests swing it up, a trim brings it down, a frame's buffers
+  // come and go; 150 is a single moment, 160 and 170 are held.
+  const std::vector<long> samples = {180, 170, 170, 170, 185, 150, 160, 160, 160, 160, 190, 160};
+  EXPECT_EQ(RestLevelKb(samples), 160);
+  EXPECT_EQ(RestLevelKb(samples, 5), std::nullopt) << "nothing held for five samples";
+  EXPECT_EQ(RestLevelKb({150, 160, 160, 150, 160, 160}), std::nullopt)
+      << "held twice, never three in a row";
+  EXPECT_EQ(RestLevelKb({}), std::nullopt);
+}
+
+TEST(ExperimentTest, RestGrowthComparesTheLastThirdWithTheMiddleNotTheSettling) {
+  // Nine piles: the first three settle from higher levels; a pile that rests higher now and
+  // then does not move a median.
+  EXPECT_EQ(RestGrowthKb({170, 165, 162, 160, 160, 168, 160, 161, 160}), 0);
+  // A leak of 100 kB a pile raises every level: 300 kB between the thirds' medians, three piles
+  // apart.
+  std::vector<long> leaking;
+  for (long pile = 0; pile < 9; ++pile) leaking.push_back(160'000 + 100 * pile);
+  EXPECT_EQ(RestGrowthKb(leaking), 300);
+  EXPECT_EQ(RestGrowthKb({160, 170}), 0) << "fewer than three levels";
 }
 
 TEST(ExperimentTest, HeldAndDeliveredIsSuccess) {
