@@ -17,6 +17,24 @@ endif()
 option(CRANEPICK_CCACHE "compile through ccache when it is installed" ON)
 if(CRANEPICK_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
   find_program(CRANEPICK_CCACHE_PROGRAM ccache)
+  # ccache fails the compile when it cannot write its cache (a HOME nobody may write): then the
+  # build compiles directly, and says so.
+  if(CRANEPICK_CCACHE_PROGRAM)
+    execute_process(COMMAND ${CRANEPICK_CCACHE_PROGRAM} --get-config cache_dir
+                    OUTPUT_VARIABLE ccache_dir OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE failed)
+    if(NOT failed)
+      execute_process(COMMAND ${CMAKE_COMMAND} -E make_directory ${ccache_dir} RESULT_VARIABLE failed)
+    endif()
+    if(NOT failed)
+      execute_process(COMMAND ${CMAKE_COMMAND} -E touch ${ccache_dir}/.cranepick-probe
+                      RESULT_VARIABLE failed)
+    endif()
+    if(failed)
+      message(STATUS "ccache: its cache '${ccache_dir}' is not writable; compiling without it")
+      unset(CRANEPICK_CCACHE_PROGRAM)
+      unset(CRANEPICK_CCACHE_PROGRAM CACHE)
+    endif()
+  endif()
   if(CRANEPICK_CCACHE_PROGRAM)
     set(launcher ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR} CCACHE_NOHASHDIR=true
                  ${CRANEPICK_CCACHE_PROGRAM})
