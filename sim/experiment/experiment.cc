@@ -358,24 +358,20 @@ std::optional<long> RestLevelKb(const std::vector<long>& samples_kb, int hold) {
   return level;
 }
 
-namespace {
-
-/// The median of levels [begin, end) (the upper one of an even count).
-long MedianOf(std::vector<long> levels, std::size_t begin, std::size_t end) {
-  const auto first = levels.begin() + static_cast<std::ptrdiff_t>(begin);
-  const auto last = levels.begin() + static_cast<std::ptrdiff_t>(end);
+long UpperMedian(std::vector<long> values, std::size_t begin, std::size_t end) {
+  if (begin >= end) return 0;
+  const auto first = values.begin() + static_cast<std::ptrdiff_t>(begin);
+  const auto last = values.begin() + static_cast<std::ptrdiff_t>(end);
   const auto middle = first + static_cast<std::ptrdiff_t>((end - begin) / 2);
   std::nth_element(first, middle, last);
   return *middle;
 }
 
-}  // namespace
-
 long RestGrowthKb(const std::vector<long>& levels) {
   const std::size_t third = levels.size() / 3;
   if (third == 0) return 0;
-  return MedianOf(levels, levels.size() - third, levels.size()) -
-         MedianOf(levels, third, 2 * third);
+  return UpperMedian(levels, levels.size() - third, levels.size()) -
+         UpperMedian(levels, third, 2 * third);
 }
 
 }  // namespace cranepick::sim

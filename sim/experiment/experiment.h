@@ -134,6 +134,10 @@ std::string OutcomeChartSvg(const std::vector<RunRecord>& runs);
 /// the daemon holds; nullopt when no value is held that long.
 std::optional<long> RestLevelKb(const std::vector<long>& samples_kb, int hold = 3);
 
+/// The median of `values` [begin, end) (the upper one of an even count); 0 when the range is
+/// empty.
+long UpperMedian(std::vector<long> values, std::size_t begin, std::size_t end);
+
 /// The growth of the rest levels of a run sequence after warm-up: the median level of the last
 /// third of `levels` minus the median of the middle third, the first third being the allocator's
 /// settling (its layout, and with it the level, moves by megabytes over the first piles). A leak

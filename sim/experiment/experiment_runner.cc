@@ -125,7 +125,6 @@ class ResidentLog {
       }
       graspd_end_kb_ = g;
       graspd_max_kb_ = std::max(graspd_max_kb_, g);
-      run_graspd_floor_kb_ = std::min(run_graspd_floor_kb_.value_or(g), g);
       run_graspd_kb_.push_back(g);
       grasps_ = grasps;
     }
@@ -144,11 +143,15 @@ class ResidentLog {
   /// Closes a run's figures (its world's and sequencer's growth, graspd's floor and rest level)
   /// and returns graspd's.
   RunFigures EndRun() {
-    const std::optional<long> floor = std::exchange(run_graspd_floor_kb_, std::nullopt);
-    if (floor) graspd_floors_kb_.push_back(*floor);
-    const std::optional<long> rest = RestLevelKb(std::exchange(run_graspd_kb_, {}));
-    // The first run is graspd's warm-up.
-    if (++runs_ended_ > 1 && rest) graspd_rest_kb_.push_back(*rest);
+    const std::vector<long> samples = std::exchange(run_graspd_kb_, {});
+    std::optional<long> floor;
+    if (!samples.empty()) {
+      floor = *std::min_element(samples.begin(), samples.end());
+      graspd_floors_kb_.push_back(*floor);
+    }
+    const std::optional<long> rest = RestLevelKb(samples);
+    // The first run is graspd's warm-up: warm is set from the first sample after it.
+    if (rest && graspd_warm_kb_) graspd_rest_kb_.push_back(*rest);
     world_growth_kb_ = std::max(world_growth_kb_, run_world_.Growth());
     sequencer_growth_kb_ = std::max(sequencer_growth_kb_, run_sequencer_.Growth());
     run_world_ = {};
@@ -172,7 +175,7 @@ class ResidentLog {
     const long floor_warm = *std::min_element(first, first + static_cast<std::ptrdiff_t>(third));
     const long floor_end = *std::min_element(last_third, floors.end());
     const long median_growth =
-        MedianOf(floors, floors.size() - third, floors.size()) - MedianOf(floors, 0, third);
+        UpperMedian(floors, floors.size() - third, floors.size()) - UpperMedian(floors, 0, third);
     return "resident: graspd_warm_kb=" + std::to_string(warm) +
            " graspd_end_kb=" + std::to_string(graspd_end_kb_) +
            " graspd_growth_kb=" + std::to_string(graspd_end_kb_ - warm) +
@@ -191,16 +194,6 @@ class ResidentLog {
   }
 
  private:
-  /// The median of floors [begin, end) (the upper one of an even count); 0 when empty.
-  static long MedianOf(std::vector<long> floors, std::size_t begin, std::size_t end) {
-    if (begin >= end) return 0;
-    const auto first = floors.begin() + static_cast<std::ptrdiff_t>(begin);
-    const auto last = floors.begin() + static_cast<std::ptrdiff_t>(end);
-    const auto middle = first + static_cast<std::ptrdiff_t>((end - begin) / 2);
-    std::nth_element(first, middle, last);
-    return *middle;
-  }
-
   /// A run-long process: its first sample after warm-up and its last.
   struct Span {
     std::optional<long> first_kb;
@@ -220,11 +213,9 @@ class ResidentLog {
   int grasps_ = 0;
   long graspd_end_kb_ = 0;
   long graspd_max_kb_ = 0;
-  std::optional<long> run_graspd_floor_kb_;  // the least sample of the run in progress
-  std::vector<long> graspd_floors_kb_;       // each run's, the warm-up's first
-  std::vector<long> run_graspd_kb_;          // the samples of the run in progress
-  std::vector<long> graspd_rest_kb_;         // each run's after warm-up that rested
-  int runs_ended_ = 0;
+  std::vector<long> run_graspd_kb_;     // the samples of the run in progress
+  std::vector<long> graspd_floors_kb_;  // each run's least sample, the warm-up's first
+  std::vector<long> graspd_rest_kb_;    // each run's rest level after warm-up, where it rested
   Span run_world_;
   Span run_sequencer_;
   long world_growth_kb_ = 0;
