@@ -90,85 +90,78 @@ RunEnd ReadEnd(const SequencerReport& report, std::optional<int> exit_code) {
   return end;
 }
 
-/// The soak figures (issue 19): the resident set of graspd (one process for the experiment) and
-/// of each run's world and sequencer, sampled with the run's 500 ms monitoring loop into
-/// `rss.tsv`. graspd's warm-up is the first run (its pools and the allocator's arenas grow
-/// there); a world's or sequencer's is its run until the first grasp. graspd's resident set
-/// swings by ~12 MB with each request (buffers freed and taken again); its floor, the least of a
-/// run's samples (graspd idle, its freed memory returned after a second without requests), is
-/// what it holds between requests plus the heap's fragmentation, which differs from pile to pile
-/// by up to 13 MB. Printed: the floor's growth (the least floor of the last third of the runs
-/// after warm-up minus the least of the first third; with one run after warm-up both are that
-/// run's), the same with medians, end minus warm, and the growth of the level graspd rests at
-/// (RestLevelKb, RestGrowthKb: a single sample is often a moment, not a level, and the floors
-/// scatter by ±2 MB from it; docs/reliability.md "Soak").
+/// The soak figures (issue 19): the resident sets of the experiment's daemons (graspd, and
+/// crane-view when it runs: one process each for the whole experiment) and of each run's world and
+/// sequencer, sampled with the run's 500 ms monitoring loop into `rss.tsv`. A daemon's warm-up is
+/// the first run (its pools and the allocator's arenas grow there); a world's or sequencer's is its
+/// run until the first grasp. graspd's resident set swings by ~12 MB with each request (buffers
+/// freed and taken again); its floor, the least of a run's samples (graspd idle, its freed memory
+/// returned after a second without requests), is what it holds between requests plus the heap's
+/// fragmentation, which differs from pile to pile by up to 13 MB. Printed: the floor's growth (the
+/// least floor of the last third of the runs after warm-up minus the least of the first third;
+/// with one run after warm-up both are that run's), the same with medians, end minus warm, and the
+/// growth of the level each daemon rests at (RestLevelKb, RestGrowthKb: a single sample is often a
+/// moment, not a level, and the floors scatter by ±2 MB from it; docs/reliability.md "Soak").
 class ResidentLog {
  public:
   explicit ResidentLog(const std::filesystem::path& path) : tsv_(path), path_(path) {
-    tsv_ << "t_s\trun\tgrasps\tgraspd_kb\tworld_kb\tsequencer_kb\n";
+    tsv_ << "t_s\trun\tgrasps\tgraspd_kb\tworld_kb\tsequencer_kb\tview_kb\n";
     if (!tsv_) throw std::runtime_error("cannot write " + path.string());
   }
 
+  /// The processes of one sample; `view` 0 when crane-view does not run.
+  struct Pids {
+    pid_t graspd = 0;
+    pid_t world = 0;
+    pid_t sequencer = 0;
+    pid_t view = 0;
+  };
+
   /// One sample; `grasps` counts the experiment's grasp attempts so far, `grasps_in_run` this
   /// run's.
-  void Sample(int run, int grasps, int grasps_in_run, pid_t graspd, pid_t world, pid_t sequencer) {
-    const long g = ResidentKb(graspd).value_or(0);
-    const long w = ResidentKb(world).value_or(0);
-    const long q = ResidentKb(sequencer).value_or(0);
+  void Sample(int run, int grasps, int grasps_in_run, const Pids& pids) {
+    const long g = ResidentKb(pids.graspd).value_or(0);
+    const long w = ResidentKb(pids.world).value_or(0);
+    const long q = ResidentKb(pids.sequencer).value_or(0);
+    const long v = pids.view > 0 ? ResidentKb(pids.view).value_or(0) : 0;
     tsv_ << Fixed(std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count(),
                   1)
-         << '\t' << run + 1 << '\t' << grasps << '\t' << g << '\t' << w << '\t' << q << '\n';
-    if (g > 0) {
-      if (run > 0 && !graspd_warm_kb_) {
-        graspd_warm_kb_ = g;
-        grasps_at_warm_ = grasps;
-      }
-      graspd_end_kb_ = g;
-      graspd_max_kb_ = std::max(graspd_max_kb_, g);
-      run_graspd_kb_.push_back(g);
-      grasps_ = grasps;
-    }
+         << '\t' << run + 1 << '\t' << grasps << '\t' << g << '\t' << w << '\t' << q << '\t' << v
+         << '\n';
+    graspd_.Add(run, grasps, g);
+    view_.Add(run, grasps, v);
     if (grasps_in_run == 0) return;
     if (w > 0) run_world_.Add(w);
     if (q > 0) run_sequencer_.Add(q);
   }
 
-  /// graspd's figures of one run: the least sample and the level it rested at (nullopt without
+  /// A daemon's figures of one run: the least sample and the level it rested at (nullopt without
   /// a sample, or without one held for a second).
   struct RunFigures {
     std::optional<long> floor_kb;
     std::optional<long> rest_kb;
   };
 
-  /// Closes a run's figures (its world's and sequencer's growth, graspd's floor and rest level)
-  /// and returns graspd's.
+  /// Closes a run's figures (its world's and sequencer's growth, each daemon's floor and rest
+  /// level) and returns graspd's.
   RunFigures EndRun() {
-    const std::vector<long> samples = std::exchange(run_graspd_kb_, {});
-    std::optional<long> floor;
-    if (!samples.empty()) {
-      floor = *std::min_element(samples.begin(), samples.end());
-      graspd_floors_kb_.push_back(*floor);
-    }
-    const std::optional<long> rest = RestLevelKb(samples);
-    // The first run is graspd's warm-up: warm is set from the first sample after it.
-    if (rest && graspd_warm_kb_) graspd_rest_kb_.push_back(*rest);
+    view_.EndRun();
     world_growth_kb_ = std::max(world_growth_kb_, run_world_.Growth());
     sequencer_growth_kb_ = std::max(sequencer_growth_kb_, run_sequencer_.Growth());
     run_world_ = {};
     run_sequencer_ = {};
-    return {floor, rest};
+    return graspd_.EndRun();
   }
 
-  /// One line of figures ("resident: graspd_warm_kb=… …"). With one run there is no warm-up
-  /// for graspd: warm is its last sample, both floors are that run's, and no grasp counts as
-  /// after it.
+  /// One line of figures ("resident: graspd_warm_kb=… …"; crane-view's after graspd's when it
+  /// ran). With one run there is no warm-up: warm is a daemon's last sample, both floors are that
+  /// run's, and no grasp counts as after it.
   std::string Summary() const {
-    const long warm = graspd_warm_kb_.value_or(graspd_end_kb_);
+    const std::vector<long>& all_floors = graspd_.floors_kb;
     // The first run is graspd's warm-up; without a run after it, both are its floor.
     const std::vector<long> floors =
-        graspd_floors_kb_.size() > 1
-            ? std::vector<long>(graspd_floors_kb_.begin() + 1, graspd_floors_kb_.end())
-            : std::vector<long>{graspd_floors_kb_.empty() ? 0 : graspd_floors_kb_.front()};
+        all_floors.size() > 1 ? std::vector<long>(all_floors.begin() + 1, all_floors.end())
+                              : std::vector<long>{all_floors.empty() ? 0 : all_floors.front()};
     const std::size_t third = std::max<std::size_t>(1, floors.size() / 3);
     const auto first = floors.begin();
     const auto last_third = floors.end() - static_cast<std::ptrdiff_t>(third);
@@ -176,24 +169,70 @@ class ResidentLog {
     const long floor_end = *std::min_element(last_third, floors.end());
     const long median_growth =
         UpperMedian(floors, floors.size() - third, floors.size()) - UpperMedian(floors, 0, third);
-    return "resident: graspd_warm_kb=" + std::to_string(warm) +
-           " graspd_end_kb=" + std::to_string(graspd_end_kb_) +
-           " graspd_growth_kb=" + std::to_string(graspd_end_kb_ - warm) +
-           " graspd_max_kb=" + std::to_string(graspd_max_kb_) +
-           " graspd_floor_warm_kb=" + std::to_string(floor_warm) +
-           " graspd_floor_end_kb=" + std::to_string(floor_end) +
-           " graspd_floor_growth_kb=" + std::to_string(floor_end - floor_warm) +
-           " graspd_floor_median_growth_kb=" + std::to_string(median_growth) +
-           " graspd_rest_growth_kb=" + std::to_string(RestGrowthKb(graspd_rest_kb_)) +
-           " graspd_rest_levels=" + std::to_string(graspd_rest_kb_.size()) +
-           " grasps_after_warmup=" +
-           std::to_string(graspd_warm_kb_ ? grasps_ - grasps_at_warm_ : 0) +
-           " world_growth_max_kb=" + std::to_string(world_growth_kb_) +
+    std::string line =
+        "resident: graspd_warm_kb=" + std::to_string(graspd_.Warm()) +
+        " graspd_end_kb=" + std::to_string(graspd_.end_kb) +
+        " graspd_growth_kb=" + std::to_string(graspd_.end_kb - graspd_.Warm()) +
+        " graspd_max_kb=" + std::to_string(graspd_.max_kb) +
+        " graspd_floor_warm_kb=" + std::to_string(floor_warm) +
+        " graspd_floor_end_kb=" + std::to_string(floor_end) +
+        " graspd_floor_growth_kb=" + std::to_string(floor_end - floor_warm) +
+        " graspd_floor_median_growth_kb=" + std::to_string(median_growth) +
+        " graspd_rest_growth_kb=" + std::to_string(RestGrowthKb(graspd_.rest_kb)) +
+        " graspd_rest_levels=" + std::to_string(graspd_.rest_kb.size()) + " grasps_after_warmup=" +
+        std::to_string(graspd_.warm_kb ? graspd_.grasps - graspd_.grasps_at_warm : 0);
+    if (view_.max_kb > 0) {
+      line += " view_warm_kb=" + std::to_string(view_.Warm()) +
+              " view_end_kb=" + std::to_string(view_.end_kb) +
+              " view_max_kb=" + std::to_string(view_.max_kb) +
+              " view_rest_growth_kb=" + std::to_string(RestGrowthKb(view_.rest_kb)) +
+              " view_rest_levels=" + std::to_string(view_.rest_kb.size());
+    }
+    return line + " world_growth_max_kb=" + std::to_string(world_growth_kb_) +
            " sequencer_growth_max_kb=" + std::to_string(sequencer_growth_kb_) +
            " samples=" + path_.filename().string();
   }
 
  private:
+  /// An experiment-long process: its first sample after the warm-up run, its last and greatest,
+  /// the samples of the run in progress, and per run its floor and (after warm-up) rest level.
+  struct Daemon {
+    std::optional<long> warm_kb;
+    int grasps_at_warm = 0;
+    int grasps = 0;
+    long end_kb = 0;
+    long max_kb = 0;
+    std::vector<long> run_kb;     // the samples of the run in progress
+    std::vector<long> floors_kb;  // each run's least sample, the warm-up's first
+    std::vector<long> rest_kb;    // each run's rest level after warm-up, where it rested
+
+    void Add(int run, int grasps_so_far, long kb) {
+      if (kb <= 0) return;  // not running, or gone
+      if (run > 0 && !warm_kb) {
+        warm_kb = kb;
+        grasps_at_warm = grasps_so_far;
+      }
+      end_kb = kb;
+      max_kb = std::max(max_kb, kb);
+      run_kb.push_back(kb);
+      grasps = grasps_so_far;
+    }
+    RunFigures EndRun() {
+      const std::vector<long> samples = std::exchange(run_kb, {});
+      RunFigures figures;
+      if (!samples.empty()) {
+        figures.floor_kb = *std::min_element(samples.begin(), samples.end());
+        floors_kb.push_back(*figures.floor_kb);
+      }
+      figures.rest_kb = RestLevelKb(samples);
+      // The first run is the warm-up: warm is set from the first sample after it.
+      if (figures.rest_kb && warm_kb) rest_kb.push_back(*figures.rest_kb);
+      return figures;
+    }
+    /// Warm, or with one run (no warm-up behind it) the last sample.
+    long Warm() const { return warm_kb.value_or(end_kb); }
+  };
+
   /// A run-long process: its first sample after warm-up and its last.
   struct Span {
     std::optional<long> first_kb;
@@ -208,14 +247,8 @@ class ResidentLog {
   std::ofstream tsv_;
   std::filesystem::path path_;
   std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
-  std::optional<long> graspd_warm_kb_;
-  int grasps_at_warm_ = 0;
-  int grasps_ = 0;
-  long graspd_end_kb_ = 0;
-  long graspd_max_kb_ = 0;
-  std::vector<long> run_graspd_kb_;     // the samples of the run in progress
-  std::vector<long> graspd_floors_kb_;  // each run's least sample, the warm-up's first
-  std::vector<long> graspd_rest_kb_;    // each run's rest level after warm-up, where it rested
+  Daemon graspd_;
+  Daemon view_;
   Span run_world_;
   Span run_sequencer_;
   long world_growth_kb_ = 0;
@@ -428,8 +461,11 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
     };
     while (!(exit_code = sequencer.WaitFor(milliseconds(500)))) {
       follow();
-      resident.Sample(r, grasps + run_grasps(), run_grasps(), graspd.pid(), world.pid(),
-                      sequencer.pid());
+      resident.Sample(r, grasps + run_grasps(), run_grasps(),
+                      {.graspd = graspd.pid(),
+                       .world = world.pid(),
+                       .sequencer = sequencer.pid(),
+                       .view = view ? view->pid() : 0});
       if (options.stop != nullptr && options.stop->load()) {
         throw std::runtime_error("stopped by a signal during run " + std::to_string(r + 1) +
                                  "; every child process was stopped");
@@ -437,6 +473,9 @@ std::vector<RunRecord> RunExperiment(const ExperimentOptions& options,
       if (!graspd.Running())
         throw std::runtime_error("graspd died during run " + std::to_string(r + 1) + "; see " +
                                  graspd.log().string());
+      if (view && !view->Running())
+        throw std::runtime_error("crane-view died during run " + std::to_string(r + 1) + "; see " +
+                                 view->log().string());
       if (std::chrono::steady_clock::now() > deadline) {
         progress("run " + std::to_string(r + 1) +
                  ": wall-clock limit reached, stopping the sequencer");
