@@ -4,8 +4,8 @@ target_link_libraries(ik-bench PRIVATE cranepick_kinematics cranepick_kdl CLI11:
 
 add_executable(plc-bench plc_bench.cc)
 cranepick_target(plc-bench)
-target_link_libraries(plc-bench PRIVATE cranepick_sim_crane_plc cranepick_process PkgConfig::MODBUS CLI11::CLI11)
-target_compile_definitions(plc-bench PRIVATE CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_link_libraries(plc-bench PRIVATE cranepick_sim_crane_plc cranepick_process cranepick_build_paths
+                      PkgConfig::MODBUS CLI11::CLI11)
 
 # The simulated depth camera against exact depth (docs/sim.md, "Stereo depth").
 add_executable(depth-bench depth_bench.cc)
@@ -15,16 +15,14 @@ target_link_libraries(depth-bench PRIVATE cranepick_sim_datasets CLI11::CLI11)
 # Our convolution against OpenCV DNN's, layer by layer and graph by graph.
 add_executable(conv-bench conv_bench.cc)
 cranepick_target(conv-bench)
-target_link_libraries(conv-bench PRIVATE cranepick_detection opencv_dnn CLI11::CLI11)
-target_compile_definitions(conv-bench PRIVATE CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_link_libraries(conv-bench PRIVATE cranepick_detection cranepick_build_paths opencv_dnn CLI11::CLI11)
 
 # graspd end to end over loopback DDS against the PyTorch forward (bench/torch_forward.py).
 if(TARGET cranepick_graspd)
   add_executable(detect-bench detect_bench.cc)
   cranepick_target(detect-bench)
-  target_link_libraries(detect-bench PRIVATE cranepick_graspd cranepick_process CLI11::CLI11)
-  target_compile_definitions(detect-bench PRIVATE
-    CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CRANEPICK_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+  target_link_libraries(detect-bench PRIVATE cranepick_graspd cranepick_process cranepick_build_paths
+                        CLI11::CLI11)
   add_dependencies(detect-bench graspd crane-sim)
 
   # The detector and the sequencer's choice graded by the world's grasp rules, in one process
@@ -40,8 +38,7 @@ endif()
 if(TARGET cranepick_graspd)
   add_executable(load-bench load_bench.cc)
   cranepick_target(load-bench)
-  target_link_libraries(load-bench PRIVATE cranepick_graspd cranepick_process CLI11::CLI11)
-  target_compile_definitions(load-bench PRIVATE
-    CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CRANEPICK_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+  target_link_libraries(load-bench PRIVATE cranepick_graspd cranepick_process cranepick_build_paths
+                        CLI11::CLI11)
   add_dependencies(load-bench graspd crane-sim)
 endif()

@@ -24,6 +24,7 @@
 #include <opencv2/dnn/all_layers.hpp>
 
 #include "detection/fast_convolution.h"
+#include "tests/build_paths.h"
 
 namespace {
 
@@ -119,7 +120,7 @@ double GraphMs(const fs::path& dir, const Graph& g, bool fast, int repeats) {
 
 int main(int argc, char** argv) {
   CLI::App app{"conv-bench: our convolution against OpenCV DNN's"};
-  std::string model = std::string(CRANEPICK_SOURCE_DIR) + "/model/weights/default";
+  std::string model = (cranepick::build_tree::SourceDir() / "model/weights/default").string();
   int repeats = 20;
   int threads = 1;
   app.add_option("--model", model, "model directory with trunk.onnx and instance_tail.onnx")

@@ -61,6 +61,7 @@
 #include "messaging/camera_topic.h"
 #include "messaging/detect_client.h"
 #include "service/frame_source.h"
+#include "tests/build_paths.h"
 
 namespace {
 
@@ -206,7 +207,7 @@ struct BenchOptions {
   bool dds_security = false;
   fs::path site;  ///< made by RunBench when dds_security
   /// The graspd executable: another build's, to compare two graspds on the same machine.
-  std::string graspd = (fs::path(CRANEPICK_BIN_DIR) / "graspd").string();
+  std::string graspd = (build_tree::BinDir() / "graspd").string();
 };
 
 /// The rendered scenes: their file names under dataset/rgb (and depth, scenes) and the frames.
@@ -220,8 +221,8 @@ struct BenchFrames {
 
 /// Step 1: `frames` crane-sim scenes of 5…10 logs, read back as graspd's frames.
 BenchFrames RenderFrames(const BenchOptions& options, const fs::path& scratch) {
-  const fs::path bin = CRANEPICK_BIN_DIR;
-  const fs::path source = CRANEPICK_SOURCE_DIR;
+  const fs::path bin = build_tree::BinDir();
+  const fs::path source = build_tree::SourceDir();
   BenchFrames frames{.dataset = scratch / "frames", .names = {}, .rgbd = {}};
   const auto [code, output] =
       Run({(bin / "crane-sim").string(), "dataset", "--out", frames.dataset.string(), "--scenes",
@@ -245,7 +246,7 @@ BenchFrames RenderFrames(const BenchOptions& options, const fs::path& scratch) {
 
 /// Step 2's command line: graspd on the bench's model, domain, frame source and threads.
 std::vector<std::string> GraspdCommand(const BenchOptions& options, const fs::path& model_dir) {
-  const fs::path source = CRANEPICK_SOURCE_DIR;
+  const fs::path source = build_tree::SourceDir();
   std::vector<std::string> command = {options.graspd,
                                       "--config",
                                       (source / "deploy/config/graspd.yaml").string(),
@@ -289,9 +290,8 @@ class TorchForward {
  public:
   TorchForward(const fs::path& model_dir, int threads, bool refiner, const fs::path& log)
       : log_(log),
-        child_({"/usr/bin/python3",
-                (fs::path(CRANEPICK_SOURCE_DIR) / "bench/torch_forward.py").string(), "--model",
-                model_dir.string(), "--serve", "--threads", std::to_string(threads),
+        child_({"/usr/bin/python3", (build_tree::SourceDir() / "bench/torch_forward.py").string(),
+                "--model", model_dir.string(), "--serve", "--threads", std::to_string(threads),
                 refiner ? "--refiner" : "--no-refiner"},
                log) {}
 
@@ -503,7 +503,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "detect-bench: set CYCLONEDDS_URI (e.g. file://%s/deploy/cyclonedds/loopback.xml)"
                  " so that the benchmark's DDS traffic stays on loopback\n",
-                 CRANEPICK_SOURCE_DIR);
+                 cranepick::build_tree::SourceDir().c_str());
     return 2;
   }
   try {

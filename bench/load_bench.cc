@@ -47,6 +47,7 @@
 #include "messaging/dds.h"
 #include "messaging/messages.h"
 #include "service/frame_source.h"
+#include "tests/build_paths.h"
 
 namespace cranepick {
 namespace {
@@ -190,8 +191,8 @@ ClientResult RunClient(int index, const LoadOptions& options, const detection::R
 
 int RunLoad(const LoadOptions& options) {
   const TempDir scratch("load-bench");
-  const fs::path bin = CRANEPICK_BIN_DIR;
-  const fs::path source = CRANEPICK_SOURCE_DIR;
+  const fs::path bin = build_tree::BinDir();
+  const fs::path source = build_tree::SourceDir();
   const ChildOptions quiet{
       .environment = {}, .search_path = false, .pipes = false, .destroy_grace = 5000ms};
   {
@@ -343,7 +344,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "load-bench: set CYCLONEDDS_URI (e.g. file://%s/deploy/cyclonedds/loopback.xml) "
                  "so that the bench's DDS traffic stays on loopback\n",
-                 CRANEPICK_SOURCE_DIR);
+                 cranepick::build_tree::SourceDir().c_str());
     return 2;
   }
   try {

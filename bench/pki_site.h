@@ -3,7 +3,7 @@
 /// @file
 /// cranepick-pki for the benches and tests that make a throwaway site of their own
 /// (docs/security.md): the source tree's tool in a build, the installed one (PATH) once
-/// packaged. Needs CRANEPICK_SOURCE_DIR.
+/// packaged.
 
 #include <chrono>
 #include <filesystem>
@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "common/process.h"
+#include "tests/build_paths.h"
 
 namespace cranepick {
 
@@ -22,7 +23,7 @@ namespace cranepick {
 inline void RunPki(const std::vector<std::vector<std::string>>& commands,
                    const std::filesystem::path& log) {
   const std::filesystem::path source_tool =
-      std::filesystem::path(CRANEPICK_SOURCE_DIR) / "deploy/security/cranepick-pki";
+      build_tree::SourceDir() / "deploy/security/cranepick-pki";
   const std::filesystem::path tool =
       std::filesystem::exists(source_tool) ? source_tool : std::filesystem::path("cranepick-pki");
   for (const std::vector<std::string>& args : commands) {

@@ -17,14 +17,13 @@
 
 #include "common/process.h"
 #include "common/temp_dir.h"
+#include "tests/build_paths.h"
 
 namespace cranepick::testing {
 
-/// The repository root (the build defines CRANEPICK_SOURCE_DIR for every test).
-inline std::filesystem::path SourceDir() { return CRANEPICK_SOURCE_DIR; }
-
-/// Where the project's executables are built.
-inline std::filesystem::path BinDir() { return CRANEPICK_BIN_DIR; }
+/// The repository root, and where the project's executables are built (tests/build_paths.h).
+using build_tree::BinDir;
+using build_tree::SourceDir;
 
 inline std::filesystem::path RepoFile(const std::string& relative) {
   return SourceDir() / relative;

@@ -15,11 +15,12 @@
 #include <opencv2/dnn.hpp>
 #include <opencv2/dnn/all_layers.hpp>
 
+#include "tests/build_paths.h"
+
 namespace cranepick::detection {
 namespace {
 
-const std::filesystem::path kModel =
-    std::filesystem::path(CRANEPICK_SOURCE_DIR) / "model/weights/default";
+const std::filesystem::path kModel = build_tree::SourceDir() / "model/weights/default";
 
 cv::Mat Random(const std::vector<int>& shape, cv::RNG& rng) {
   cv::Mat m(shape, CV_32F);

@@ -14,12 +14,14 @@
 #include "common/config.h"
 #include "kinematics/crane_model.h"
 #include "sequencer/config.h"
+#include "tests/build_paths.h"
 
 namespace {
 
 const cranepick::kinematics::CraneModel& ShippedCrane() {
-  static const cranepick::kinematics::CraneModel model = cranepick::kinematics::ParseCraneModel(
-      cranepick::ConfigNode::LoadFile(CRANEPICK_SOURCE_DIR "/deploy/config/crane.yaml"));
+  static const cranepick::kinematics::CraneModel model =
+      cranepick::kinematics::ParseCraneModel(cranepick::ConfigNode::LoadFile(
+          (cranepick::build_tree::SourceDir() / "deploy/config/crane.yaml").string()));
   return model;
 }
 

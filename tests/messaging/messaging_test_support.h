@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "camera/rgbd_frame.h"
+#include "tests/build_paths.h"
 
 namespace cranepick::messaging::testing {
 
@@ -19,8 +20,7 @@ namespace cranepick::messaging::testing {
 /// (DESIGN.md §4). CTest sets CYCLONEDDS_URI; a test binary run by hand sets it here, before
 /// main(), so that it can never talk on the machine's real interface.
 inline const bool kLoopbackDds = [] {
-  return setenv("CYCLONEDDS_URI", "file://" CRANEPICK_SOURCE_DIR "/deploy/cyclonedds/loopback.xml",
-                0) == 0;
+  return setenv("CYCLONEDDS_URI", build_tree::LoopbackDdsUri().c_str(), 0) == 0;
 }();
 
 /// DDS domains of the service tests, one per test that talks DDS, so that tests running in

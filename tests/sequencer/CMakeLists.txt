@@ -8,9 +8,7 @@ add_executable(sequencer_test
   sequencer_test.cc)
 cranepick_target(sequencer_test)
 target_link_libraries(sequencer_test PRIVATE cranepick_sequencer_dds cranepick_sim_crane_plc
-                      GTest::gtest GTest::gmock GTest::gtest_main)
-target_compile_definitions(sequencer_test PRIVATE
-  CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CRANEPICK_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+                      cranepick_build_paths GTest::gtest GTest::gmock GTest::gtest_main)
 add_dependencies(sequencer_test crane-sequencer graspd crane-sim)
 gtest_discover_tests(sequencer_test TEST_PREFIX "sequencer." DISCOVERY_TIMEOUT 60
                      PROPERTIES ENVIRONMENT "${CRANEPICK_TEST_ENV}" TIMEOUT 300)

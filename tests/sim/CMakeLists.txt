@@ -44,9 +44,8 @@ function(cranepick_sim_gtest name prefix)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   cranepick_target(${name})
-  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main)
-  target_compile_definitions(${name} PRIVATE
-    CRANEPICK_SOURCE_DIR="${CMAKE_SOURCE_DIR}" CRANEPICK_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} cranepick_build_paths GTest::gtest GTest::gmock
+                                        GTest::gtest_main)
   gtest_discover_tests(${name} TEST_PREFIX "${prefix}." DISCOVERY_TIMEOUT 60
                        PROPERTIES ENVIRONMENT "${CRANEPICK_TEST_ENV}" TIMEOUT 300)
 endfunction()
