@@ -33,7 +33,12 @@ from torch import nn
 import torch.nn.functional as F
 
 DEFAULTS = {"fine_channels": 16, "context_channels": 16, "seg_channels": 128, "hidden": 32, "band_px": 7,
-            "depth_min_m": 1.0, "depth_max_m": 2.0, "radius_px": 160.0}
+            "depth_min_m": 1.0, "depth_max_m": 2.0, "radius_px": 160.0, "fine_input": "network"}
+# Where ``fine`` is computed from: "network", the trunk's input (384 x 288: fine at 192 x 144, 3.3 camera
+# pixels a cell; what ships and what the C++ runtime runs), or "camera", the camera image and depth at
+# camera resolution (fine at 320 x 240, 2 pixels a cell; an experiment of 2026-12-23 that only the
+# Python pipeline runs: refine_export refuses it).
+FINE_INPUTS = ("network", "camera")
 RAW_CHANNELS = 7  # colour (3), relative depth, has depth, across, along
 
 
@@ -77,6 +82,8 @@ class Refiner(nn.Module):
     def __init__(self, cfg: dict | None = None):
         super().__init__()
         self.cfg = dict(DEFAULTS, **(cfg or {}))
+        if self.cfg["fine_input"] not in FINE_INPUTS:
+            raise ValueError(f"refiner: fine_input must be one of {FINE_INPUTS}, not {self.cfg['fine_input']!r}")
         self.features = RefineFeatures(self.cfg)
         self.head = PointHead(self.cfg)
 

@@ -219,6 +219,11 @@ def main(argv=None) -> int:
     except (FileNotFoundError, ValueError) as e:
         print(f"refine_export: {e}", file=sys.stderr)
         return 2
+    if refiner.cfg["fine_input"] != "network":
+        print(f"refine_export: {args.refiner}: its fine map is computed from the {refiner.cfg['fine_input']} "
+              "image, which the C++ runtime does not feed (it gives the refiner the network's input); "
+              "only the Python pipeline (evaluate --refiner) runs it", file=sys.stderr)
+        return 2
     graphs = export_refiner(refiner)
     diffs = parity(refiner, graphs)
     print("refine_export: parity " + " ".join(f"{k}={v:.2e}" for k, v in diffs.items()))

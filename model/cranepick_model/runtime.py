@@ -160,6 +160,12 @@ def network_input(input_cfg: dict, bgr: np.ndarray, depth_m: np.ndarray):
     return data.normalise_image(image, input_cfg["mean"], input_cfg["std"])[None], depth
 
 
+def refine_camera_input(input_cfg: dict, bgr: np.ndarray, depth_m: np.ndarray):
+    """A refiner's ``fine`` input at camera resolution (refine.FINE_INPUTS "camera"): the camera image
+    normalised as the network's input is, and the depth as it came."""
+    return data.normalise_image(bgr, input_cfg["mean"], input_cfg["std"])[None], depth_m.astype(np.float32)
+
+
 class Pipeline:
     def __init__(self, manifest: dict, engine, refiner=None):
         self.m = manifest
@@ -225,7 +231,12 @@ class Pipeline:
             _, _, fh, fw = seg.shape
             masks = np.zeros((min(len(grasps), self.max_masks), h0, w0), bool)
             context = self.engine.instance_context(seg)
-            refine_state = self.refiner.frame(blob, depth, seg) if self.refiner is not None else None
+            refine_state = None
+            if self.refiner is not None:
+                rblob, rdepth = blob, depth
+                if self.refiner.cfg.get("fine_input", "network") == "camera":
+                    rblob, rdepth = refine_camera_input(self.m["input"], bgr, depth_m)
+                refine_state = self.refiner.frame(rblob, rdepth, seg)
             for i in range(len(masks)):
                 p = grasps[i, :2]
                 maps = coordconv.maps_from_config(depth_feat, p, self.instance_cfg, self.stride)

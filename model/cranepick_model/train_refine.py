@@ -78,7 +78,10 @@ class Batches:
         index = int(os.path.basename(path).split(".")[0])
         c = np.load(path)
         item = self.dataset[index]
-        blob, depth_in = runtime.network_input(self.input, item["rgb"], item["depth"])
+        if self.cfg["fine_input"] == "camera":
+            blob, depth_in = runtime.refine_camera_input(self.input, item["rgb"], item["depth"])
+        else:
+            blob, depth_in = runtime.network_input(self.input, item["rgb"], item["depth"])
         image = blob[0]
         d = refine.depth_channels(depth_in, self.cfg["depth_min_m"], self.cfg["depth_max_m"])
         return item, image, d, c["seg"][0].astype(np.float32), c["logits"].astype(np.float32), c["grasps"], c["ids"]
@@ -113,18 +116,21 @@ def masks_loss(refiner, fine, context, item, logits, grasps, ids, rng, masks_per
 
 
 def train(data_root: str, split: str, out: str, iterations: int, batch: int, points: int, lr: float,
-          resume: bool, seed: int, progress: bool) -> int:
+          resume: bool, seed: int, progress: bool, fine_input: str = "network") -> int:
     meta_path = os.path.join(out, "cache.json")
     if not os.path.isfile(meta_path):
         raise FileNotFoundError(f"{meta_path}: no cache (run `train_refine cache` first)")
     with open(meta_path, encoding="utf-8") as f:
         meta = json.load(f)
-    refiner = refine.Refiner()
+    refiner = refine.Refiner({"fine_input": fine_input})
     opt = torch.optim.Adam(refiner.parameters(), lr=lr)
     start = 0
     ckpt_path = os.path.join(out, "refiner-checkpoint.pt")
     if resume and os.path.isfile(ckpt_path):
         state = torch.load(ckpt_path, map_location="cpu")
+        if state.get("cfg", refine.DEFAULTS)["fine_input"] != fine_input:
+            raise ValueError(f"{ckpt_path}: trained with fine_input {state.get('cfg', refine.DEFAULTS)['fine_input']!r}, "
+                             f"not {fine_input!r}: resume with the same --fine-input, or another --out")
         refiner.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         start = state["iteration"]
@@ -162,7 +168,8 @@ def train(data_root: str, split: str, out: str, iterations: int, batch: int, poi
             window[:] = 0
         if (it + 1) % 100 == 0 or it + 1 == iterations:
             tmp = ckpt_path + ".tmp"
-            torch.save({"model": refiner.state_dict(), "optimizer": opt.state_dict(), "iteration": it + 1}, tmp)
+            torch.save({"model": refiner.state_dict(), "optimizer": opt.state_dict(), "iteration": it + 1,
+                        "cfg": refiner.cfg}, tmp)
             os.replace(tmp, ckpt_path)
         if bar:
             bar.update(loss=f"{float(loss):.4f}")
@@ -185,6 +192,9 @@ def main(argv=None) -> int:
     t.add_argument("--lr", type=float, default=1e-3)
     t.add_argument("--seed", type=int, default=1)
     t.add_argument("--resume", action="store_true")
+    t.add_argument("--fine-input", choices=refine.FINE_INPUTS, default="network",
+                   help="the refiner's fine map from the network's input (shipped) or the camera image "
+                        "(an experiment the C++ runtime does not run; refine.py)")
     for p in (c, t):
         p.add_argument("--data", required=True)
         p.add_argument("--split", default="training_0")
@@ -202,7 +212,7 @@ def main(argv=None) -> int:
         if args.command == "cache":
             return cache(args.weights, args.data, args.split, args.out, args.limit, not args.no_progress)
         return train(args.data, args.split, args.out, args.iterations, args.batch, args.points, args.lr,
-                     args.resume, args.seed, not args.no_progress)
+                     args.resume, args.seed, not args.no_progress, args.fine_input)
     except (FileNotFoundError, ValueError) as e:
         print(f"train_refine: {e}", file=sys.stderr)
         return 2

@@ -163,3 +163,33 @@ def test_onnx_refiner_in_a_weights_folder_matches_the_torch_refiner(tmp_path):
     (tmp_path / "refine_points.onnx").unlink()
     with pytest.raises(FileNotFoundError, match="refine_points.onnx: graph file named in manifest.json is missing"):
         runtime.OnnxRefiner(str(tmp_path), manifest["refiner"])
+
+
+def test_a_refiner_fed_from_the_camera_image_stays_in_python(tmp_path, capsys):
+    """fine_input "camera" (the experiment of 2026-12-23): the runtime gives it the camera image
+    normalised as the network's input and the depth as it came; refine_export refuses it, since the
+    C++ runtime feeds the network's input; an unknown kind is refused by name; a checkpoint of one
+    kind is not resumed as the other."""
+    from cranepick_model import refine_export
+
+    item, _, _ = drawn_scene()
+    inp = {"mean": [0.4, 0.5, 0.6], "std": [0.2, 0.25, 0.3], "width": 64, "height": 48}
+    blob, depth = runtime.refine_camera_input(inp, item["rgb"], item["depth"])
+    assert blob.shape == (1, 3, 96, 128) and depth.shape == (96, 128)
+    assert np.array_equal(blob[0], runtime.data.normalise_image(item["rgb"], inp["mean"], inp["std"]))
+
+    path = tmp_path / "camera.pt"
+    refine.save(refine.Refiner({"fine_input": "camera"}), str(path))
+    assert refine.load(str(path)).cfg["fine_input"] == "camera"
+    assert refine_export.main(["--refiner", str(path)]) == 2
+    assert "camera image" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="fine_input must be one of"):
+        refine.Refiner({"fine_input": "stereo"})
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "cache.json").write_text('{"input": {}}')
+    torch.save({"model": {}, "optimizer": {}, "iteration": 5, "cfg": dict(refine.DEFAULTS, fine_input="camera")},
+               run / "refiner-checkpoint.pt")
+    with pytest.raises(ValueError, match="resume with the same --fine-input"):
+        train_refine.train(str(tmp_path), "training_0", str(run), 10, 1, 16, 1e-3, True, 1, False, "network")
