@@ -22,9 +22,9 @@ from view_bench import browser, frames_drawn  # noqa: E402  (the bench's own pag
 ADDRESS = re.compile(r"crane-view: open (http://\S+) in a browser")
 
 
-def wait_for_address(log, wait_s):
+def wait_for_address(log, wait_s, stop):
     deadline = time.monotonic() + wait_s
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and not stop:
         try:
             with open(log, encoding="utf-8", errors="replace") as f:
                 match = ADDRESS.search(f.read())
@@ -33,7 +33,8 @@ def wait_for_address(log, wait_s):
         if match:
             return match.group(1)
         time.sleep(0.2)
-    raise SystemExit(f"view-page: {log}: no 'crane-view: open http://… in a browser' within {wait_s:g} s")
+    raise SystemExit(f"view-page: {log}: no 'crane-view: open http://… in a browser' "
+                     + ("before SIGTERM" if stop else f"within {wait_s:g} s"))
 
 
 def main():
@@ -44,7 +45,7 @@ def main():
     args = parser.parse_args()
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
-    address = wait_for_address(args.log, args.wait_s)
+    address = wait_for_address(args.log, args.wait_s, stop)
     driver = browser(address)
     start = time.monotonic()
     try:
