@@ -194,6 +194,9 @@ def band_sizes(cache_dir: str, scenes: int, camera_hw=(480, 640), band_px: int =
     return np.asarray(sizes)
 
 
+CAMERA_HW = (480, 640)  # the default camera's image (deploy/config/camera.yaml)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python3 -m cranepick_model.refine_export",
                                      description="export a refiner, check parity and time its graphs in OpenCV DNN")
@@ -219,13 +222,19 @@ def main(argv=None) -> int:
     except (FileNotFoundError, ValueError) as e:
         print(f"refine_export: {e}", file=sys.stderr)
         return 2
-    if refiner.cfg["fine_input"] != "network":
-        print(f"refine_export: {args.refiner}: its fine map is computed from the {refiner.cfg['fine_input']} "
-              "image, which the C++ runtime does not feed (it gives the refiner the network's input); "
-              "only the Python pipeline (evaluate --refiner) runs it", file=sys.stderr)
+    camera = refiner.cfg["fine_input"] == "camera"
+    if camera and (args.into or args.out):
+        print(f"refine_export: {args.refiner}: its fine map is computed from the camera image, which the "
+              "C++ runtime does not feed (it gives the refiner the network's input), so it is not written "
+              "(--into, --out); only the Python pipeline (evaluate --refiner) runs it. Without --into and "
+              f"--out this prints its parity and timings at the camera's {CAMERA_HW[1]}x{CAMERA_HW[0]}",
+              file=sys.stderr)
         return 2
-    graphs = export_refiner(refiner)
-    diffs = parity(refiner, graphs)
+    # A camera-image refiner's graphs at the camera's size: what it would cost (its seg_features
+    # input then has camera/4 cells, not the trunk's 96x72; a 1x1 convolution, so about the same).
+    input_hw = CAMERA_HW if camera else (288, 384)
+    graphs = export_refiner(refiner, input_hw)
+    diffs = parity(refiner, graphs, input_hw=input_hw)
     print("refine_export: parity " + " ".join(f"{k}={v:.2e}" for k, v in diffs.items()))
     if max(diffs.values()) > 1e-4:
         print("refine_export: OpenCV DNN differs from PyTorch by more than 1e-4", file=sys.stderr)
@@ -268,7 +277,7 @@ def main(argv=None) -> int:
         points = int(np.median(sizes))
         print(f"refine_export: band points per mask over {len(sizes)} masks of {args.scenes} scenes: "
               f"median {points} p90 {int(np.percentile(sizes, 90))}")
-    t = bench(refiner, graphs, points)
+    t = bench(refiner, graphs, points, input_hw=input_hw)
     print(f"refine_export: features_ms={t['features_ms']:.1f} points_ms={t['points_ms']:.2f} (N={points}) "
           f"frame_ms={t['features_ms'] + args.masks * t['points_ms']:.1f} (masks={args.masks}, threads={args.threads})")
     return 0

@@ -167,8 +167,8 @@ def test_onnx_refiner_in_a_weights_folder_matches_the_torch_refiner(tmp_path):
 
 def test_a_refiner_fed_from_the_camera_image_stays_in_python(tmp_path, capsys):
     """fine_input "camera" (the experiment of 2026-12-23): the runtime gives it the camera image
-    normalised as the network's input and the depth as it came; refine_export refuses it, since the
-    C++ runtime feeds the network's input; an unknown kind is refused by name; a checkpoint of one
+    normalised as the network's input and the depth as it came; refine_export times it but writes
+    no graphs of it, since the C++ runtime feeds the network's input; an unknown kind is refused by name; a checkpoint of one
     kind is not resumed as the other."""
     from cranepick_model import refine_export
 
@@ -181,8 +181,10 @@ def test_a_refiner_fed_from_the_camera_image_stays_in_python(tmp_path, capsys):
     path = tmp_path / "camera.pt"
     refine.save(refine.Refiner({"fine_input": "camera"}), str(path))
     assert refine.load(str(path)).cfg["fine_input"] == "camera"
-    assert refine_export.main(["--refiner", str(path)]) == 2
+    assert refine_export.main(["--refiner", str(path), "--into", str(tmp_path)]) == 2
     assert "camera image" in capsys.readouterr().err
+    assert refine_export.main(["--refiner", str(path), "--points", "50", "--masks", "2"]) == 0
+    assert "features_ms=" in capsys.readouterr().out
     with pytest.raises(ValueError, match="fine_input must be one of"):
         refine.Refiner({"fine_input": "stereo"})
 
