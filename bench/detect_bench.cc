@@ -501,9 +501,9 @@ int main(int argc, char** argv) {
 
   if (std::getenv("CYCLONEDDS_URI") == nullptr) {
     std::fprintf(stderr,
-                 "detect-bench: set CYCLONEDDS_URI (e.g. file://%s/deploy/cyclonedds/loopback.xml)"
+                 "detect-bench: set CYCLONEDDS_URI (e.g. %s)"
                  " so that the benchmark's DDS traffic stays on loopback\n",
-                 cranepick::build_tree::SourceDir().c_str());
+                 cranepick::build_tree::LoopbackDdsUri().c_str());
     return 2;
   }
   try {

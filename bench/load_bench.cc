@@ -342,9 +342,9 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   if (std::getenv("CYCLONEDDS_URI") == nullptr) {
     std::fprintf(stderr,
-                 "load-bench: set CYCLONEDDS_URI (e.g. file://%s/deploy/cyclonedds/loopback.xml) "
+                 "load-bench: set CYCLONEDDS_URI (e.g. %s) "
                  "so that the bench's DDS traffic stays on loopback\n",
-                 cranepick::build_tree::SourceDir().c_str());
+                 cranepick::build_tree::LoopbackDdsUri().c_str());
     return 2;
   }
   try {

@@ -184,7 +184,10 @@ def bench(refiner: refine.Refiner, graphs: dict[str, bytes], points: int, input_
     return {"features_ms": _ms_per_call(run_features, 10), "points_ms": _ms_per_call(run_points, 50)}
 
 
-def band_sizes(cache_dir: str, scenes: int, camera_hw=(480, 640), band_px: int = 7) -> np.ndarray:
+CAMERA_HW = (480, 640)  # the default camera's image (deploy/config/camera.yaml)
+
+
+def band_sizes(cache_dir: str, scenes: int, camera_hw=CAMERA_HW, band_px: int = 7) -> np.ndarray:
     """Band points per mask (refine.band_points) over the first ``scenes`` scenes of a
     ``train_refine cache`` folder."""
     sizes = []
@@ -192,9 +195,6 @@ def band_sizes(cache_dir: str, scenes: int, camera_hw=(480, 640), band_px: int =
         for logits in np.load(path)["logits"].astype(np.float32):
             sizes.append(len(refine.band_points(refine.coarse_at_camera(logits, camera_hw), band_px)[0]))
     return np.asarray(sizes)
-
-
-CAMERA_HW = (480, 640)  # the default camera's image (deploy/config/camera.yaml)
 
 
 def main(argv=None) -> int:

@@ -128,9 +128,10 @@ def train(data_root: str, split: str, out: str, iterations: int, batch: int, poi
     ckpt_path = os.path.join(out, "refiner-checkpoint.pt")
     if resume and os.path.isfile(ckpt_path):
         state = torch.load(ckpt_path, map_location="cpu")
-        if state.get("cfg", refine.DEFAULTS)["fine_input"] != fine_input:
-            raise ValueError(f"{ckpt_path}: trained with fine_input {state.get('cfg', refine.DEFAULTS)['fine_input']!r}, "
-                             f"not {fine_input!r}: resume with the same --fine-input, or another --out")
+        trained = state.get("cfg", refine.DEFAULTS)["fine_input"]  # checkpoints before the key: network
+        if trained != fine_input:
+            raise ValueError(f"{ckpt_path}: trained with fine_input {trained!r}, not {fine_input!r}: resume with "
+                             "the same --fine-input, or another --out")
         refiner.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         start = state["iteration"]

@@ -168,8 +168,8 @@ def test_onnx_refiner_in_a_weights_folder_matches_the_torch_refiner(tmp_path):
 def test_a_refiner_fed_from_the_camera_image_stays_in_python(tmp_path, capsys):
     """fine_input "camera" (the experiment of 2026-12-23): the runtime gives it the camera image
     normalised as the network's input and the depth as it came; refine_export times it but writes
-    no graphs of it, since the C++ runtime feeds the network's input; an unknown kind is refused by name; a checkpoint of one
-    kind is not resumed as the other."""
+    no graphs of it, since the C++ runtime feeds the network's input; an unknown kind is refused by
+    name; a checkpoint of one kind is not resumed as the other."""
     from cranepick_model import refine_export
 
     item, _, _ = drawn_scene()
