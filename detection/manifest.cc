@@ -146,6 +146,8 @@ constexpr int kMaxPixels = 1 << 16;
 
 /// The refiner's raw point features: colour (3), relative depth, has depth, across, along.
 constexpr int kRefineRawChannels = 7;
+/// The foreground head's raw point features: colour (3), normalised depth, has depth.
+constexpr int kRefineFgRawChannels = 5;
 
 /// The graphs this runtime knows under `graphs`; any other is refused, not ignored.
 constexpr const char* kGraphs[] = {"trunk", "grasp_head", "instance_head", "instance_shared",
@@ -439,6 +441,28 @@ class ManifestParser {
     if (r_.Has("refiner.max_abs_logit")) {
       m_.refine_max_abs_logit = r_.Number("refiner.max_abs_logit", 0.0, 1000.0);
     }
+    if (r_.Has("refiner.foreground")) ForegroundHead();
+  }
+
+  /// The refiner's optional foreground head: its graph's point features against the maps.
+  void ForegroundHead() {
+    if (!r_.At("refiner.foreground").is_object())
+      r_.Fail("refiner.foreground", "must be an object");
+    m_.refine_foreground = true;
+    m_.refine_foreground_file = r_.String("refiner.foreground.file");
+    m_.refine_fg_point_channels =
+        1 + m_.refine_fine_channels + m_.refine_context_channels + kRefineFgRawChannels;
+    const std::string key = "refiner.foreground.inputs.point_features";
+    const std::vector<int> shape = Shape(r_, key);
+    if (shape[0] != 1 || shape[1] != m_.refine_fg_point_channels || shape[2] != -1 ||
+        shape[3] != 1) {
+      r_.Fail(key, "must be (1, " + std::to_string(m_.refine_fg_point_channels) +
+                       ", -1, 1): 1 + fine + context + " + std::to_string(kRefineFgRawChannels) +
+                       " channels, any number of points");
+    }
+    NeedNames("refiner.foreground.outputs", {"logit_delta"});
+    // 0 would decide no point again: a head that does nothing is a manifest error, not a setting.
+    m_.refine_fg_max_abs_logit = r_.Number("refiner.foreground.max_abs_logit", 1e-6, 1000.0);
   }
 
  private:

@@ -127,6 +127,13 @@ struct ModelManifest {
   int refine_band_px = 0;           ///< the coarse mask is grown by this (camera pixels)
   int refine_centre_half_px = 0;    ///< half the window of the grasp centre's median depth
   bool refiner = false;             ///< the section is there
+  /// The optional foreground head (refiner.foreground): once a frame, on the same maps, it decides
+  /// the fore-/background again at the camera pixels whose coarse foreground logit lies within
+  /// ± refine_fg_max_abs_logit (point_features (1, Kf, N, 1) -> logit_delta).
+  std::string refine_foreground_file;
+  double refine_fg_max_abs_logit = 0.0;
+  int refine_fg_point_channels = 0;  ///< Kf = 1 + fine + context + 5
+  bool refine_foreground = false;    ///< the refiner has a foreground head
 
   /// theta in degrees of a grasp-head class c >= 1: bin_deg * (c - 1) + bin_deg / 2.
   double ClassToThetaDeg(int c) const { return bin_deg * (c - 1) + bin_deg / 2.0; }

@@ -173,6 +173,49 @@ cv::Mat PointFeatures(const ModelManifest& m, const RefineFrame& frame,
   return out;
 }
 
+std::vector<cv::Point> ForegroundPoints(const cv::Mat& coarse, double max_abs_logit) {
+  std::vector<cv::Point> points;
+  cv::findNonZero(cv::abs(coarse) < max_abs_logit, points);
+  return points;
+}
+
+cv::Mat ForegroundFeatures(const ModelManifest& m, const RefineFrame& frame,
+                           const std::vector<cv::Point>& points, const cv::Mat& coarse,
+                           const cv::Mat& bgr, const cv::Mat& depth) {
+  const int n = static_cast<int>(points.size());
+  const int cf = m.refine_fine_channels;
+  const int cc = m.refine_context_channels;
+  const int k = m.refine_fg_point_channels;
+  if (frame.fine.channels() != cf || frame.context.channels() != cc) {
+    throw std::invalid_argument(
+        "refiner: the frame's maps have " + std::to_string(frame.fine.channels()) + " and " +
+        std::to_string(frame.context.channels()) + " channels, the manifest says " +
+        std::to_string(cf) + " and " + std::to_string(cc));
+  }
+  const cv::Size camera = bgr.size();
+  const double lo = m.refine_depth_min_m;
+  const double span = m.refine_depth_max_m - m.refine_depth_min_m;
+  const int raw = 1 + cf + cc;
+  cv::Mat rows(n, k, CV_32F);
+  for (int i = 0; i < n; ++i) {
+    const cv::Point p = points[static_cast<std::size_t>(i)];
+    float* x = rows.ptr<float>(i);
+    x[0] = coarse.at<float>(p.y, p.x);
+    Read(frame.fine, TapAt(p.x, p.y, camera, frame.fine.cols, frame.fine.rows), x + 1);
+    Read(frame.context, TapAt(p.x, p.y, camera, frame.context.cols, frame.context.rows),
+         x + 1 + cf);
+    const auto& colour = bgr.at<cv::Vec3b>(p.y, p.x);
+    for (int c = 0; c < 3; ++c) x[raw + c] = static_cast<float>(colour[c]) / 255.0f - 0.5f;
+    const float z = depth.at<float>(p.y, p.x);
+    const bool has = Valid(z);
+    x[raw + 3] = has ? static_cast<float>(std::clamp((z - lo) / span, 0.0, 1.0)) : 1.0f;
+    x[raw + 4] = has ? 1.0f : 0.0f;
+  }
+  cv::Mat out = Blob({1, k, n, 1});
+  if (n > 0) cv::transpose(rows, cv::Mat(k, n, CV_32F, out.ptr<float>()));
+  return out;
+}
+
 MaskRefiner::MaskRefiner(const std::filesystem::path& dir, const ModelManifest& manifest,
                          int workers, bool fast_convolution)
     : m_(manifest) {
@@ -184,6 +227,7 @@ MaskRefiner::MaskRefiner(const std::filesystem::path& dir, const ModelManifest& 
     const ConvolutionScope convolution(false);
     for (int k = 0; k < workers; ++k)
       points_.push_back(LoadGraph(dir, manifest.refine_points_file));
+    if (manifest.refine_foreground) foreground_ = LoadGraph(dir, manifest.refine_foreground_file);
   }
   // Both graphs once on zeros, their shapes against the manifest, before the first frame.
   const std::string file = (dir / "manifest.json").string();
@@ -201,6 +245,12 @@ MaskRefiner::MaskRefiner(const std::filesystem::path& dir, const ModelManifest& 
       net.setInput(Blob({1, m_.refine_point_channels, 3, 1}), "point_features");
       if (net.forward("logit_delta").total() != 3) {
         throw ModelError(file + ": refiner.points: logit_delta is not one value a point");
+      }
+    }
+    if (m_.refine_foreground) {
+      foreground_.setInput(Blob({1, m_.refine_fg_point_channels, 3, 1}), "point_features");
+      if (foreground_.forward("logit_delta").total() != 3) {
+        throw ModelError(file + ": refiner.foreground: logit_delta is not one value a point");
       }
     }
   } catch (const cv::Exception& e) {
@@ -245,6 +295,26 @@ cv::Mat MaskRefiner::Refine(std::size_t worker, const RefineFrame& frame, const 
   cv::dnn::Net& net = points_[worker];
   net.setInput(features, "point_features");
   const cv::Mat delta = net.forward("logit_delta");
+  const auto* d = delta.ptr<float>();
+  const auto* logit = features.ptr<float>();  // channel 0: the coarse logits at the points
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    mask.at<unsigned char>(points[i]) = logit[i] + d[i] > 0.0f ? 255 : 0;
+  }
+  return mask;
+}
+
+cv::Mat MaskRefiner::Foreground(const RefineFrame& frame, const cv::Mat& coarse, const cv::Mat& bgr,
+                                const cv::Mat& depth) {
+  if (!m_.refine_foreground) {
+    throw std::logic_error(
+        "MaskRefiner::Foreground: the manifest's refiner has no foreground head");
+  }
+  cv::Mat mask = coarse > 0.0f;  // what is not decided again stays as it was
+  const std::vector<cv::Point> points = ForegroundPoints(coarse, m_.refine_fg_max_abs_logit);
+  if (points.empty()) return mask;
+  const cv::Mat features = ForegroundFeatures(m_, frame, points, coarse, bgr, depth);
+  foreground_.setInput(features, "point_features");
+  const cv::Mat delta = foreground_.forward("logit_delta");
   const auto* d = delta.ptr<float>();
   const auto* logit = features.ptr<float>();  // channel 0: the coarse logits at the points
   for (std::size_t i = 0; i < points.size(); ++i) {

@@ -10,7 +10,10 @@
 ///   `context` (the segmentation stride);
 /// - per mask, the points are the camera pixels of the coarse mask grown by `band_px`; each
 ///   point's features (PointFeatures) go through `refine_points.onnx`, whose output corrects the
-///   coarse logit there. Pixels off the grown mask stay background.
+///   coarse logit there. Pixels off the grown mask stay background;
+/// - where the manifest has `refiner.foreground`, once a frame the camera pixels whose coarse
+///   foreground logit lies within ± its max_abs_logit go through `refine_foreground.onnx`
+///   (ForegroundFeatures), whose output corrects the foreground logit there.
 
 #include <filesystem>
 #include <vector>
@@ -50,6 +53,17 @@ cv::Mat PointFeatures(const ModelManifest& m, const RefineFrame& frame,
                       const std::vector<cv::Point>& points, const cv::Mat& coarse,
                       const RefineGrasp& grasp, const cv::Mat& bgr, const cv::Mat& depth);
 
+/// The feature matrix (1, Kf, N, 1), channel-major, of the foreground points (x, y): the coarse
+/// foreground logit, `fine` and `context` there (sampled as in PointFeatures), the colour / 255 -
+/// 0.5 (B, G, R), clip((z - depth_min_m) / (depth_max_m - depth_min_m), 0, 1) with 1 where the
+/// depth is missing, and has depth. `coarse` is the coarse foreground logits at camera size.
+cv::Mat ForegroundFeatures(const ModelManifest& m, const RefineFrame& frame,
+                           const std::vector<cv::Point>& points, const cv::Mat& coarse,
+                           const cv::Mat& bgr, const cv::Mat& depth);
+
+/// The camera pixels where |coarse| < max_abs_logit, in row-major order.
+std::vector<cv::Point> ForegroundPoints(const cv::Mat& coarse, double max_abs_logit);
+
 /// The camera pixels of the mask `coarse > 0` grown by `band_px` (an ellipse of 2 band_px + 1),
 /// in row-major order; with `max_abs_logit` > 0 only those where |coarse| < max_abs_logit.
 /// `positive`, when given, is `coarse > 0` already computed (CV_8U).
@@ -79,10 +93,20 @@ class MaskRefiner {
   cv::Mat Refine(std::size_t worker, const RefineFrame& frame, const cv::Mat& coarse,
                  const RefineGrasp& grasp, const cv::Mat& bgr, const cv::Mat& depth);
 
+  /// Whether the manifest's refiner decides the foreground again (refiner.foreground).
+  bool refines_foreground() const { return m_.refine_foreground; }
+
+  /// The refined foreground (CV_8U 0/255, camera size) of the coarse foreground logits at camera
+  /// size (sem[1] - sem[0]; the coarse decision where the head does not decide again). Only where
+  /// refines_foreground().
+  cv::Mat Foreground(const RefineFrame& frame, const cv::Mat& coarse, const cv::Mat& bgr,
+                     const cv::Mat& depth);
+
  private:
   const ModelManifest& m_;
   cv::dnn::Net features_;
   std::vector<cv::dnn::Net> points_;
+  cv::dnn::Net foreground_;  ///< empty without refiner.foreground
 };
 
 }  // namespace cranepick::detection

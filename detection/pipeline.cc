@@ -610,6 +610,7 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
     grasps = Postprocess(cls, deltas, proposals);
   }
   const cv::Size camera = frame.bgr.size();
+  cv::Mat coarse_foreground;  // sem[1] - sem[0] at camera size
   {
     const cv::Mat& sem = out.at("sem_logits");
     const int fh = sem.size[2];
@@ -619,12 +620,24 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
     const cv::Mat fg(
         fh, fw, CV_32F,
         const_cast<float*>(s + static_cast<std::size_t>(fh) * static_cast<std::size_t>(fw)));
-    cv::Mat up;
-    cv::resize(fg - bg, up, camera, 0, 0, cv::INTER_LINEAR);
-    result.foreground_fraction =
-        static_cast<double>(cv::countNonZero(up > 0.0f)) / static_cast<double>(camera.area());
+    cv::resize(fg - bg, coarse_foreground, camera, 0, 0, cv::INTER_LINEAR);
   }
   result.timing.grasp_head_ms = MsSince(t);
+  const cv::Mat& seg = out.at("seg_features");
+  RefineFrame refine_frame;
+  if (refiner_ && refiner_->refines_foreground()) {
+    // The refiner's maps now rather than with the first mask: the foreground needs them too.
+    t = Clock::now();
+    refine_frame = refiner_->Frame(blob, depth_input, seg);
+    const cv::Mat refined =
+        refiner_->Foreground(refine_frame, coarse_foreground, frame.bgr, frame.depth);
+    result.foreground_fraction =
+        static_cast<double>(cv::countNonZero(refined)) / static_cast<double>(camera.area());
+    result.timing.instance_ms += MsSince(t);
+  } else {
+    result.foreground_fraction = static_cast<double>(cv::countNonZero(coarse_foreground > 0.0f)) /
+                                 static_cast<double>(camera.area());
+  }
 
   // The candidates whose masks may be computed: score order, centre inside the region of
   // interest, among the first max_masks_per_image grasps.
@@ -645,10 +658,8 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
   // Masks and checks, as many side by side as there are mask workers, until max_candidates
   // have passed. The candidates are the same, in the same order, as one at a time: a batch's
   // candidates after the last one needed are computed and dropped.
-  const cv::Mat& seg = out.at("seg_features");
   cv::Mat feature_depth;
   cv::Mat instance_context;
-  RefineFrame refine_frame;
   int passed = 0;
   for (std::size_t next = 0; next < todo.size() && passed < options.max_candidates;) {
     const std::size_t n = std::min(mask_heads_.size(), todo.size() - next);
@@ -659,7 +670,9 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
       feature_depth =
           FeatureDepth(depth_input, m_.seg_stride, m_.coord_depth_min_m, m_.coord_depth_max_m);
       instance_context = InstanceContext(seg);
-      if (refiner_) refine_frame = refiner_->Frame(blob, depth_input, seg);
+      if (refiner_ && refine_frame.fine.empty()) {
+        refine_frame = refiner_->Frame(blob, depth_input, seg);
+      }
     }
     SideBySide(n, [&](std::size_t k) {
       const InputGrasp& g = grasps[todo[next + k].first];

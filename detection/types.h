@@ -154,7 +154,7 @@ struct Timing {
   double trunk_ms = 0.0;
   double proposals_ms = 0.0;   ///< anchors, RPN decoding, NMS, RoIAlign
   double grasp_head_ms = 0.0;  ///< grasp head, box decoding, per-class NMS
-  double instance_ms = 0.0;    ///< CoordConv maps, instance head, mask upsampling
+  double instance_ms = 0.0;    ///< CoordConv maps, instance head, mask upsampling, refiner
   double checks_ms = 0.0;      ///< sanity checks and 3-D
   double total_ms = 0.0;
 };

@@ -56,7 +56,9 @@ def mask_grid(manifest: dict) -> tuple[int, int]:
 def evaluate_items(pipeline, items, progress: bool = False, breakdown: bool = False) -> dict:
     """Runs the pipeline on dataset items (dicts, see data.py) and returns the metrics summary; with
     breakdown, its "mask_errors" too (mask_errors.MaskErrorBreakdown.summary)."""
-    ev = metrics.Evaluation(mask_errors.MaskErrorBreakdown(mask_grid(pipeline.m)) if breakdown else None)
+    grid = mask_grid(pipeline.m)
+    ev = metrics.Evaluation(mask_errors.MaskErrorBreakdown(grid) if breakdown else None,
+                            mask_errors.ForegroundErrors(grid) if breakdown else None)
     bar = Progress(len(items), label="evaluate", unit="img") if progress else None
     t0 = time.time()
     for item in items:
@@ -110,7 +112,8 @@ def main(argv=None) -> int:
     parser.add_argument("--limit", type=int, help="evaluate only the first N images")
     parser.add_argument("--json", help="also write the summary as JSON to this file")
     parser.add_argument("--no-progress", action="store_true")
-    parser.add_argument("--breakdown", action="store_true", help="where the instance IoU goes (mask_errors)")
+    parser.add_argument("--breakdown", action="store_true",
+                        help="where the instance and fg/bg IoU go (mask_errors)")
     choice = parser.add_mutually_exclusive_group()
     choice.add_argument("--refiner", help="refine each mask at camera resolution with this refiner.pt (refine.py)")
     choice.add_argument("--no-refiner", action="store_true",
@@ -140,6 +143,8 @@ def main(argv=None) -> int:
             json.dump(summary, f, indent=1)
     if "mask_errors" in summary:
         print(mask_errors.format_table(summary["mask_errors"]))
+    if "foreground_errors" in summary:
+        print(mask_errors.format_foreground(summary["foreground_errors"]))
     print("evaluate: " + " ".join(f"{k}={v:.4f}" if isinstance(v, float) else f"{k}={v}"
                                   for k, v in summary.items() if not isinstance(v, dict)))
     print(metrics.format_line(summary))

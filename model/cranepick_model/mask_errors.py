@@ -17,6 +17,11 @@ its largest inscribed radius), and the *grid cap*: the IoU of G itself pushed th
 head's logit grid and back (area fractions on the grid, minus one half, resized to camera pixels
 bilinearly as the runtime resizes logits, positive where inside), the best any mask at that grid
 can score.
+
+:class:`ForegroundErrors` does the same for the fore-/background decision, image by image: the
+foreground and background IoU, how many wrong pixels lie within ``band_px`` of a true foreground
+boundary (missed or claimed), and the grid cap of the true foreground through the segmentation
+head's grid.
 """
 
 from __future__ import annotations
@@ -167,6 +172,66 @@ class MaskErrorBreakdown:
             out["grid_wh"] = list(self.grid_wh)
             out["grid_cap_iou"] = float(np.mean([p["grid_cap_iou"] for p in pairs]))
         return out
+
+
+class ForegroundErrors:
+    """Accumulates the fore-/background decision of whole images (module doc)."""
+
+    def __init__(self, grid_wh: tuple[int, int] | None = None, band_px: int = BAND_PX):
+        self.grid_wh = grid_wh
+        self.band_px = band_px
+        self.images = 0
+        self.inter = np.zeros(2)   # background, foreground
+        self.union = np.zeros(2)
+        self.cap_inter = np.zeros(2)
+        self.cap_union = np.zeros(2)
+        self.wrong = {"band_missed": 0, "band_extra": 0, "missed": 0, "extra": 0}
+
+    @staticmethod
+    def _add(inter, union, pred: np.ndarray, gt: np.ndarray) -> None:
+        for c, (p, g) in enumerate(((~pred, ~gt), (pred, gt))):
+            inter[c] += np.logical_and(p, g).sum()
+            union[c] += np.logical_or(p, g).sum()
+
+    def add(self, pred: np.ndarray, gt_instances: np.ndarray) -> None:
+        gt = gt_instances > 0
+        self.images += 1
+        self._add(self.inter, self.union, pred, gt)
+        if self.grid_wh is not None:
+            self._add(self.cap_inter, self.cap_union, through_grid(gt, self.grid_wh), gt)
+        band = _band(gt, self.band_px)
+        missed, extra = gt & ~pred, pred & ~gt
+        self.wrong["band_missed"] += int((missed & band).sum())
+        self.wrong["band_extra"] += int((extra & band).sum())
+        self.wrong["missed"] += int(missed.sum())
+        self.wrong["extra"] += int(extra.sum())
+
+    def summary(self) -> dict:
+        iou = np.where(self.union > 0, self.inter / np.maximum(self.union, 1), 1.0)
+        wrong = self.wrong["missed"] + self.wrong["extra"]
+        out = {"images": self.images, "band_px": self.band_px, "bg_iou": float(iou[0]), "fg_iou": float(iou[1]),
+               "fgbg_iou": float(iou.mean()), "wrong_pixels": wrong,
+               "share": {k: (self.wrong[k] / wrong if wrong else 0.0) for k in ("band_missed", "band_extra")},
+               "missed_share": self.wrong["missed"] / wrong if wrong else 0.0}
+        if self.grid_wh is not None:
+            cap = np.where(self.cap_union > 0, self.cap_inter / np.maximum(self.cap_union, 1), 1.0)
+            out.update(grid_wh=list(self.grid_wh), grid_cap={"bg_iou": float(cap[0]), "fg_iou": float(cap[1]),
+                                                             "fgbg_iou": float(cap.mean())})
+        return out
+
+
+def format_foreground(summary: dict) -> str:
+    """The foreground breakdown as one plain line."""
+    line = (f"foreground errors: {summary['images']} images, fg {summary['fg_iou']:.4f} bg {summary['bg_iou']:.4f} "
+            f"fg/bg {summary['fgbg_iou']:.4f}; of the wrong pixels {100 * summary['missed_share']:.1f} % missed "
+            f"foreground, within {summary['band_px']} px of a true boundary "
+            f"{100 * (summary['share']['band_missed'] + summary['share']['band_extra']):.1f} % "
+            f"({100 * summary['share']['band_missed']:.1f} % missed)")
+    if "grid_cap" in summary:
+        w, h = summary["grid_wh"]
+        c = summary["grid_cap"]
+        line += f"; the true foreground through the {w}x{h} grid: fg {c['fg_iou']:.4f} fg/bg {c['fgbg_iou']:.4f}"
+    return line
 
 
 def format_table(summary: dict) -> str:

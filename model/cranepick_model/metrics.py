@@ -53,9 +53,11 @@ def _ids_under(grasps: np.ndarray, instances: np.ndarray) -> np.ndarray:
 class Evaluation:
     """Accumulates the metrics over images; :meth:`add` takes one image's predictions and ground truth."""
 
-    def __init__(self, breakdown=None):
-        """breakdown: a mask_errors.MaskErrorBreakdown that also gets every scored mask, or None."""
+    def __init__(self, breakdown=None, foreground_breakdown=None):
+        """breakdown: a mask_errors.MaskErrorBreakdown that also gets every scored mask, or None;
+        foreground_breakdown: a mask_errors.ForegroundErrors that gets every image's foreground, or None."""
         self.breakdown = breakdown
+        self.foreground_breakdown = foreground_breakdown
         self.images = 0
         self.graspable = 0
         self.detected = 0
@@ -90,6 +92,8 @@ class Evaluation:
         if len(order) and pred_ids[order[0]] > 0:
             self.top1_correct += grasp_is_correct(pred_grasps[order[0]], gt_grasps[gt_ids == pred_ids[order[0]]])
         gt_fg = gt_instances > 0
+        if self.foreground_breakdown is not None:
+            self.foreground_breakdown.add(pred_foreground, gt_instances)
         for cls, (p, g) in enumerate(((~pred_foreground, ~gt_fg), (pred_foreground, gt_fg))):
             self.fgbg_inter[cls] += np.logical_and(p, g).sum()
             self.fgbg_union[cls] += np.logical_or(p, g).sum()
@@ -106,7 +110,8 @@ class Evaluation:
             "top1_acc": self.top1_correct / self.images if self.images else 0.0,
             "graspable_objects": self.graspable,
             "detected_objects": self.detected,
-        } | ({"mask_errors": self.breakdown.summary()} if self.breakdown is not None else {})
+        } | ({"mask_errors": self.breakdown.summary()} if self.breakdown is not None else {}) | (
+            {"foreground_errors": self.foreground_breakdown.summary()} if self.foreground_breakdown is not None else {})
 
 
 def format_line(summary: dict) -> str:

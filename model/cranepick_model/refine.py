@@ -14,7 +14,12 @@ form this project's 2 cores can afford):
   difference from the maps at the grasp centre, the pixel's colour, its depth relative to the depth at
   the grasp centre, whether it has depth, and its distance across and along the grasp; a point MLP
   (``PointHead``, 1x1 convolutions) adds a correction to the coarse logit. The rest of the image keeps
-  the coarse decision (background).
+  the coarse decision (background);
+* with ``foreground`` (a second point head, ``fg_head``, trained after the first on its frozen maps:
+  ``train_refine train-fg``), the fore-/background decision too: the points are the camera pixels
+  whose coarse foreground logit (``sem[1] - sem[0]`` resized to the camera) lies within
+  ``fg_max_abs_logit`` of zero, each with the coarse logit, the two maps there, its colour, its
+  normalised depth and whether it has depth (:data:`FG_RAW_CHANNELS`); the head corrects that logit.
 
 Sampling follows cv2.resize's half-pixel convention: a camera pixel (x, y) lies at normalised
 ``((x + 0.5) / W0 * 2 - 1, (y + 0.5) / H0 * 2 - 1)`` of any map that covers the whole image, and maps
@@ -33,17 +38,23 @@ from torch import nn
 import torch.nn.functional as F
 
 DEFAULTS = {"fine_channels": 16, "context_channels": 16, "seg_channels": 128, "hidden": 32, "band_px": 7,
-            "depth_min_m": 1.0, "depth_max_m": 2.0, "radius_px": 160.0, "fine_input": "network"}
+            "depth_min_m": 1.0, "depth_max_m": 2.0, "radius_px": 160.0, "fine_input": "network",
+            "foreground": False, "fg_max_abs_logit": 4.0, "fg_hidden": 32}
 # Where ``fine`` is computed from: "network", the trunk's input (384 x 288: fine at 192 x 144, 3.3 camera
 # pixels a cell; what ships and what the C++ runtime runs), or "camera", the camera image and depth at
 # camera resolution (fine at 320 x 240, 2 pixels a cell; an experiment of 2026-12-23 that only the
 # Python pipeline runs: refine_export refuses it).
 FINE_INPUTS = ("network", "camera")
 RAW_CHANNELS = 7  # colour (3), relative depth, has depth, across, along
+FG_RAW_CHANNELS = 5  # colour (3), normalised depth, has depth
 
 
 def point_channels(cfg: dict) -> int:
     return 1 + 2 * cfg["fine_channels"] + 2 * cfg["context_channels"] + RAW_CHANNELS
+
+
+def fg_point_channels(cfg: dict) -> int:
+    return 1 + cfg["fine_channels"] + cfg["context_channels"] + FG_RAW_CHANNELS
 
 
 class RefineFeatures(nn.Module):
@@ -66,9 +77,8 @@ class PointHead(nn.Module):
     """Point features (1, K, N, 1) -> logit correction (1, 1, N, 1); the last layer starts at zero, so
     an untrained head leaves the coarse mask as it is."""
 
-    def __init__(self, cfg: dict):
+    def __init__(self, k: int, h: int):
         super().__init__()
-        k, h = point_channels(cfg), cfg["hidden"]
         self.mlp = nn.Sequential(nn.Conv2d(k, h, 1), nn.ReLU(inplace=True), nn.Conv2d(h, h, 1), nn.ReLU(inplace=True),
                                  nn.Conv2d(h, 1, 1))
         nn.init.zeros_(self.mlp[-1].weight)
@@ -85,7 +95,9 @@ class Refiner(nn.Module):
         if self.cfg["fine_input"] not in FINE_INPUTS:
             raise ValueError(f"refiner: fine_input must be one of {FINE_INPUTS}, not {self.cfg['fine_input']!r}")
         self.features = RefineFeatures(self.cfg)
-        self.head = PointHead(self.cfg)
+        self.head = PointHead(point_channels(self.cfg), self.cfg["hidden"])
+        if self.cfg["foreground"]:
+            self.fg_head = PointHead(fg_point_channels(self.cfg), self.cfg["fg_hidden"])
 
 
 def depth_channels(depth_m: np.ndarray, depth_min_m: float, depth_max_m: float) -> np.ndarray:
@@ -202,6 +214,50 @@ def refined_mask(state, logits, grasp, bgr, depth_m, cfg: dict, max_abs_logit: f
     return out
 
 
+def fg_points(coarse_fg_camera: np.ndarray, max_abs_logit: float) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns of the camera pixels whose coarse foreground logit lies within
+    ``max_abs_logit`` of zero (the only ones the foreground head decides again)."""
+    return np.nonzero(np.abs(coarse_fg_camera) < max_abs_logit)
+
+
+def fg_raw_point_features(bgr: np.ndarray, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+                          cfg: dict) -> np.ndarray:
+    """(N, FG_RAW_CHANNELS) float32: colour / 255 - 0.5 (B, G, R), then :func:`depth_channels` at the
+    pixels (normalised depth, 1 where missing; has depth)."""
+    colour = bgr[rows, cols].astype(np.float32) / 255.0 - 0.5
+    d = depth_channels(depth_m[rows, cols][None], cfg["depth_min_m"], cfg["depth_max_m"])[:, 0].T
+    return np.concatenate([colour, d], 1).astype(np.float32)
+
+
+def fg_point_features(fine: torch.Tensor, context: torch.Tensor, coarse: np.ndarray, raw: np.ndarray,
+                      xy: torch.Tensor) -> torch.Tensor:
+    """(N, Kf) foreground features of N points: coarse logit, fine, context, the raw ones."""
+    return torch.cat([torch.as_tensor(coarse, dtype=torch.float32)[:, None], sample(fine, xy), sample(context, xy),
+                      torch.as_tensor(raw)], 1)
+
+
+def fg_features_at(fine, context, coarse_fg_camera: np.ndarray, bgr: np.ndarray, depth_m: np.ndarray, cfg: dict):
+    """The points the foreground head decides again and their features: (rows, cols, x (N, Kf)); x is
+    None where there are none."""
+    rows, cols = fg_points(coarse_fg_camera, cfg["fg_max_abs_logit"])
+    if len(rows) == 0:
+        return rows, cols, None
+    raw = fg_raw_point_features(bgr, depth_m, rows, cols, cfg)
+    xy = normalised_xy(cols, rows, bgr.shape[:2])
+    return rows, cols, fg_point_features(fine, context, coarse_fg_camera[rows, cols], raw, xy)
+
+
+def refined_foreground(state, coarse_fg_camera: np.ndarray, bgr, depth_m, cfg: dict, correction) -> np.ndarray:
+    """The foreground (H0, W0) bool: coarse logit + ``correction(x)`` > 0 where the head decides
+    again, the coarse decision elsewhere."""
+    fine, context = state
+    rows, cols, x = fg_features_at(fine, context, coarse_fg_camera, bgr, depth_m, cfg)
+    out = coarse_fg_camera > 0
+    if x is not None:
+        out[rows, cols] = (x[:, 0].numpy() + correction(x)) > 0
+    return out
+
+
 class TorchRefiner:
     """What :class:`runtime.Pipeline` calls: ``frame(image_blob, depth_input, seg_features)`` once per
     frame, then ``mask(state, logits, grasp, bgr, depth_m)`` per mask -> bool (H0, W0). Its twin over
@@ -225,6 +281,17 @@ class TorchRefiner:
             return self.refiner.head(x.t()[None, :, :, None])[0, 0, :, 0].numpy()
 
         return refined_mask(state, logits, grasp, bgr, depth_m, self.cfg, self.max_abs_logit, correction)
+
+    @property
+    def has_foreground(self) -> bool:
+        return bool(self.cfg["foreground"])
+
+    @torch.no_grad()
+    def foreground(self, state, coarse_fg_camera: np.ndarray, bgr: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
+        def correction(x):
+            return self.refiner.fg_head(x.t()[None, :, :, None])[0, 0, :, 0].numpy()
+
+        return refined_foreground(state, coarse_fg_camera, bgr, depth_m, self.cfg, correction)
 
 
 def save(refiner: Refiner, path: str, **extra) -> None:

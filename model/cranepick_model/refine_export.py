@@ -1,6 +1,7 @@
 """The refiner (:mod:`refine`) as ONNX graphs OpenCV DNN runs, parity-checked.
 
-Two graphs, the split the C++ runtime will run (docs/model.md, "Mask refinement"):
+Two graphs, the split the C++ runtime runs (docs/model.md, "Mask refinement"), and a third where the
+refiner has a foreground head:
 
 * ``refine_features.onnx``: ``image`` (1, 3, H, W) normalised as the trunk's input, ``depth``
   (1, 2, H, W) from :func:`refine.depth_channels` of the input-resolution depth, ``seg_features``
@@ -8,7 +9,9 @@ Two graphs, the split the C++ runtime will run (docs/model.md, "Mask refinement"
 * ``refine_points.onnx``: ``point_features`` (1, K, N, 1), N any -> ``logit_delta`` (1, 1, N, 1); once a
   mask, over its band's points, whose K = :func:`refine.point_channels` features the runtime gathers
   itself (bilinear samples of ``fine`` and ``context``, the raw pixel features) in
-  :func:`refine.point_features`' order.
+  :func:`refine.point_features`' order;
+* ``refine_foreground.onnx``: ``point_features`` (1, Kf, N, 1) -> ``logit_delta`` (1, 1, N, 1); once a
+  frame, over the pixels whose coarse foreground logit is near zero (:func:`refine.fg_point_features`).
 
 ``python3 -m cranepick_model.refine_export --refiner R/refiner.pt [--cache R/cache] [--into WEIGHTS]``
 exports, checks parity and prints what the graphs cost in OpenCV DNN (and, with a cache, how many
@@ -46,10 +49,15 @@ def export_refiner(refiner: refine.Refiner, input_hw=(288, 384)) -> dict[str, by
                        ["fine", "context"])
     heads = _export(refiner.head, (points,), ["point_features"], ["logit_delta"],
                     {"point_features": {2: "n"}, "logit_delta": {2: "n"}})
-    return {"refine_features.onnx": features, "refine_points.onnx": heads}
+    graphs = {"refine_features.onnx": features, "refine_points.onnx": heads}
+    if cfg["foreground"]:
+        fg = torch.randn(1, refine.fg_point_channels(cfg), 64, 1, generator=g)
+        graphs[FILES["foreground"]] = _export(refiner.fg_head, (fg,), ["point_features"], ["logit_delta"],
+                                              {"point_features": {2: "n"}, "logit_delta": {2: "n"}})
+    return graphs
 
 
-FILES = {"features": "refine_features.onnx", "points": "refine_points.onnx"}
+FILES = {"features": "refine_features.onnx", "points": "refine_points.onnx", "foreground": "refine_foreground.onnx"}
 
 
 def manifest_section(refiner: refine.Refiner, input_hw, training: dict, max_abs_logit: float = 0.0) -> dict:
@@ -67,6 +75,18 @@ def manifest_section(refiner: refine.Refiner, input_hw, training: dict, max_abs_
                                        "context": [1, cfg["context_channels"], h // 4, w // 4]}},
         "points": {"file": FILES["points"], "inputs": {"point_features": [1, k, -1, 1]},
                    "outputs": ["logit_delta"]},
+        **({"foreground": {"file": FILES["foreground"],
+                           "inputs": {"point_features": [1, refine.fg_point_channels(cfg), -1, 1]},
+                           "outputs": ["logit_delta"],
+                           "max_abs_logit": float(cfg["fg_max_abs_logit"]),
+                           "definition": ("once a frame, on the frame's fine and context maps: the camera pixels whose "
+                                          "coarse foreground logit cv2.resize(sem[1] - sem[0], camera, INTER_LINEAR) "
+                                          "lies within +-max_abs_logit; each point's features in this order: "
+                                          "coarse logit, fine, context (sampled as above), colour (B, G, R) / 255 - "
+                                          "0.5, clip((z - depth_min_m) / (depth_max_m - depth_min_m), 0, 1) with 1 "
+                                          "where the depth is missing, has depth; foreground = coarse logit + "
+                                          "logit_delta > 0 there, the coarse decision elsewhere")}}
+           if cfg["foreground"] else {}),
         "band_px": int(cfg["band_px"]),
         "depth_min_m": float(cfg["depth_min_m"]),
         "depth_max_m": float(cfg["depth_max_m"]),
@@ -100,6 +120,10 @@ def write_into(weights_dir: str, graphs: dict[str, bytes], section: dict, refine
     with open(path, encoding="utf-8") as f:
         manifest = json.load(f)
     for key, name in FILES.items():
+        if name not in graphs:  # a refiner without a foreground head: its old graph goes
+            if os.path.exists(os.path.join(weights_dir, name)):
+                os.remove(os.path.join(weights_dir, name))
+            continue
         tmp = os.path.join(weights_dir, name + ".tmp")
         with open(tmp, "wb") as f:
             f.write(graphs[name])
@@ -145,6 +169,16 @@ def parity(refiner: refine.Refiner, graphs: dict[str, bytes], input_hw=(288, 384
             want = refiner.head(x).numpy()
         net.setInput(x.numpy(), "point_features")
         out["logit_delta"] = max(out["logit_delta"], float(np.abs(net.forward("logit_delta") - want).max()))
+    if cfg["foreground"]:
+        net = cv2.dnn.readNetFromONNX(np.frombuffer(graphs[FILES["foreground"]], np.uint8))
+        out["fg_logit_delta"] = 0.0
+        for n in point_counts:
+            x = torch.randn(1, refine.fg_point_channels(cfg), n, 1, generator=g)
+            with torch.no_grad():
+                want = refiner.fg_head(x).numpy()
+            net.setInput(x.numpy(), "point_features")
+            out["fg_logit_delta"] = max(out["fg_logit_delta"],
+                                        float(np.abs(net.forward("logit_delta") - want).max()))
     return out
 
 
@@ -157,9 +191,10 @@ def _ms_per_call(fn, repeats: int) -> float:
     return (time.perf_counter() - start) / repeats * 1e3
 
 
-def bench(refiner: refine.Refiner, graphs: dict[str, bytes], points: int, input_hw=(288, 384)) -> dict:
+def bench(refiner: refine.Refiner, graphs: dict[str, bytes], points: int, input_hw=(288, 384),
+          fg_points: int = 18000) -> dict:
     """Milliseconds per call of each graph in OpenCV DNN: the frame's features, the point MLP at
-    ``points`` points."""
+    ``points`` points, and the foreground head (where there is one) at ``fg_points``."""
     import cv2
 
     h, w = input_hw
@@ -181,7 +216,17 @@ def bench(refiner: refine.Refiner, graphs: dict[str, bytes], points: int, input_
         heads.setInput(x, "point_features")
         heads.forward("logit_delta")
 
-    return {"features_ms": _ms_per_call(run_features, 10), "points_ms": _ms_per_call(run_points, 50)}
+    t = {"features_ms": _ms_per_call(run_features, 10), "points_ms": _ms_per_call(run_points, 50)}
+    if cfg["foreground"]:
+        fg = cv2.dnn.readNetFromONNX(np.frombuffer(graphs[FILES["foreground"]], np.uint8))
+        xf = rng.standard_normal((1, refine.fg_point_channels(cfg), fg_points, 1), np.float32)
+
+        def run_fg():
+            fg.setInput(xf, "point_features")
+            fg.forward("logit_delta")
+
+        t["fg_ms"] = _ms_per_call(run_fg, 20)
+    return t
 
 
 CAMERA_HW = (480, 640)  # the default camera's image (deploy/config/camera.yaml)
@@ -201,7 +246,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python3 -m cranepick_model.refine_export",
                                      description="export a refiner, check parity and time its graphs in OpenCV DNN")
     parser.add_argument("--refiner", required=True, help="refiner.pt (train_refine)")
-    parser.add_argument("--out", help="also write the two graphs into this folder")
+    parser.add_argument("--out", help="also write the graphs into this folder")
     parser.add_argument("--into", help="a weights folder: write the graphs there and add the manifest's refiner section")
     parser.add_argument("--max-abs-logit", type=float, default=0.0,
                         help="with --into: decide again only the band points whose coarse logit is within "
@@ -211,6 +256,8 @@ def main(argv=None) -> int:
     parser.add_argument("--cache", help="a train_refine cache folder: band points per mask from its scenes")
     parser.add_argument("--scenes", type=int, default=10, help="scenes of --cache to count (default 10)")
     parser.add_argument("--points", type=int, default=7000, help="points per mask without --cache (default 7000)")
+    parser.add_argument("--fg-points", type=int, default=18000,
+                        help="foreground points a frame (default 18000: |coarse logit| < 4, docs/benchmarks.md)")
     parser.add_argument("--masks", type=int, default=24, help="masks a frame for the total (default 24)")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args(argv)
@@ -248,7 +295,8 @@ def main(argv=None) -> int:
             print(f"refine_export: --training is not JSON: {e}", file=sys.stderr)
             return 2
         state = torch.load(args.refiner, map_location="cpu")
-        training = dict({k: state[k] for k in ("iterations", "split") if k in state}, **training)
+        training = dict({k: state[k] for k in ("iterations", "split", "fg_iterations", "fg_split") if k in state},
+                        **training)
         try:
             with open(os.path.join(args.into, "manifest.json"), encoding="utf-8") as f:
                 size = json.load(f)["input"]
@@ -262,7 +310,7 @@ def main(argv=None) -> int:
             return 2
         write_into(args.into, graphs, manifest_section(refiner, (288, 384), training, args.max_abs_logit),
                    args.refiner)
-        print(f"refine_export: wrote {', '.join(FILES.values())} and the manifest's refiner section into {args.into}")
+        print(f"refine_export: wrote {', '.join(graphs)} and the manifest's refiner section into {args.into}")
     if args.out:
         os.makedirs(args.out, exist_ok=True)
         for name, blob in graphs.items():
@@ -277,9 +325,11 @@ def main(argv=None) -> int:
         points = int(np.median(sizes))
         print(f"refine_export: band points per mask over {len(sizes)} masks of {args.scenes} scenes: "
               f"median {points} p90 {int(np.percentile(sizes, 90))}")
-    t = bench(refiner, graphs, points, input_hw=input_hw)
-    print(f"refine_export: features_ms={t['features_ms']:.1f} points_ms={t['points_ms']:.2f} (N={points}) "
-          f"frame_ms={t['features_ms'] + args.masks * t['points_ms']:.1f} (masks={args.masks}, threads={args.threads})")
+    t = bench(refiner, graphs, points, input_hw=input_hw, fg_points=args.fg_points)
+    fg = f" fg_ms={t['fg_ms']:.2f} (N={args.fg_points})" if "fg_ms" in t else ""
+    print(f"refine_export: features_ms={t['features_ms']:.1f} points_ms={t['points_ms']:.2f} (N={points}){fg} "
+          f"frame_ms={t['features_ms'] + args.masks * t['points_ms'] + t.get('fg_ms', 0.0):.1f} "
+          f"(masks={args.masks}, threads={args.threads})")
     return 0
 
 

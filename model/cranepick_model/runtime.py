@@ -43,7 +43,14 @@ class OnnxRefiner:
     def __init__(self, weights_dir: str, section: dict):
         self.cfg = {k: section[k] for k in ("band_px", "depth_min_m", "depth_max_m", "radius_px")}
         self.max_abs_logit = float(section.get("max_abs_logit", 0.0))
-        self.nets = {key: read_graph(weights_dir, section[key]["file"]) for key in ("features", "points")}
+        keys = ("features", "points") + (("foreground",) if "foreground" in section else ())
+        self.nets = {key: read_graph(weights_dir, section[key]["file"]) for key in keys}
+        if "foreground" in section:
+            self.cfg["fg_max_abs_logit"] = float(section["foreground"]["max_abs_logit"])
+
+    @property
+    def has_foreground(self) -> bool:
+        return "foreground" in self.nets
 
     def frame(self, image_blob: np.ndarray, depth_input_m: np.ndarray, seg_features: np.ndarray):
         d = refine.depth_channels(depth_input_m, self.cfg["depth_min_m"], self.cfg["depth_max_m"])[None]
@@ -61,6 +68,14 @@ class OnnxRefiner:
             return net.forward("logit_delta")[0, 0, :, 0]
 
         return refine.refined_mask(state, logits, grasp, bgr, depth_m, self.cfg, self.max_abs_logit, correction)
+
+    def foreground(self, state, coarse_fg_camera: np.ndarray, bgr: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
+        def correction(x):
+            net = self.nets["foreground"]
+            net.setInput(np.ascontiguousarray(x.numpy().T[None, :, :, None]), "point_features")
+            return net.forward("logit_delta")[0, 0, :, 0]
+
+        return refine.refined_foreground(state, coarse_fg_camera, bgr, depth_m, self.cfg, correction)
 
 
 class TorchEngine:
@@ -199,8 +214,9 @@ class Pipeline:
                  keep_logits: bool = False) -> dict:
         """Detections on one camera frame (BGR uint8, depth metres) in camera pixels: ``grasps`` (K, 5),
         ``scores`` (K,), ``masks`` (M, H0, W0) bool for the first M = min(K, max_masks) grasps,
-        ``foreground`` (H0, W0) bool; with ``keep_logits`` also the instance head's coarse
-        ``mask_logits`` (M, h, w) and the trunk's ``seg_features``."""
+        ``foreground`` (H0, W0) bool (refined where the refiner has a foreground head); with
+        ``keep_logits`` also the instance head's coarse ``mask_logits`` (M, h, w), the trunk's
+        ``seg_features`` and the coarse foreground logits ``fg_logits`` (h, w) = sem[1] - sem[0]."""
         h0, w0 = bgr.shape[:2]
         h, w = self.size
         blob, depth = self.preprocess(bgr, depth_m)
@@ -219,7 +235,20 @@ class Pipeline:
         else:
             grasps, scores = np.zeros((0, 5), np.float32), np.zeros((0,), np.float32)
         sem = out["sem_logits"][0]
-        foreground = cv2.resize(sem[1] - sem[0], (w0, h0), interpolation=cv2.INTER_LINEAR) > 0
+        fg_logits = sem[1] - sem[0]
+        coarse_fg = cv2.resize(fg_logits, (w0, h0), interpolation=cv2.INTER_LINEAR)
+        refiner = self.refiner
+        refine_fg = refiner is not None and getattr(refiner, "has_foreground", False)
+        refine_state = None
+        if refiner is not None and (refine_fg or (with_masks and len(grasps))):
+            rblob, rdepth = blob, depth
+            if refiner.cfg.get("fine_input", "network") == "camera":
+                rblob, rdepth = refine_camera_input(self.m["input"], bgr, depth_m)
+            refine_state = refiner.frame(rblob, rdepth, out["seg_features"])
+        if refine_fg:
+            foreground = refiner.foreground(refine_state, coarse_fg, bgr, depth_m)
+        else:
+            foreground = coarse_fg > 0
         to_camera = np.linalg.inv(np.vstack([data.input_affine((h0, w0), (h, w)), [0, 0, 1]]))[:2]
         camera_grasps = data.transform_grasps(grasps, to_camera)
         masks = np.zeros((0, h0, w0), bool)
@@ -231,12 +260,6 @@ class Pipeline:
             _, _, fh, fw = seg.shape
             masks = np.zeros((min(len(grasps), self.max_masks), h0, w0), bool)
             context = self.engine.instance_context(seg)
-            refine_state = None
-            if self.refiner is not None:
-                rblob, rdepth = blob, depth
-                if self.refiner.cfg.get("fine_input", "network") == "camera":
-                    rblob, rdepth = refine_camera_input(self.m["input"], bgr, depth_m)
-                refine_state = self.refiner.frame(rblob, rdepth, seg)
             for i in range(len(masks)):
                 p = grasps[i, :2]
                 maps = coordconv.maps_from_config(depth_feat, p, self.instance_cfg, self.stride)
@@ -260,5 +283,5 @@ class Pipeline:
                   "foreground": foreground}
         if keep_logits:
             result.update(mask_logits=np.asarray(kept, np.float32).reshape(len(kept), *out["seg_features"].shape[2:]),
-                          seg_features=out["seg_features"])
+                          seg_features=out["seg_features"], fg_logits=fg_logits)
         return result

@@ -109,3 +109,31 @@ def test_evaluation_feeds_the_breakdown_the_masks_it_scores():
 def test_a_mask_of_another_size_is_named():
     with pytest.raises(ValueError, match="80x60"):
         mask_errors.classify(np.zeros((10, 10), bool), _scene(), 1)
+
+
+def test_the_foreground_breakdown_counts_band_pixels_and_the_grid_cap():
+    """A foreground one pixel too thin along the top of the scene's logs (rows 10, 50) and one
+    claimed blob far from any log: the band holds the first, not the second; the evaluation's
+    fg/bg IoU is the breakdown's."""
+    inst = _scene()
+    pred = inst > 0
+    pred[10, 10:50] = False  # 40 missed pixels on a true boundary
+    pred[50, 60:76] = False  # 16 more
+    pred[0:2, 70:80] = True  # 20 claimed ones, 8 rows or more from any log
+    errors = mask_errors.ForegroundErrors(grid_wh=(20, 15))
+    ev = metrics.Evaluation(None, errors)
+    ev.add(pred_grasps=np.zeros((0, 5)), pred_scores=[], pred_masks=None, pred_foreground=pred,
+           gt_grasps=np.zeros((0, 5)), gt_instances=inst)
+    s = errors.summary()
+    assert s["wrong_pixels"] == 76
+    assert s["missed_share"] == pytest.approx(56 / 76)
+    assert s["share"]["band_missed"] == pytest.approx(56 / 76)
+    assert s["share"]["band_extra"] == 0.0
+    gt = inst > 0
+    assert s["fg_iou"] == pytest.approx((gt.sum() - 56) / (gt.sum() + 20))
+    assert ev.summary()["fgbg_iou"] == pytest.approx(s["fgbg_iou"])
+    assert ev.summary()["foreground_errors"] == s
+    # through 4 px cells the true foreground keeps all but the edges its cells cut
+    assert 0.95 < s["grid_cap"]["fg_iou"] < 1.0
+    line = mask_errors.format_foreground(s)
+    assert "73.7 % missed" in line and "through the 20x15 grid" in line

@@ -195,3 +195,124 @@ def test_a_refiner_fed_from_the_camera_image_stays_in_python(tmp_path, capsys):
                run / "refiner-checkpoint.pt")
     with pytest.raises(ValueError, match="resume with the same --fine-input"):
         train_refine.train(str(tmp_path), "training_0", str(run), 10, 1, 16, 1e-3, True, 1, False, "network")
+
+
+def drawn_foreground(item):
+    """The coarse foreground logits (stride 4) of the drawn scene's log, two pixels too thin on each
+    side, as the segmentation head's are."""
+    h, w = item["instances"].shape
+    thin = cv2.erode((item["instances"] > 0).astype(np.uint8), np.ones((5, 5), np.uint8))
+    return cv2.resize(thin.astype(np.float32) * 6 - 3, (w // 4, h // 4), interpolation=cv2.INTER_AREA)
+
+
+def test_foreground_points_are_the_uncertain_pixels():
+    coarse = np.array([[-5.0, -3.9, 0.0], [3.9, 4.0, 7.0]], np.float32)
+    rows, cols = refine.fg_points(coarse, 4.0)
+    assert list(zip(rows, cols)) == [(0, 1), (0, 2), (1, 0)]
+    item, _, _ = drawn_scene()
+    raw = refine.fg_raw_point_features(item["rgb"], item["depth"], np.array([48, 5]), np.array([64, 5]),
+                                       refine.Refiner().cfg)
+    assert raw.shape == (2, refine.FG_RAW_CHANNELS)
+    assert raw[0, 3] == pytest.approx(0.6) and raw[1, 3] == pytest.approx(0.7)  # (z - 1) / (2 - 1)
+    assert raw[0, 4] == 1.0
+
+
+def test_a_refiner_without_a_foreground_head_loads_and_has_none(tmp_path):
+    """Refiners trained before the foreground head (the shipped one's checkpoint) load as they were."""
+    path = tmp_path / "refiner.pt"
+    old = refine.Refiner()
+    state = {"cfg": {k: v for k, v in old.cfg.items() if not k.startswith("fg") and k != "foreground"},
+             "model": old.state_dict()}
+    torch.save(state, path)
+    loaded = refine.load(str(path))
+    assert not hasattr(loaded, "fg_head") and not refine.TorchRefiner(loaded).has_foreground
+
+
+def test_trained_foreground_head_recovers_the_thin_edge():
+    """The coarse foreground misses two pixels along each side of the log; the foreground head, on a
+    refiner's frozen (here untrained) maps, learns the colour and depth edge from the scene's points."""
+    torch.manual_seed(0)
+    item, _, _ = drawn_scene()
+    fg = drawn_foreground(item)
+    refiner = refine.Refiner({"foreground": True})
+    opt = torch.optim.Adam(refiner.fg_head.parameters(), lr=3e-3)
+    image, depth, seg = frame_inputs(item, refiner)
+    with torch.no_grad():
+        fine, context = refiner.features(image, depth, seg)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        loss, stats = train_refine.foreground_loss(refiner, fine[0], context[0], item, fg, rng, 2048)
+        assert stats[2] > 0
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    runner = refine.TorchRefiner(refiner)
+    state = runner.frame(image.numpy(), item["depth"], seg.numpy())
+    coarse = refine.coarse_at_camera(fg, item["rgb"].shape[:2])
+    refined = runner.foreground(state, coarse, item["rgb"], item["depth"])
+    truth = item["instances"] > 0
+    before, after = iou(coarse > 0, truth), iou(refined, truth)
+    assert before < 0.85
+    assert after > 0.95 and after > before + 0.1
+
+
+def test_a_foreground_head_exports_and_runs_in_the_weights_folder(tmp_path):
+    """refine_export: the third graph, parity-checked; --into writes it and the manifest's
+    refiner.foreground, which OnnxRefiner and the pipeline read back; the foreground it gives is
+    the PyTorch head's. A refiner without the head, written into the same folder, removes it."""
+    import json
+
+    from cranepick_model import refine_export
+
+    torch.manual_seed(7)
+    refiner = refine.Refiner({"foreground": True})
+    torch.nn.init.normal_(refiner.fg_head.mlp[-1].weight, std=0.3)
+    graphs = refine_export.export_refiner(refiner, input_hw=(96, 128))
+    assert "refine_foreground.onnx" in graphs
+    diffs = refine_export.parity(refiner, graphs, input_hw=(96, 128))
+    assert "fg_logit_delta" in diffs and max(diffs.values()) < 1e-4, diffs
+    (tmp_path / "manifest.json").write_text(json.dumps({"format": "cranepick-model/1", "input": {}}))
+    refine_export.write_into(str(tmp_path), graphs, refine_export.manifest_section(refiner, (96, 128), {}))
+    section = json.loads((tmp_path / "manifest.json").read_text())["refiner"]
+    assert section["foreground"]["inputs"]["point_features"] == [1, refine.fg_point_channels(refiner.cfg), -1, 1]
+    assert section["foreground"]["max_abs_logit"] == refiner.cfg["fg_max_abs_logit"]
+    item, _, _ = drawn_scene()
+    image, depth, seg = frame_inputs(item, refiner)
+    coarse = refine.coarse_at_camera(drawn_foreground(item), item["rgb"].shape[:2])
+    torch_runner = refine.TorchRefiner(refiner)
+    onnx_runner = runtime.OnnxRefiner(str(tmp_path), section)
+    assert onnx_runner.has_foreground
+    want = torch_runner.foreground(torch_runner.frame(image.numpy(), item["depth"], seg.numpy()), coarse,
+                                   item["rgb"], item["depth"])
+    got = onnx_runner.foreground(onnx_runner.frame(image.numpy(), item["depth"], seg.numpy()), coarse,
+                                 item["rgb"], item["depth"])
+    assert not np.array_equal(want, coarse > 0)  # the head does change it
+    assert (want != got).sum() <= 2, (want != got).sum()
+    plain = refine.Refiner()
+    refine_export.write_into(str(tmp_path), refine_export.export_refiner(plain, input_hw=(96, 128)),
+                             refine_export.manifest_section(plain, (96, 128), {}))
+    assert not (tmp_path / "refine_foreground.onnx").exists()
+    assert "foreground" not in json.loads((tmp_path / "manifest.json").read_text())["refiner"]
+    assert not runtime.OnnxRefiner(str(tmp_path), json.loads((tmp_path / "manifest.json").read_text())["refiner"]).has_foreground
+
+
+def test_train_fg_refuses_a_checkpoint_of_another_refiner(tmp_path, capsys):
+    """train-fg keeps the refiner it was given: a resume on another one's maps is refused by name,
+    and a cache written before the head (no foreground logits) is named, not trained on."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "cache.json").write_text('{"input": {}}')
+    a, b = tmp_path / "a.pt", tmp_path / "b.pt"
+    refine.save(refine.Refiner(), str(a))
+    torch.manual_seed(1)
+    refine.save(refine.Refiner(), str(b), iterations=1)
+    torch.save({"fg_head": {}, "optimizer": {}, "iteration": 5, "base_sha256": train_refine.file_digest(str(a))},
+               out / "refiner-fg-checkpoint.pt")
+    assert train_refine.main(["train-fg", "--refiner", str(b), "--data", str(tmp_path), "--out", str(out),
+                              "--resume", "--no-progress"]) == 2
+    assert "trained on another refiner than" in capsys.readouterr().err
+    with_head = tmp_path / "fg.pt"
+    refine.save(refine.Refiner({"foreground": True}), str(with_head))
+    with pytest.raises(ValueError, match="already has a foreground head"):
+        train_refine.train_foreground(str(tmp_path), "training_0", str(out), str(with_head), 1, 1, 16, 1e-3,
+                                      False, 0, False)

@@ -130,6 +130,51 @@ TEST(MaskRefiner, PointFeaturesFollowTheReferenceLayout) {
   EXPECT_NEAR(at(13, 1), 0.5f, 1e-6);
 }
 
+TEST(MaskRefiner, ForegroundPointsAreTheUncertainPixels) {
+  cv::Mat coarse = (cv::Mat_<float>(2, 3) << -5.0f, -3.9f, 0.0f, 3.9f, 4.0f, 7.0f);
+  const std::vector<cv::Point> points = ForegroundPoints(coarse, 4.0);
+  ASSERT_EQ(points.size(), 3u);
+  EXPECT_EQ(points[0], cv::Point(1, 0));
+  EXPECT_EQ(points[1], cv::Point(2, 0));
+  EXPECT_EQ(points[2], cv::Point(0, 1));
+}
+
+TEST(MaskRefiner, ForegroundFeaturesFollowTheReferenceLayout) {
+  ModelManifest m = SmallManifest();
+  m.refine_fg_point_channels = 1 + 2 + 1 + 5;
+  m.refine_depth_min_m = 1.0;
+  m.refine_depth_max_m = 2.0;
+  const cv::Size camera(16, 12);
+  const RefineFrame frame = FrameFromBlobs(
+      Maps(2, 6, 8, [](int c, int y, int x) { return static_cast<float>(c == 0 ? x : 10 + y); }),
+      Maps(1, 3, 4, [](int, int, int x) { return static_cast<float>(x); }));
+  cv::Mat coarse(camera, CV_32F, cv::Scalar(-3.0f));
+  coarse.at<float>(6, 9) = 1.25f;
+  const cv::Mat bgr(camera, CV_8UC3, cv::Scalar(0, 51, 255));
+  cv::Mat depth(camera, CV_32F, cv::Scalar(1.5f));
+  depth.at<float>(2, 3) = std::numeric_limits<float>::quiet_NaN();
+  depth.at<float>(6, 9) = 2.5f;
+  const std::vector<cv::Point> points = {{9, 6}, {3, 2}};
+  const cv::Mat x = ForegroundFeatures(m, frame, points, coarse, bgr, depth);
+  ASSERT_EQ(x.dims, 4);
+  ASSERT_EQ(x.size[1], m.refine_fg_point_channels);
+  ASSERT_EQ(x.size[2], 2);
+  const auto at = [&](int channel, int point) { return x.ptr<float>()[channel * 2 + point]; };
+  EXPECT_FLOAT_EQ(at(0, 0), 1.25f);                 // the coarse logit
+  EXPECT_FLOAT_EQ(at(1, 0), 4.25f);                 // fine channel 0 (as PointFeatures reads it)
+  EXPECT_FLOAT_EQ(at(2, 0), 12.75f);                // fine channel 1
+  EXPECT_FLOAT_EQ(at(3, 0), 9.5f * 4 / 16 - 0.5f);  // context, no centre differences
+  EXPECT_FLOAT_EQ(at(4, 0), 0.0f - 0.5f);           // B
+  EXPECT_FLOAT_EQ(at(6, 0), 1.0f - 0.5f);           // R
+  EXPECT_FLOAT_EQ(at(7, 0), 1.0f);                  // 2.5 m clipped to the far end
+  EXPECT_FLOAT_EQ(at(8, 0), 1.0f);                  // has depth
+  EXPECT_FLOAT_EQ(at(7, 1), 1.0f);                  // a hole reads as far ...
+  EXPECT_FLOAT_EQ(at(8, 1), 0.0f);                  // ... with no depth
+  cv::Mat d2 = depth.clone();
+  d2.at<float>(6, 9) = 1.25f;
+  EXPECT_FLOAT_EQ(ForegroundFeatures(m, frame, {{9, 6}}, coarse, bgr, d2).ptr<float>()[7], 0.25f);
+}
+
 /// ManifestError of the shipped manifest with its refiner section edited by `edit`.
 std::string RefinerError(const std::function<void(nlohmann::json&)>& edit) {
   return testing::ManifestError([&](nlohmann::json& m) { edit(m["refiner"]); });
@@ -154,6 +199,33 @@ TEST(MaskRefiner, TheManifestSectionIsCheckedAgainstTheModel) {
             "weights/x/manifest.json: refiner.band_px: missing");
   EXPECT_EQ(RefinerError([](nlohmann::json& r) { r["features"]["outputs"] = {"fine"}; }),
             "weights/x/manifest.json: refiner.features.outputs: lacks 'context'");
+}
+
+TEST(MaskRefiner, TheForegroundHeadIsCheckedAgainstTheMaps) {
+  const ModelManifest shipped = LoadManifest(DefaultModel() / "manifest.json");
+  const int kf = 1 + shipped.refine_fine_channels + shipped.refine_context_channels + 5;
+  const auto with_head = [kf](const std::function<void(nlohmann::json&)>& edit) {
+    return [kf, edit](nlohmann::json& r) {
+      r["foreground"] = {{"file", "refine_foreground.onnx"},
+                         {"inputs", {{"point_features", {1, kf, -1, 1}}}},
+                         {"outputs", {"logit_delta"}},
+                         {"max_abs_logit", 4.0}};
+      edit(r["foreground"]);
+    };
+  };
+  EXPECT_EQ(
+      RefinerError(with_head([](nlohmann::json& f) { f["inputs"]["point_features"][1] = 36; })),
+      "weights/x/manifest.json: refiner.foreground.inputs.point_features: must be (1, " +
+          std::to_string(kf) +
+          ", -1, 1): 1 + fine + context + 5 channels, any number of "
+          "points");
+  EXPECT_EQ(RefinerError(with_head([](nlohmann::json& f) { f["max_abs_logit"] = 0.0; })),
+            "weights/x/manifest.json: refiner.foreground.max_abs_logit: 0 is outside [1e-06, "
+            "1000]");
+  EXPECT_EQ(RefinerError(with_head([](nlohmann::json& f) { f.erase("file"); })),
+            "weights/x/manifest.json: refiner.foreground.file: missing");
+  EXPECT_EQ(RefinerError([](nlohmann::json& r) { r["foreground"] = 3; }),
+            "weights/x/manifest.json: refiner.foreground: must be an object");
 }
 
 }  // namespace
