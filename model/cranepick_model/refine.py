@@ -39,7 +39,7 @@ import torch.nn.functional as F
 
 DEFAULTS = {"fine_channels": 16, "context_channels": 16, "seg_channels": 128, "hidden": 32, "band_px": 7,
             "depth_min_m": 1.0, "depth_max_m": 2.0, "radius_px": 160.0, "fine_input": "network",
-            "foreground": False, "fg_max_abs_logit": 4.0, "fg_hidden": 32}
+            "foreground": False, "fg_max_abs_logit": 4.0, "fg_hidden": 32, "fg_patch_px": 0}
 # Where ``fine`` is computed from: "network", the trunk's input (384 x 288: fine at 192 x 144, 3.3 camera
 # pixels a cell; what ships and what the C++ runtime runs), or "camera", the camera image and depth at
 # camera resolution (fine at 320 x 240, 2 pixels a cell; an experiment of 2026-12-23 that only the
@@ -53,8 +53,15 @@ def point_channels(cfg: dict) -> int:
     return 1 + 2 * cfg["fine_channels"] + 2 * cfg["context_channels"] + RAW_CHANNELS
 
 
+def fg_offsets(cfg: dict) -> list[tuple[int, int]]:
+    """(dy, dx) of the camera pixels whose raw features a foreground point takes: itself, or with
+    ``fg_patch_px`` = d > 0 the 3x3 pixels d apart about it, row by row (clamped at the image's edge)."""
+    d = int(cfg.get("fg_patch_px", 0))
+    return [(0, 0)] if d == 0 else [(dy, dx) for dy in (-d, 0, d) for dx in (-d, 0, d)]
+
+
 def fg_point_channels(cfg: dict) -> int:
-    return 1 + cfg["fine_channels"] + cfg["context_channels"] + FG_RAW_CHANNELS
+    return 1 + cfg["fine_channels"] + cfg["context_channels"] + FG_RAW_CHANNELS * len(fg_offsets(cfg))
 
 
 class RefineFeatures(nn.Module):
@@ -222,11 +229,15 @@ def fg_points(coarse_fg_camera: np.ndarray, max_abs_logit: float) -> tuple[np.nd
 
 def fg_raw_point_features(bgr: np.ndarray, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
                           cfg: dict) -> np.ndarray:
-    """(N, FG_RAW_CHANNELS) float32: colour / 255 - 0.5 (B, G, R), then :func:`depth_channels` at the
-    pixels (normalised depth, 1 where missing; has depth)."""
-    colour = bgr[rows, cols].astype(np.float32) / 255.0 - 0.5
-    d = depth_channels(depth_m[rows, cols][None], cfg["depth_min_m"], cfg["depth_max_m"])[:, 0].T
-    return np.concatenate([colour, d], 1).astype(np.float32)
+    """(N, FG_RAW_CHANNELS x offsets) float32: per :func:`fg_offsets` pixel, colour / 255 - 0.5 (B, G, R),
+    then :func:`depth_channels` there (normalised depth, 1 where missing; has depth)."""
+    h, w = bgr.shape[:2]
+    parts = []
+    for dy, dx in fg_offsets(cfg):
+        r, c = np.clip(rows + dy, 0, h - 1), np.clip(cols + dx, 0, w - 1)
+        parts.append(bgr[r, c].astype(np.float32) / 255.0 - 0.5)
+        parts.append(depth_channels(depth_m[r, c][None], cfg["depth_min_m"], cfg["depth_max_m"])[:, 0].T)
+    return np.concatenate(parts, 1).astype(np.float32)
 
 
 def fg_point_features(fine: torch.Tensor, context: torch.Tensor, coarse: np.ndarray, raw: np.ndarray,

@@ -231,7 +231,7 @@ def file_digest(path: str) -> str:
 
 
 def train_foreground(data_root: str, split: str, out: str, base: str, iterations: int, batch: int, points: int,
-                     lr: float, resume: bool, seed: int, progress: bool) -> int:
+                     lr: float, resume: bool, seed: int, progress: bool, head: dict | None = None) -> int:
     """The foreground head on the frozen maps of the refiner ``base`` (its features and instance head
     are kept as they are): ``OUT/refiner-fg.pt``, checkpoints in ``OUT/refiner-fg-checkpoint.pt``."""
     meta_path = os.path.join(out, "cache.json")
@@ -242,7 +242,7 @@ def train_foreground(data_root: str, split: str, out: str, base: str, iterations
     trained = refine.load(base)
     if trained.cfg["foreground"]:
         raise ValueError(f"{base}: already has a foreground head; give the refiner it was trained on")
-    refiner = refine.Refiner(dict(trained.cfg, foreground=True))
+    refiner = refine.Refiner(dict(trained.cfg, foreground=True, **(head or {})))
     missing = refiner.load_state_dict(trained.state_dict(), strict=False).missing_keys
     assert all(k.startswith("fg_head.") for k in missing), missing
     for name, param in refiner.named_parameters():
@@ -253,6 +253,10 @@ def train_foreground(data_root: str, split: str, out: str, base: str, iterations
     ckpt_path = os.path.join(out, "refiner-fg-checkpoint.pt")
     if resume and os.path.isfile(ckpt_path):
         state = torch.load(ckpt_path, map_location="cpu")
+        kept = {k: state.get("cfg", {}).get(k) for k in (head or {})}
+        if kept != (head or {}):
+            raise ValueError(f"{ckpt_path}: its head has {kept}, not {head}: resume with the same settings, or "
+                             "another --out")
         if state.get("base_sha256") != digest:
             raise ValueError(f"{ckpt_path}: trained on another refiner than {base}: resume with the same "
                              "--refiner, or another --out")
@@ -336,6 +340,9 @@ def main(argv=None) -> int:
     fg.add_argument("--lr", type=float, default=1e-3)
     fg.add_argument("--seed", type=int, default=1)
     fg.add_argument("--resume", action="store_true")
+    fg.add_argument("--hidden", type=int, default=refine.DEFAULTS["fg_hidden"], help="the head's width")
+    fg.add_argument("--patch-px", type=int, default=refine.DEFAULTS["fg_patch_px"],
+                    help="raw features of the 3x3 pixels this far apart about each point (0: the point only)")
     for p in (c, t, fg):
         p.add_argument("--data", required=True)
         p.add_argument("--split", default="training_0")
@@ -354,7 +361,8 @@ def main(argv=None) -> int:
             return cache(args.weights, args.data, args.split, args.out, args.limit, not args.no_progress)
         if args.command == "train-fg":
             return train_foreground(args.data, args.split, args.out, args.refiner, args.iterations, args.batch,
-                                    args.points, args.lr, args.resume, args.seed, not args.no_progress)
+                                    args.points, args.lr, args.resume, args.seed, not args.no_progress,
+                                    {"fg_hidden": args.hidden, "fg_patch_px": args.patch_px})
         return train(args.data, args.split, args.out, args.iterations, args.batch, args.points, args.lr,
                      args.resume, args.seed, not args.no_progress, args.fine_input)
     except (FileNotFoundError, ValueError) as e:

@@ -306,13 +306,32 @@ def test_train_fg_refuses_a_checkpoint_of_another_refiner(tmp_path, capsys):
     refine.save(refine.Refiner(), str(a))
     torch.manual_seed(1)
     refine.save(refine.Refiner(), str(b), iterations=1)
-    torch.save({"fg_head": {}, "optimizer": {}, "iteration": 5, "base_sha256": train_refine.file_digest(str(a))},
-               out / "refiner-fg-checkpoint.pt")
+    torch.save({"fg_head": {}, "optimizer": {}, "iteration": 5, "base_sha256": train_refine.file_digest(str(a)),
+                "cfg": {"fg_hidden": 32, "fg_patch_px": 0}}, out / "refiner-fg-checkpoint.pt")
     assert train_refine.main(["train-fg", "--refiner", str(b), "--data", str(tmp_path), "--out", str(out),
                               "--resume", "--no-progress"]) == 2
     assert "trained on another refiner than" in capsys.readouterr().err
+    assert train_refine.main(["train-fg", "--refiner", str(a), "--data", str(tmp_path), "--out", str(out),
+                              "--resume", "--no-progress", "--patch-px", "2"]) == 2
+    assert "resume with the same settings" in capsys.readouterr().err
     with_head = tmp_path / "fg.pt"
     refine.save(refine.Refiner({"foreground": True}), str(with_head))
     with pytest.raises(ValueError, match="already has a foreground head"):
         train_refine.train_foreground(str(tmp_path), "training_0", str(out), str(with_head), 1, 1, 16, 1e-3,
                                       False, 0, False)
+
+
+def test_foreground_patch_features_take_the_pixels_about_the_point():
+    """fg_patch_px d: the raw features of the 3x3 pixels d apart, row by row, clamped at the edge."""
+    item, _, _ = drawn_scene()
+    cfg = dict(refine.Refiner().cfg, fg_patch_px=2)
+    assert refine.fg_point_channels(cfg) == 1 + 16 + 16 + 9 * refine.FG_RAW_CHANNELS
+    rows, cols = np.array([48, 0]), np.array([64, 0])
+    raw = refine.fg_raw_point_features(item["rgb"], item["depth"], rows, cols, cfg)
+    one = dict(cfg, fg_patch_px=0)
+    assert raw.shape == (2, 9 * refine.FG_RAW_CHANNELS)
+    for k, (dy, dx) in enumerate(refine.fg_offsets(cfg)):
+        r, c = np.clip(rows + dy, 0, 95), np.clip(cols + dx, 0, 127)
+        want = refine.fg_raw_point_features(item["rgb"], item["depth"], r, c, one)
+        assert np.array_equal(raw[:, 5 * k:5 * k + 5], want)
+    assert np.array_equal(raw[:, 20:25], refine.fg_raw_point_features(item["rgb"], item["depth"], rows, cols, one))

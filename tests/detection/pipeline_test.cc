@@ -44,9 +44,9 @@ const RgbdFrame& Scene() {
 class EditedModel {
  public:
   explicit EditedModel(const std::function<void(nlohmann::json&)>& edit) : dir_("cranepick-model") {
-    for (const char* graph :
-         {"trunk.onnx", "grasp_head.onnx", "instance_head.onnx", "instance_shared.onnx",
-          "instance_tail.onnx", "refine_features.onnx", "refine_points.onnx"}) {
+    for (const char* graph : {"trunk.onnx", "grasp_head.onnx", "instance_head.onnx",
+                              "instance_shared.onnx", "instance_tail.onnx", "refine_features.onnx",
+                              "refine_points.onnx", "refine_foreground.onnx"}) {
       fs::create_symlink(DefaultModel() / graph, dir_ / graph);
     }
     nlohmann::json manifest = ReadJson(DefaultModel() / "manifest.json");
@@ -278,6 +278,35 @@ TEST(PipelineModel, TheRefinerDecidesTheMasksAgainAndNothingElse) {
     EXPECT_EQ(cv::countNonZero(unrefined.candidates[i].mask != plain.candidates[i].mask), 0)
         << "candidate " << i;
   }
+}
+
+TEST(PipelineModel, TheForegroundHeadDecidesTheForegroundAgainAndNothingElse) {
+  // The shipped refiner decides the foreground again (refiner.foreground); without that part of
+  // its section the masks are the same and the foreground the coarse one.
+  ASSERT_TRUE(LoadManifest(DefaultModel() / "manifest.json").refine_foreground)
+      << "the shipped refiner has a foreground head";
+  const EditedModel without_head([](nlohmann::json& m) { m["refiner"].erase("foreground"); });
+  Pipeline coarse_foreground(without_head.dir());
+  DetectOptions options;
+  options.max_candidates = 100;
+  options.sanity_checks = false;
+  options.return_masks = true;
+  const DetectionResult refined = SharedPipeline().Detect(Scene(), options);
+  const DetectionResult coarse = coarse_foreground.Detect(Scene(), options);
+  ASSERT_EQ(refined.candidates.size(), coarse.candidates.size());
+  for (std::size_t i = 0; i < refined.candidates.size(); ++i) {
+    EXPECT_EQ(cv::countNonZero(refined.candidates[i].mask != coarse.candidates[i].mask), 0)
+        << "candidate " << i;
+  }
+  // A few thousand of the frame's 307,200 pixels change side; the pile stays the pile.
+  EXPECT_GT(std::abs(refined.foreground_fraction - coarse.foreground_fraction), 1e-3);
+  EXPECT_LT(std::abs(refined.foreground_fraction - coarse.foreground_fraction), 0.05);
+
+  // PipelineSettings::refine_masks off: no refiner, so the coarse foreground.
+  PipelineSettings off;
+  off.refine_masks = false;
+  Pipeline without(DefaultModel(), off);
+  EXPECT_EQ(without.Detect(Scene(), options).foreground_fraction, coarse.foreground_fraction);
 }
 
 TEST(PipelineModel, MasksSideBySideGiveTheSameCandidatesAsOneAtATime) {
