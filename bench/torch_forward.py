@@ -9,9 +9,9 @@ timed forward is what the network's modules compute, in eval mode without gradie
 on the pre-processed image, multi-scale RoIAlign and the grasp head on the frame's proposals, and
 the instance head once per mask for the first ``instances`` grasps, and where the weights folder
 ships a mask refiner (the manifest's ``refiner`` section with its ``checkpoint``), its features once
-and its point head once per mask over the mask's points. Pre-processing, anchor and proposal
-decoding, NMS, CoordConv maps, the refiner's band and point gathering and mask thresholds are not
-timed (they are not the network). The first frame is run once untimed to warm up. Prints one line per frame and ends with
+and its point head once per mask over the mask's points (and its foreground head once, where it
+has one). Pre-processing, anchor and proposal decoding, NMS, CoordConv maps, the refiner's band and
+point gathering and mask thresholds are not timed (they are not the network). The first frame is run once untimed to warm up. Prints one line per frame and ends with
 ``torch_forward: p50_ms=T p95_ms=T frames=N threads=T``. Prints figures; never passes or fails.
 
 With ``--serve`` (detect-bench's way, so that graspd and PyTorch take turns on each frame) the
@@ -82,7 +82,7 @@ def load_refiner(weights_dir: str, manifest: dict):
 def timed_forward(net, pipe: runtime.Pipeline, bgr, depth_m, instances: int, refiner=None) -> dict:
     """Seconds spent in the network's modules on one frame: ``total`` and its parts ``trunk``,
     ``grasp_head`` (RoIAlign and the head) and ``instance`` (every mask's instance head, and the
-    refiner's modules where there is one: ``refiner`` is load_refiner's)."""
+    refiner's modules where there is one, its foreground head included: ``refiner`` is load_refiner's)."""
     blob, depth = pipe.preprocess(bgr, depth_m)
     h, w = pipe.size
     image = torch.from_numpy(blob)
@@ -119,6 +119,15 @@ def timed_forward(net, pipe: runtime.Pipeline, bgr, depth_m, instances: int, ref
         fine, context = fine[0], context[0]
         to_camera = np.linalg.inv(np.vstack([data.input_affine(bgr.shape[:2], (h, w)), [0, 0, 1]]))[:2]
         camera_grasps = data.transform_grasps(grasps, to_camera)
+        if module.cfg["foreground"]:  # the foreground head, once a frame on the same maps
+            sem = out["sem_logits"][0].numpy()
+            coarse_fg = refine.coarse_at_camera(sem[1] - sem[0], bgr.shape[:2])
+            _, _, x = refine.fg_features_at(fine, context, coarse_fg, bgr, depth_m, module.cfg)
+            if x is not None:
+                x = x.t()[None, :, :, None].contiguous()
+                t0 = time.perf_counter()
+                module.fg_head(x)
+                spent["instance"] += time.perf_counter() - t0
     for i in range(min(instances, len(grasps), pipe.max_masks)):
         p = grasps[i, :2]
         maps = coordconv.maps_from_config(depth_feat, p, pipe.instance_cfg, pipe.stride)

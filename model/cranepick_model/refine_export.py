@@ -277,6 +277,11 @@ def main(argv=None) -> int:
               f"--out this prints its parity and timings at the camera's {CAMERA_HW[1]}x{CAMERA_HW[0]}",
               file=sys.stderr)
         return 2
+    if refiner.cfg["foreground"] and refiner.cfg.get("fg_patch_px", 0) and (args.into or args.out):
+        print(f"refine_export: {args.refiner}: its foreground head takes 3x3 raw patches (fg_patch_px "
+              f"{refiner.cfg['fg_patch_px']}), which the C++ runtime does not gather; not written (--into, --out)",
+              file=sys.stderr)
+        return 2
     # A camera-image refiner's graphs at the camera's size: what it would cost (its seg_features
     # input then has camera/4 cells, not the trunk's 96x72; a 1x1 convolution, so about the same).
     input_hw = CAMERA_HW if camera else (288, 384)

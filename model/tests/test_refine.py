@@ -335,3 +335,15 @@ def test_foreground_patch_features_take_the_pixels_about_the_point():
         want = refine.fg_raw_point_features(item["rgb"], item["depth"], r, c, one)
         assert np.array_equal(raw[:, 5 * k:5 * k + 5], want)
     assert np.array_equal(raw[:, 20:25], refine.fg_raw_point_features(item["rgb"], item["depth"], rows, cols, one))
+
+
+def test_a_patch_foreground_head_stays_in_python(tmp_path, capsys):
+    """fg_patch_px > 0 (an experiment): refine_export checks its parity but does not write it, the C++
+    runtime gathering only the point's own pixel."""
+    from cranepick_model import refine_export
+
+    path = tmp_path / "refiner.pt"
+    refine.save(refine.Refiner({"foreground": True, "fg_patch_px": 2}), str(path))
+    assert refine_export.main(["--refiner", str(path), "--out", str(tmp_path / "g"), "--points", "10"]) == 2
+    assert "3x3 raw patches" in capsys.readouterr().err and not (tmp_path / "g").exists()
+    assert refine_export.main(["--refiner", str(path), "--points", "10", "--fg-points", "10"]) == 0
