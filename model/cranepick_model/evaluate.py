@@ -7,7 +7,8 @@
 runtime's own path) or, with ``--engine torch``, a folder or file holding model.pt / checkpoint.pt.
 The last line printed is ``eval: images=N grasp_acc=A inst_iou=I fgbg_iou=F``. ``--breakdown``
 prints before it where the instance IoU goes (:mod:`mask_errors`: boundary band, another log,
-background, missing interior; by touching or not and by width; the cap of the mask grid). A folder
+background, missing interior; by touching or not and by width; the cap of the mask grid), where the
+fg/bg IoU goes and why top grasps fail (:mod:`grasp_errors`). A folder
 whose manifest has a ``refiner`` section is evaluated with it (as graspd runs it); ``--no-refiner``
 scores its coarse masks, ``--refiner PT`` a trained refiner.pt instead.
 """
@@ -23,7 +24,7 @@ import time
 import numpy as np
 import torch
 
-from . import mask_errors, metrics, refine, runtime
+from . import grasp_errors, mask_errors, metrics, refine, runtime
 from .checkpoint import load_network
 from .datasets import DatasetFormatError
 from .manifest import build_manifest
@@ -58,7 +59,8 @@ def evaluate_items(pipeline, items, progress: bool = False, breakdown: bool = Fa
     breakdown, its "mask_errors" too (mask_errors.MaskErrorBreakdown.summary)."""
     grid = mask_grid(pipeline.m)
     ev = metrics.Evaluation(mask_errors.MaskErrorBreakdown(grid) if breakdown else None,
-                            mask_errors.ForegroundErrors(grid) if breakdown else None)
+                            mask_errors.ForegroundErrors(grid) if breakdown else None,
+                            grasp_errors.GraspErrors() if breakdown else None)
     bar = Progress(len(items), label="evaluate", unit="img") if progress else None
     t0 = time.time()
     for item in items:
@@ -113,7 +115,7 @@ def main(argv=None) -> int:
     parser.add_argument("--json", help="also write the summary as JSON to this file")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--breakdown", action="store_true",
-                        help="where the instance and fg/bg IoU go (mask_errors)")
+                        help="where the instance and fg/bg IoU (mask_errors) and the grasp accuracy (grasp_errors) go")
     choice = parser.add_mutually_exclusive_group()
     choice.add_argument("--refiner", help="refine each mask at camera resolution with this refiner.pt (refine.py)")
     choice.add_argument("--no-refiner", action="store_true",
@@ -145,6 +147,8 @@ def main(argv=None) -> int:
         print(mask_errors.format_table(summary["mask_errors"]))
     if "foreground_errors" in summary:
         print(mask_errors.format_foreground(summary["foreground_errors"]))
+    if "grasp_errors" in summary:
+        print(grasp_errors.format_line(summary["grasp_errors"]))
     print("evaluate: " + " ".join(f"{k}={v:.4f}" if isinstance(v, float) else f"{k}={v}"
                                   for k, v in summary.items() if not isinstance(v, dict)))
     print(metrics.format_line(summary))

@@ -53,11 +53,13 @@ def _ids_under(grasps: np.ndarray, instances: np.ndarray) -> np.ndarray:
 class Evaluation:
     """Accumulates the metrics over images; :meth:`add` takes one image's predictions and ground truth."""
 
-    def __init__(self, breakdown=None, foreground_breakdown=None):
+    def __init__(self, breakdown=None, foreground_breakdown=None, grasp_breakdown=None):
         """breakdown: a mask_errors.MaskErrorBreakdown that also gets every scored mask, or None;
-        foreground_breakdown: a mask_errors.ForegroundErrors that gets every image's foreground, or None."""
+        foreground_breakdown: a mask_errors.ForegroundErrors that gets every image's foreground, or None;
+        grasp_breakdown: a grasp_errors.GraspErrors that gets every detected object's grasps, or None."""
         self.breakdown = breakdown
         self.foreground_breakdown = foreground_breakdown
+        self.grasp_breakdown = grasp_breakdown
         self.images = 0
         self.graspable = 0
         self.detected = 0
@@ -85,6 +87,8 @@ class Evaluation:
             best = on_obj[0]
             self.detected += 1
             self.correct += grasp_is_correct(pred_grasps[best], gt_grasps[gt_ids == obj])
+            if self.grasp_breakdown is not None:
+                self.grasp_breakdown.add(pred_grasps[on_obj], gt_grasps[gt_ids == obj])
             if pred_masks is not None:
                 self.inst_ious.append(mask_iou(pred_masks[best], gt_instances == obj))
                 if self.breakdown is not None:
@@ -111,7 +115,8 @@ class Evaluation:
             "graspable_objects": self.graspable,
             "detected_objects": self.detected,
         } | ({"mask_errors": self.breakdown.summary()} if self.breakdown is not None else {}) | (
-            {"foreground_errors": self.foreground_breakdown.summary()} if self.foreground_breakdown is not None else {})
+            {"foreground_errors": self.foreground_breakdown.summary()} if self.foreground_breakdown is not None else {}) | (
+            {"grasp_errors": self.grasp_breakdown.summary()} if self.grasp_breakdown is not None else {})
 
 
 def format_line(summary: dict) -> str:
