@@ -66,6 +66,18 @@ cv::Mat Interleaved(const cv::Mat& blob) {
 
 bool Valid(float z) { return std::isfinite(z) && z > 0.0f; }
 
+/// Throws std::invalid_argument where the frame's maps do not have the manifest's channels.
+void CheckMaps(const ModelManifest& m, const RefineFrame& frame) {
+  if (frame.fine.channels() != m.refine_fine_channels ||
+      frame.context.channels() != m.refine_context_channels) {
+    throw std::invalid_argument(
+        "refiner: the frame's maps have " + std::to_string(frame.fine.channels()) + " and " +
+        std::to_string(frame.context.channels()) + " channels, the manifest says " +
+        std::to_string(m.refine_fine_channels) + " and " +
+        std::to_string(m.refine_context_channels));
+  }
+}
+
 }  // namespace
 
 std::vector<cv::Point> BandPoints(const cv::Mat& coarse, int band_px, double max_abs_logit,
@@ -120,12 +132,7 @@ cv::Mat PointFeatures(const ModelManifest& m, const RefineFrame& frame,
   const int cf = m.refine_fine_channels;
   const int cc = m.refine_context_channels;
   const int k = m.refine_point_channels;
-  if (frame.fine.channels() != cf || frame.context.channels() != cc) {
-    throw std::invalid_argument(
-        "refiner: the frame's maps have " + std::to_string(frame.fine.channels()) + " and " +
-        std::to_string(frame.context.channels()) + " channels, the manifest says " +
-        std::to_string(cf) + " and " + std::to_string(cc));
-  }
+  CheckMaps(m, frame);
   const cv::Size camera = bgr.size();
   const int fw = frame.fine.cols;
   const int fh = frame.fine.rows;
@@ -186,12 +193,7 @@ cv::Mat ForegroundFeatures(const ModelManifest& m, const RefineFrame& frame,
   const int cf = m.refine_fine_channels;
   const int cc = m.refine_context_channels;
   const int k = m.refine_fg_point_channels;
-  if (frame.fine.channels() != cf || frame.context.channels() != cc) {
-    throw std::invalid_argument(
-        "refiner: the frame's maps have " + std::to_string(frame.fine.channels()) + " and " +
-        std::to_string(frame.context.channels()) + " channels, the manifest says " +
-        std::to_string(cf) + " and " + std::to_string(cc));
-  }
+  CheckMaps(m, frame);
   const cv::Size camera = bgr.size();
   const double lo = m.refine_depth_min_m;
   const double span = m.refine_depth_max_m - m.refine_depth_min_m;
