@@ -347,3 +347,14 @@ def test_a_patch_foreground_head_stays_in_python(tmp_path, capsys):
     assert refine_export.main(["--refiner", str(path), "--out", str(tmp_path / "g"), "--points", "10"]) == 2
     assert "3x3 raw patches" in capsys.readouterr().err and not (tmp_path / "g").exists()
     assert refine_export.main(["--refiner", str(path), "--points", "10", "--fg-points", "10"]) == 0
+
+
+def test_a_cached_scene_without_foreground_logits_is_cached_again(tmp_path):
+    """Caches written before the foreground head lack ``fg``: `cache` counts those scenes as not cached."""
+    old, new = str(tmp_path / "00000.npz"), str(tmp_path / "00001.npz")
+    arrays = {k: np.zeros(1, np.float16) for k in ("logits", "grasps", "ids", "seg")}
+    np.savez(old, **arrays)
+    np.savez(new, fg=np.zeros(1, np.float16), **arrays)
+    assert not train_refine.cached(old)
+    assert train_refine.cached(new)
+    assert not train_refine.cached(str(tmp_path / "00002.npz"))
