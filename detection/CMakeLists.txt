@@ -7,6 +7,7 @@ add_library(cranepick_detection
   coordconv.cc
   fast_convolution.cc
   graph_io.cc
+  grasp_rerank.cc
   manifest.cc
   mask_refiner.cc
   pipeline.cc

@@ -444,6 +444,22 @@ class ManifestParser {
     if (r_.Has("refiner.foreground")) ForegroundHead();
   }
 
+  /// The optional grasp re-ranking: its features' settings and one weight a feature.
+  void Rerank() {
+    if (!r_.Has("rerank")) return;
+    if (!r_.At("rerank").is_object()) r_.Fail("rerank", "must be an object");
+    m_.rerank = true;
+    m_.rerank_jaw_offsets = r_.Numbers("rerank.features.jaw_offsets", 0, 0.0, 5.0);
+    if (m_.rerank_jaw_offsets.empty()) r_.Fail("rerank.features.jaw_offsets", "needs an offset");
+    m_.rerank_along = r_.Numbers("rerank.features.along", 0, -2.0, 2.0);
+    if (m_.rerank_along.empty()) r_.Fail("rerank.features.along", "needs a point");
+    m_.rerank_window_half_px = r_.Integer("rerank.features.window_half_px", 0, 16);
+    m_.rerank_clip_m = r_.Number("rerank.features.clip_m", 1e-6, 10.0);
+    const std::size_t n = 2 + 2 * m_.rerank_jaw_offsets.size();
+    m_.rerank_weights = r_.Numbers("rerank.weights", n);
+    m_.rerank_bias = r_.Number("rerank.bias");
+  }
+
   /// The refiner's optional foreground head: its graph's point features against the maps.
   void ForegroundHead() {
     if (!r_.At("refiner.foreground").is_object())
@@ -556,6 +572,7 @@ ModelManifest ParseManifest(const std::string& text, const std::string& source) 
   parse.InstanceMaps();
   parse.InstanceGraphs();
   parse.Refiner();
+  parse.Rerank();
   return m;
 }
 

@@ -135,6 +135,15 @@ struct ModelManifest {
   int refine_fg_point_channels = 0;  ///< Kf = 1 + fine + context + 5
   bool refine_foreground = false;    ///< the refiner has a foreground head
 
+  /// The optional grasp re-ranking (the manifest's `rerank` section; grasp_rerank.h).
+  std::vector<double> rerank_jaw_offsets;  ///< of the opening, beyond each jaw's edge
+  std::vector<double> rerank_along;        ///< of the plate width, the points across each jaw
+  int rerank_window_half_px = 0;           ///< of the median depth windows
+  double rerank_clip_m = 0.0;              ///< the depth differences are clipped to ± this
+  std::vector<double> rerank_weights;      ///< one a feature: 1 + 2 jaw offsets + 1
+  double rerank_bias = 0.0;
+  bool rerank = false;  ///< the section is there
+
   /// theta in degrees of a grasp-head class c >= 1: bin_deg * (c - 1) + bin_deg / 2.
   double ClassToThetaDeg(int c) const { return bin_deg * (c - 1) + bin_deg / 2.0; }
 };

@@ -24,6 +24,7 @@
 #include "detection/coordconv.h"
 #include "detection/fast_convolution.h"
 #include "detection/graph_io.h"
+#include "detection/grasp_rerank.h"
 #include "detection/manifest.h"
 #include "detection/mask_refiner.h"
 #include "detection/roi_align.h"
@@ -637,6 +638,19 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
   } else {
     result.foreground_fraction = static_cast<double>(cv::countNonZero(coarse_foreground > 0.0f)) /
                                  static_cast<double>(camera.area());
+  }
+
+  if (m_.rerank && settings_.rerank_grasps && !grasps.empty()) {
+    // The candidates in the order of the room beside their jaws (grasp_rerank.h); that is their
+    // score. Stable, as Python's argsort(kind="stable").
+    t = Clock::now();
+    for (InputGrasp& g : grasps) {
+      g.score = static_cast<float>(RerankScore(
+          m_, ToCamera(g.box, m_.ClassToThetaDeg(g.label), camera), g.score, frame.depth));
+    }
+    std::stable_sort(grasps.begin(), grasps.end(),
+                     [](const InputGrasp& a, const InputGrasp& b) { return a.score > b.score; });
+    result.timing.grasp_head_ms += MsSince(t);
   }
 
   // The candidates whose masks may be computed: score order, centre inside the region of

@@ -43,6 +43,9 @@ struct PipelineSettings {
   /// Refine the masks at camera resolution where the model ships a refiner (its manifest's
   /// `refiner` section; docs/model.md "Mask refinement"); false: the coarse masks.
   bool refine_masks = true;
+  /// Sort the grasps by the manifest's re-ranking where it has one (its `rerank` section;
+  /// docs/model.md "Grasp re-ranking"); false: the grasp head's order and scores.
+  bool rerank_grasps = true;
   double safety_margin_m = 0.02;       ///< added on each side of the mask's extent (check 2)
   double landing_zone_depth_m = 0.04;  ///< each jaw's landing zone reaches this beyond the opening
   /// ...from this beyond the mask's edge (the jaw sweeps all of it while it closes)
@@ -153,7 +156,7 @@ struct Timing {
   double preprocess_ms = 0.0;
   double trunk_ms = 0.0;
   double proposals_ms = 0.0;   ///< anchors, RPN decoding, NMS, RoIAlign
-  double grasp_head_ms = 0.0;  ///< grasp head, box decoding, per-class NMS
+  double grasp_head_ms = 0.0;  ///< grasp head, box decoding, per-class NMS, re-ranking
   double instance_ms = 0.0;    ///< CoordConv maps, instance head, mask upsampling, refiner
   double checks_ms = 0.0;      ///< sanity checks and 3-D
   double total_ms = 0.0;

@@ -64,11 +64,13 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   config.reply_match_timeout = Milliseconds(dds, "reply_match_timeout_s", 0.0, 60.0);
 
   const ConfigNode model = root.Child("model");
-  model.ExpectOnlyKeys({"dir", "threads", "convolution", "refine_masks"});
+  model.ExpectOnlyKeys({"dir", "threads", "convolution", "refine_masks", "rerank_grasps"});
   config.model_dir = PathAt(model, "dir", base_dir);
   config.pipeline.threads = model.Integer("threads", 0, 256);
   // optional: older configs follow the model (a refiner where it ships one)
   if (model.Has("refine_masks")) config.pipeline.refine_masks = model.Boolean("refine_masks");
+  // optional too: older configs follow the model (its re-ranking where it ships one)
+  if (model.Has("rerank_grasps")) config.pipeline.rerank_grasps = model.Boolean("rerank_grasps");
   if (model.Has("convolution")) {  // optional: older configs get auto
     const std::string convolution = model.String("convolution");
     try {

@@ -19,6 +19,10 @@ model:
   # tuned to its masks. They were tuned on the coarse masks, and the refined ones move the mask
   # edges the openings and landing zones are measured from (docs/service.md).
   refine_masks: false
+  # The model's grasp re-ranking by the room beside the jaws (docs/model.md "Grasp re-ranking"):
+  # off until the closed loop has been measured with it (the checks and the sequencer's choice
+  # were tuned on the grasp head's order).
+  rerank_grasps: false
 
 frames:
   source: dds                # dds | files | inline; --source overrides

@@ -10,7 +10,8 @@ prints before it where the instance IoU goes (:mod:`mask_errors`: boundary band,
 background, missing interior; by touching or not and by width; the cap of the mask grid), where the
 fg/bg IoU goes and why top grasps fail (:mod:`grasp_errors`). A folder
 whose manifest has a ``refiner`` section is evaluated with it (as graspd runs it); ``--no-refiner``
-scores its coarse masks, ``--refiner PT`` a trained refiner.pt instead.
+scores its coarse masks, ``--refiner PT`` a trained refiner.pt instead; a ``rerank`` section orders the
+grasps (rerank.py), ``--no-rerank`` keeps the grasp head's order.
 """
 
 from __future__ import annotations
@@ -95,9 +96,11 @@ class _Limited:
 
 def evaluate_weights(weights: str, data_root: str, split: str = "validation_0", engine: str = "opencv",
                      limit: int | None = None, progress: bool = False, breakdown: bool = False,
-                     refiner: str | None = None, no_refiner: bool = False) -> dict:
+                     refiner: str | None = None, no_refiner: bool = False, no_rerank: bool = False) -> dict:
     dataset = open_dataset(data_root, split)
     pipeline = pipeline_for(weights, engine)
+    if no_rerank:
+        pipeline.rerank = None
     if refiner:
         pipeline.refiner = refine.TorchRefiner(refine.load(refiner))
     elif no_refiner:
@@ -120,6 +123,8 @@ def main(argv=None) -> int:
     choice.add_argument("--refiner", help="refine each mask at camera resolution with this refiner.pt (refine.py)")
     choice.add_argument("--no-refiner", action="store_true",
                         help="the coarse masks, even where the weights folder ships a refiner")
+    parser.add_argument("--no-rerank", action="store_true",
+                        help="the grasp head's order, even where the weights folder ships a re-ranking (rerank.py)")
     args = parser.parse_args(argv)
     torch.set_num_threads(2)
     import cv2
@@ -136,7 +141,8 @@ def main(argv=None) -> int:
         return 2
     try:
         summary = evaluate_weights(args.weights, args.data, args.split, args.engine, args.limit,
-                                   not args.no_progress, args.breakdown, args.refiner, args.no_refiner)
+                                   not args.no_progress, args.breakdown, args.refiner, args.no_refiner,
+                                   args.no_rerank)
     except (FileNotFoundError, ValueError, DatasetFormatError) as e:
         print(f"evaluate: {e}", file=sys.stderr)
         return 2

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 import torch
 
-from . import coordconv, data, refine
+from . import coordconv, data, refine, rerank
 from .anchors import AnchorGenerator
 from .graphs import GraspHeadGraph, InstanceHeadGraph, TrunkGraph
 from .roi_head import multiscale_roi_align, postprocess
@@ -188,6 +188,8 @@ class Pipeline:
         # refine.TorchRefiner / OnnxRefiner, or None: the coarse masks as they are. By default the
         # engine's (an OpenCVEngine of a folder that ships a refiner).
         self.refiner = refiner if refiner is not None else getattr(engine, "refiner", None)
+        # The manifest's grasp re-ranking (rerank.py), or None: the grasp head's order and scores.
+        self.rerank = manifest.get("rerank")
         inp = manifest["input"]
         self.size = (inp["height"], inp["width"])
         anc = manifest["anchors"]
@@ -251,6 +253,11 @@ class Pipeline:
             foreground = coarse_fg > 0
         to_camera = np.linalg.inv(np.vstack([data.input_affine((h0, w0), (h, w)), [0, 0, 1]]))[:2]
         camera_grasps = data.transform_grasps(grasps, to_camera)
+        if self.rerank is not None and len(grasps):
+            # the candidates in the order of the room beside their jaws (rerank.py); that is their score
+            new = rerank.scores_of(self.rerank, camera_grasps, scores, depth_m)
+            order = np.argsort(-new, kind="stable")
+            grasps, camera_grasps, scores = grasps[order], camera_grasps[order], new[order]
         masks = np.zeros((0, h0, w0), bool)
         kept = []
         if with_masks and len(grasps):

@@ -6,6 +6,7 @@ cranepick_gtest(detection_test
     coordconv_test.cc
     fast_convolution_test.cc
     geometry_vectors_test.cc
+    grasp_rerank_test.cc
     mask_refiner_test.cc
     parity_test.cc
     pipeline_test.cc

@@ -1,0 +1,214 @@
+"""Grasp order by the room beside the jaws: a linear re-ranking of the grasp head's candidates.
+
+Why (docs/benchmarks.md, "Why the top grasps fail"): nearly every top grasp that fails the Jaccard
+criterion has the right angle at a place the labels refuse, mostly where a neighbouring log blocks
+the open grapple, and in more than half of those a correct grasp of the same log was ranked below
+it. The grasp head scores its RoI features; it does not measure the clearance beside the log. So
+each candidate (camera pixels ``x, y, w, h, theta_deg``; camera depth in metres) gets
+:func:`features`:
+
+* the network's score;
+* for each jaw offset k of :data:`JAW_OFFSETS`, for each side of the grasp (along its closing
+  direction, ``w / 2 + k w`` from the centre), the smallest depth of three points across the plate
+  (``-h / 2, 0, h / 2`` along the log) minus the depth at the centre: positive where the jaw's place
+  lies below the log's top (free), about zero or negative where another log is there. Per k the
+  smaller and the larger of the two sides, each clipped to ``±clip_m`` and divided by it;
+* whether the centre has no depth.
+
+Depths are medians of the valid pixels of the ``(2 half + 1)^2`` window about the rounded point
+(:func:`refine.centre_depth`'s rule); a side with no valid depth, or a centre without, reads 0. The
+new score is ``weights . features + bias``, fitted by logistic regression on whether each candidate
+passes the Jaccard criterion for the log under it (``fit``), on the training split's scenes through
+the exported model. The manifest's ``rerank`` section carries the settings and the weights; the
+runtimes (runtime.Pipeline, detection::Pipeline) sort the candidates by it and report it as the
+score. graspd runs it only with ``model.rerank_grasps: true``.
+
+    cd model && /usr/bin/python3 -m cranepick_model.rerank fit --weights W --data D [--scenes 300] --into W
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+JAW_OFFSETS = (0.1, 0.2, 0.35, 0.5)
+ALONG = (-0.5, 0.0, 0.5)  # of h
+DEFAULTS = {"jaw_offsets": list(JAW_OFFSETS), "along": list(ALONG), "window_half_px": 2, "clip_m": 0.1}
+
+
+def feature_count(cfg: dict) -> int:
+    return 1 + 2 * len(cfg["jaw_offsets"]) + 1
+
+
+def window_depth(depth_m: np.ndarray, x: float, y: float, half: int) -> float:
+    """Median of the valid depths (finite, > 0) of the window about the pixel nearest (x, y) (halves to
+    even); NaN where none (or the point lies beyond the image by more than the window)."""
+    h, w = depth_m.shape
+    c, r = int(round(x)), int(round(y))
+    win = depth_m[max(r - half, 0):max(min(r + half + 1, h), 0), max(c - half, 0):max(min(c + half + 1, w), 0)]
+    valid = win[np.isfinite(win) & (win > 0)]
+    return float(np.median(valid)) if valid.size else float("nan")
+
+
+def features(grasps: np.ndarray, scores: np.ndarray, depth_m: np.ndarray, cfg: dict) -> np.ndarray:
+    """(K, F) float32 of camera grasps (K, 5) with their network scores (K,) on the camera depth."""
+    grasps = np.asarray(grasps, np.float64).reshape(-1, 5)
+    out = np.zeros((len(grasps), feature_count(cfg)), np.float32)
+    half, clip = int(cfg["window_half_px"]), float(cfg["clip_m"])
+    for i, (x, y, w, h, theta) in enumerate(grasps):
+        f = [float(scores[i])]
+        zc = window_depth(depth_m, x, y, half)
+        c, s = math.cos(math.radians(theta)), math.sin(math.radians(theta))
+        for k in cfg["jaw_offsets"]:
+            d = w / 2 + k * w
+            sides = []
+            for sign in (-1.0, 1.0):
+                zs = [window_depth(depth_m, x + sign * d * c - a * h * s, y - sign * d * s - a * h * c, half)
+                      for a in cfg["along"]]
+                zs = [z for z in zs if math.isfinite(z)]
+                sides.append(min(zs) - zc if zs and math.isfinite(zc) else 0.0)
+            f += [min(max(min(sides), -clip), clip) / clip, min(max(max(sides), -clip), clip) / clip]
+        f.append(0.0 if math.isfinite(zc) else 1.0)
+        out[i] = f
+    return out
+
+
+def scores_of(section: dict, grasps: np.ndarray, scores: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
+    """The re-ranked scores (K,) float32 of a manifest's ``rerank`` section."""
+    x = features(grasps, scores, depth_m, section["features"])
+    w = np.asarray(section["weights"], np.float64)
+    return (x.astype(np.float64) @ w + float(section["bias"])).astype(np.float32)
+
+
+def section_of(cfg: dict, weights: np.ndarray, bias: float, training: dict) -> dict:
+    return {"features": dict(cfg), "weights": [float(v) for v in weights], "bias": float(bias),
+            "definition": ("cranepick_model/rerank.py: score = weights . features + bias over each camera grasp's "
+                           "features in this order: the network's score; per jaw offset k, of the two sides' "
+                           "(min over along a of the window depth at (x + sign (w/2 + k w) cos t - a h sin t, "
+                           "y - sign (w/2 + k w) sin t - a h cos t)) minus the window depth at the centre "
+                           "(0 where either has no valid depth), the smaller then the larger, each clipped to "
+                           "+-clip_m and divided by it; 1 where the centre has no depth, else 0; window depth = "
+                           "median of the valid depths of the (2 window_half_px + 1)^2 pixels about the rounded "
+                           "point; candidates sorted by it (stable), and it is their score"),
+            "training": training}
+
+
+def fit_weights(x: np.ndarray, y: np.ndarray, l2: float = 1e-3) -> tuple[np.ndarray, float]:
+    """Logistic regression (LBFGS, L2 on the weights, not the bias)."""
+    import torch
+
+    xt, yt = torch.from_numpy(x.astype(np.float32)), torch.from_numpy(y.astype(np.float32))
+    w = torch.zeros(x.shape[1] + 1, dtype=torch.float32, requires_grad=True)
+    opt = torch.optim.LBFGS([w], max_iter=500, line_search_fn="strong_wolfe")
+
+    def closure():
+        opt.zero_grad()
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(xt @ w[:-1] + w[-1], yt) + l2 * (w[:-1] ** 2).sum()
+        loss.backward()
+        return loss
+
+    opt.step(closure)
+    out = w.detach().numpy().astype(np.float64)
+    return out[:-1], float(out[-1])
+
+
+def labels(pred_grasps: np.ndarray, gt_grasps: np.ndarray, instances: np.ndarray) -> np.ndarray:
+    """1 where a candidate passes the Jaccard criterion for the log under its centre, else 0."""
+    from . import metrics
+
+    gt = np.asarray(gt_grasps, np.float64).reshape(-1, 5)
+    pred = np.asarray(pred_grasps, np.float64).reshape(-1, 5)
+    gt_ids = metrics._ids_under(gt, instances)
+    pred_ids = metrics._ids_under(pred, instances)
+    return np.array([float(pid > 0 and metrics.grasp_is_correct(g, gt[gt_ids == pid])) for g, pid in zip(pred, pred_ids)],
+                    np.float32)
+
+
+def write_into(weights_dir: str, section: dict) -> None:
+    """``section`` as the manifest's ``rerank``, the file written whole before it replaces the old one."""
+    path = os.path.join(weights_dir, "manifest.json")
+    with open(path, encoding="utf-8") as f:
+        manifest = json.load(f)
+    manifest["rerank"] = section
+    tmp = path + ".tmp"
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(manifest, f, indent=1)
+        f.write("\n")
+    os.replace(tmp, path)
+
+
+def fit(weights: str, data_root: str, split: str, scenes: int, into: str | None, progress: bool) -> int:
+    from . import runtime
+    from .progress import Progress
+    from .train import open_dataset
+
+    manifest = runtime.load_manifest(weights)
+    manifest.pop("rerank", None)  # the network's own order and scores are what it learns from
+    pipeline = runtime.Pipeline(manifest, runtime.OpenCVEngine(weights, manifest))
+    pipeline.refiner = None
+    dataset = open_dataset(data_root, split)
+    n = min(len(dataset), scenes)
+    cfg = dict(DEFAULTS)
+    xs, ys = [], []
+    bar = Progress(n, label="rerank", unit="scene") if progress else None
+    t0 = time.time()
+    for i in range(n):
+        item = dataset[i]
+        out = pipeline(item["rgb"], item["depth"], with_masks=False)
+        xs.append(features(out["grasps"], out["scores"], item["depth"], cfg))
+        ys.append(labels(out["grasps"], item["grasps"], item["instances"]))
+        if bar:
+            bar.update()
+    if bar:
+        bar.close()
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    if len(y) == 0 or y.min() == y.max():
+        raise ValueError(f"{data_root} {split}: {len(y)} candidates over {n} scenes, all of one kind: nothing to fit")
+    w, b = fit_weights(x, y)
+    training = {"split": split, "scenes": n, "candidates": int(len(y)), "correct_fraction": float(y.mean()),
+                "command": f"rerank fit --weights W --data D --split {split} --scenes {scenes}",
+                "seconds": round(time.time() - t0, 1)}
+    section = section_of(cfg, w, b, training)
+    print("rerank: weights " + " ".join(f"{v:.3f}" for v in w) + f" bias {b:.3f} over {len(y)} candidates of {n} scenes",
+          flush=True)
+    if into:
+        write_into(into, section)
+        print(f"rerank: wrote the manifest's rerank section into {into}", flush=True)
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python3 -m cranepick_model.rerank", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    f = sub.add_parser("fit", help="fit the re-ranking on a dataset split through the exported model")
+    f.add_argument("--weights", required=True, help="the weights folder whose candidates it re-ranks")
+    f.add_argument("--data", required=True)
+    f.add_argument("--split", default="training_0")
+    f.add_argument("--scenes", type=int, default=300)
+    f.add_argument("--into", help="write the manifest's rerank section into this weights folder")
+    f.add_argument("--threads", type=int, default=2)
+    f.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    import cv2
+    import torch
+
+    cv2.setNumThreads(args.threads)
+    torch.set_num_threads(args.threads)
+    if args.scenes < 1:
+        print("rerank: --scenes must be at least 1", file=sys.stderr)
+        return 2
+    try:
+        return fit(args.weights, args.data, args.split, args.scenes, args.into, not args.no_progress)
+    except (FileNotFoundError, ValueError) as e:
+        print(f"rerank: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
