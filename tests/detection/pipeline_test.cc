@@ -309,6 +309,45 @@ TEST(PipelineModel, TheForegroundHeadDecidesTheForegroundAgainAndNothingElse) {
   EXPECT_EQ(without.Detect(Scene(), options).foreground_fraction, coarse.foreground_fraction);
 }
 
+TEST(PipelineModel, TheRerankingReordersTheCandidatesAndChangesNoMask) {
+  // The shipped manifest re-ranks its grasps (rerank); PipelineSettings::rerank_grasps off
+  // (graspd.yaml's model.rerank_grasps) gives the grasp head's order and scores.
+  ASSERT_TRUE(LoadManifest(DefaultModel() / "manifest.json").rerank)
+      << "the shipped weights re-rank their grasps";
+  PipelineSettings off;
+  off.rerank_grasps = false;
+  Pipeline head_order(DefaultModel(), off);
+  DetectOptions options;
+  options.max_candidates = 100;
+  options.sanity_checks = false;
+  options.return_masks = true;
+  const DetectionResult ranked = SharedPipeline().Detect(Scene(), options);
+  const DetectionResult plain = head_order.Detect(Scene(), options);
+  ASSERT_GE(ranked.candidates.size(), 5u);
+  int moved = 0;
+  int shared = 0;
+  for (std::size_t i = 0; i < ranked.candidates.size(); ++i) {
+    const Candidate& c = ranked.candidates[i];
+    if (i > 0) {
+      EXPECT_GE(ranked.candidates[i - 1].score, c.score) << "not in score order at " << i;
+    }
+    for (std::size_t k = 0; k < plain.candidates.size(); ++k) {
+      const Candidate& p = plain.candidates[k];
+      if (p.rect.x != c.rect.x || p.rect.y != c.rect.y || p.angle_bin != c.angle_bin) continue;
+      ++shared;
+      if (k != i) ++moved;
+      EXPECT_NE(p.score, c.score) << "candidate " << i << " kept the head's score";
+      EXPECT_EQ(cv::countNonZero(p.mask != c.mask), 0) << "candidate " << i << "'s mask changed";
+    }
+  }
+  EXPECT_GE(shared, static_cast<int>(ranked.candidates.size()) / 2);
+  EXPECT_GT(moved, 0) << "the re-ranking moved no candidate";
+  for (const Candidate& p : plain.candidates) {
+    EXPECT_GT(p.score, 0.0f);  // the head's: probabilities
+    EXPECT_LE(p.score, 1.0f);
+  }
+}
+
 TEST(PipelineModel, MasksSideBySideGiveTheSameCandidatesAsOneAtATime) {
   // threads 3: three masks at a time on three copies of the per-mask graph; threads 1: one.
   // With the checks on, Detect stops after max_candidates have passed: a batch's later masks
