@@ -115,34 +115,35 @@ struct ModelManifest {
   /// it the masks are the coarse ones): docs/model.md "Mask refinement", mask_refiner.h.
   std::string refine_features_file;  ///< once a frame: image, depth, seg_features -> fine, context
   std::string refine_points_file;    ///< once a mask: point_features (1, K, N, 1) -> logit_delta
-  double refine_depth_min_m = 0.0;   ///< of the features graph's depth channels
+  /// The optional foreground head (refiner.foreground): once a frame, on the same maps, it decides
+  /// the fore-/background again at the camera pixels whose coarse foreground logit lies within
+  /// ± refine_fg_max_abs_logit (point_features (1, Kf, N, 1) -> logit_delta).
+  std::string refine_foreground_file;
+  double refine_depth_min_m = 0.0;  ///< of the features graph's depth channels
   double refine_depth_max_m = 0.0;
   double refine_radius_px = 0.0;  ///< of the across/along features (camera pixels)
   /// Only band points whose coarse logit lies within ± this are decided again (0: all); the
   /// others keep the coarse decision.
   double refine_max_abs_logit = 0.0;
-  int refine_fine_channels = 0;     ///< of `fine`, at half the input size
-  int refine_context_channels = 0;  ///< of `context`, at the segmentation stride
-  int refine_point_channels = 0;    ///< K = 1 + 2 fine + 2 context + 7
-  int refine_band_px = 0;           ///< the coarse mask is grown by this (camera pixels)
-  int refine_centre_half_px = 0;    ///< half the window of the grasp centre's median depth
-  bool refiner = false;             ///< the section is there
-  /// The optional foreground head (refiner.foreground): once a frame, on the same maps, it decides
-  /// the fore-/background again at the camera pixels whose coarse foreground logit lies within
-  /// ± refine_fg_max_abs_logit (point_features (1, Kf, N, 1) -> logit_delta).
-  std::string refine_foreground_file;
   double refine_fg_max_abs_logit = 0.0;
-  int refine_fg_point_channels = 0;  ///< Kf = 1 + fine + context + 5
-  bool refine_foreground = false;    ///< the refiner has a foreground head
 
   /// The optional grasp re-ranking (the manifest's `rerank` section; grasp_rerank.h).
   std::vector<double> rerank_jaw_offsets;  ///< of the opening, beyond each jaw's edge
   std::vector<double> rerank_along;        ///< of the plate width, the points across each jaw
-  int rerank_window_half_px = 0;           ///< of the median depth windows
-  double rerank_clip_m = 0.0;              ///< the depth differences are clipped to ± this
   std::vector<double> rerank_weights;      ///< one a feature: 1 + 2 jaw offsets + 1
+  double rerank_clip_m = 0.0;              ///< the depth differences are clipped to ± this
   double rerank_bias = 0.0;
-  bool rerank = false;  ///< the section is there
+
+  int refine_fine_channels = 0;      ///< of `fine`, at half the input size
+  int refine_context_channels = 0;   ///< of `context`, at the segmentation stride
+  int refine_point_channels = 0;     ///< K = 1 + 2 fine + 2 context + 7
+  int refine_band_px = 0;            ///< the coarse mask is grown by this (camera pixels)
+  int refine_centre_half_px = 0;     ///< half the window of the grasp centre's median depth
+  int refine_fg_point_channels = 0;  ///< Kf = 1 + fine + context + 5
+  int rerank_window_half_px = 0;     ///< of the re-ranking's median depth windows
+  bool refiner = false;              ///< the refiner section is there
+  bool refine_foreground = false;    ///< the refiner has a foreground head
+  bool rerank = false;               ///< the rerank section is there
 
   /// theta in degrees of a grasp-head class c >= 1: bin_deg * (c - 1) + bin_deg / 2.
   double ClassToThetaDeg(int c) const { return bin_deg * (c - 1) + bin_deg / 2.0; }

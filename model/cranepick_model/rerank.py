@@ -18,24 +18,25 @@ each candidate (camera pixels ``x, y, w, h, theta_deg``; camera depth in metres)
 Depths are medians of the valid pixels of the ``(2 half + 1)^2`` window about the rounded point
 (:func:`refine.centre_depth`'s rule); a side with no valid depth, or a centre without, reads 0. The
 new score is ``weights . features + bias``, fitted by logistic regression on whether each candidate
-passes the Jaccard criterion for the log under it (``fit``), on the training split's scenes through
+passes the Jaccard criterion for the log under it (``rerank_train fit``), on the training split's scenes through
 the exported model. The manifest's ``rerank`` section carries the settings and the weights; the
 runtimes (runtime.Pipeline, detection::Pipeline) sort the candidates by it and report it as the
 score. graspd runs it only with ``model.rerank_grasps: true``.
 
-    cd model && /usr/bin/python3 -m cranepick_model.rerank fit --weights W --data D [--scenes 300] --into W
+    cd model && /usr/bin/python3 -m cranepick_model.rerank_train fit --weights W --data D [--scenes 300] --into W
+
+(:mod:`rerank_train` runs the exported model over the scenes; this module is what the runtime needs.)
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
-import sys
-import time
 
 import numpy as np
+
+from . import metrics
 
 JAW_OFFSETS = (0.1, 0.2, 0.35, 0.5)
 ALONG = (-0.5, 0.0, 0.5)  # of h
@@ -120,8 +121,6 @@ def fit_weights(x: np.ndarray, y: np.ndarray, l2: float = 1e-3) -> tuple[np.ndar
 
 def labels(pred_grasps: np.ndarray, gt_grasps: np.ndarray, instances: np.ndarray) -> np.ndarray:
     """1 where a candidate passes the Jaccard criterion for the log under its centre, else 0."""
-    from . import metrics
-
     gt = np.asarray(gt_grasps, np.float64).reshape(-1, 5)
     pred = np.asarray(pred_grasps, np.float64).reshape(-1, 5)
     gt_ids = metrics._ids_under(gt, instances)
@@ -141,74 +140,3 @@ def write_into(weights_dir: str, section: dict) -> None:
         json.dump(manifest, f, indent=1)
         f.write("\n")
     os.replace(tmp, path)
-
-
-def fit(weights: str, data_root: str, split: str, scenes: int, into: str | None, progress: bool) -> int:
-    from . import runtime
-    from .progress import Progress
-    from .train import open_dataset
-
-    manifest = runtime.load_manifest(weights)
-    manifest.pop("rerank", None)  # the network's own order and scores are what it learns from
-    pipeline = runtime.Pipeline(manifest, runtime.OpenCVEngine(weights, manifest))
-    pipeline.refiner = None
-    dataset = open_dataset(data_root, split)
-    n = min(len(dataset), scenes)
-    cfg = dict(DEFAULTS)
-    xs, ys = [], []
-    bar = Progress(n, label="rerank", unit="scene") if progress else None
-    t0 = time.time()
-    for i in range(n):
-        item = dataset[i]
-        out = pipeline(item["rgb"], item["depth"], with_masks=False)
-        xs.append(features(out["grasps"], out["scores"], item["depth"], cfg))
-        ys.append(labels(out["grasps"], item["grasps"], item["instances"]))
-        if bar:
-            bar.update()
-    if bar:
-        bar.close()
-    x, y = np.concatenate(xs), np.concatenate(ys)
-    if len(y) == 0 or y.min() == y.max():
-        raise ValueError(f"{data_root} {split}: {len(y)} candidates over {n} scenes, all of one kind: nothing to fit")
-    w, b = fit_weights(x, y)
-    training = {"split": split, "scenes": n, "candidates": int(len(y)), "correct_fraction": float(y.mean()),
-                "command": f"rerank fit --weights W --data D --split {split} --scenes {scenes}",
-                "seconds": round(time.time() - t0, 1)}
-    section = section_of(cfg, w, b, training)
-    print("rerank: weights " + " ".join(f"{v:.3f}" for v in w) + f" bias {b:.3f} over {len(y)} candidates of {n} scenes",
-          flush=True)
-    if into:
-        write_into(into, section)
-        print(f"rerank: wrote the manifest's rerank section into {into}", flush=True)
-    return 0
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python3 -m cranepick_model.rerank", description=__doc__.split("\n")[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    f = sub.add_parser("fit", help="fit the re-ranking on a dataset split through the exported model")
-    f.add_argument("--weights", required=True, help="the weights folder whose candidates it re-ranks")
-    f.add_argument("--data", required=True)
-    f.add_argument("--split", default="training_0")
-    f.add_argument("--scenes", type=int, default=300)
-    f.add_argument("--into", help="write the manifest's rerank section into this weights folder")
-    f.add_argument("--threads", type=int, default=2)
-    f.add_argument("--no-progress", action="store_true")
-    args = parser.parse_args(argv)
-    import cv2
-    import torch
-
-    cv2.setNumThreads(args.threads)
-    torch.set_num_threads(args.threads)
-    if args.scenes < 1:
-        print("rerank: --scenes must be at least 1", file=sys.stderr)
-        return 2
-    try:
-        return fit(args.weights, args.data, args.split, args.scenes, args.into, not args.no_progress)
-    except (FileNotFoundError, ValueError) as e:
-        print(f"rerank: {e}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

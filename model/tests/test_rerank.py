@@ -57,3 +57,12 @@ def test_write_into_keeps_the_rest_of_the_manifest(tmp_path):
     m = json.loads((tmp_path / "manifest.json").read_text())
     assert m["format"] == "cranepick-model/1" and m["rerank"] == section
     assert str(tmp_path) not in json.dumps(m)
+
+
+def test_rerank_train_refuses_what_it_cannot_fit(tmp_path, capsys):
+    from cranepick_model import rerank_train
+
+    assert rerank_train.main(["fit", "--weights", str(tmp_path), "--data", str(tmp_path), "--scenes", "0"]) == 2
+    assert "--scenes must be at least 1" in capsys.readouterr().err
+    assert rerank_train.main(["fit", "--weights", str(tmp_path / "none"), "--data", str(tmp_path)]) == 2
+    assert "rerank_train:" in capsys.readouterr().err
