@@ -66,3 +66,13 @@ def test_rerank_train_refuses_what_it_cannot_fit(tmp_path, capsys):
     assert "--scenes must be at least 1" in capsys.readouterr().err
     assert rerank_train.main(["fit", "--weights", str(tmp_path / "none"), "--data", str(tmp_path)]) == 2
     assert "rerank_train:" in capsys.readouterr().err
+
+
+def test_labels_are_the_jaccard_criterion_on_the_log_under_each_candidate():
+    inst = np.zeros((100, 100), np.int32)
+    inst[40:60, 10:90] = 1
+    gt = np.array([[50.0, 50.0, 20.0, 10.0, 90.0]])
+    pred = np.array([[50.0, 50.0, 20.0, 10.0, 92.0],   # on the log, matches
+                     [80.0, 50.0, 20.0, 10.0, 90.0],   # on the log, no label there
+                     [50.0, 10.0, 20.0, 10.0, 90.0]])  # on the ground
+    assert list(rerank.labels(pred, gt, inst)) == [1.0, 0.0, 0.0]
