@@ -66,6 +66,17 @@ cv::Mat Interleaved(const cv::Mat& blob) {
 
 bool Valid(float z) { return std::isfinite(z) && z > 0.0f; }
 
+/// Each point of `mask` (CV_8U) decided again: 255 where its coarse logit (channel 0 of the
+/// points' features) plus the graph's correction is positive, else 0.
+void Decide(cv::Mat& mask, const std::vector<cv::Point>& points, const cv::Mat& features,
+            const cv::Mat& delta) {
+  const auto* d = delta.ptr<float>();
+  const auto* logit = features.ptr<float>();
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    mask.at<unsigned char>(points[i]) = logit[i] + d[i] > 0.0f ? 255 : 0;
+  }
+}
+
 /// Throws std::invalid_argument where the frame's maps do not have the manifest's channels.
 void CheckMaps(const ModelManifest& m, const RefineFrame& frame) {
   if (frame.fine.channels() != m.refine_fine_channels ||
@@ -296,12 +307,7 @@ cv::Mat MaskRefiner::Refine(std::size_t worker, const RefineFrame& frame, const 
   const cv::Mat features = PointFeatures(m_, frame, points, coarse, grasp, bgr, depth);
   cv::dnn::Net& net = points_[worker];
   net.setInput(features, "point_features");
-  const cv::Mat delta = net.forward("logit_delta");
-  const auto* d = delta.ptr<float>();
-  const auto* logit = features.ptr<float>();  // channel 0: the coarse logits at the points
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    mask.at<unsigned char>(points[i]) = logit[i] + d[i] > 0.0f ? 255 : 0;
-  }
+  Decide(mask, points, features, net.forward("logit_delta"));
   return mask;
 }
 
@@ -316,12 +322,7 @@ cv::Mat MaskRefiner::Foreground(const RefineFrame& frame, const cv::Mat& coarse,
   if (points.empty()) return mask;
   const cv::Mat features = ForegroundFeatures(m_, frame, points, coarse, bgr, depth);
   foreground_.setInput(features, "point_features");
-  const cv::Mat delta = foreground_.forward("logit_delta");
-  const auto* d = delta.ptr<float>();
-  const auto* logit = features.ptr<float>();  // channel 0: the coarse logits at the points
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    mask.at<unsigned char>(points[i]) = logit[i] + d[i] > 0.0f ? 255 : 0;
-  }
+  Decide(mask, points, features, foreground_.forward("logit_delta"));
   return mask;
 }
 

@@ -108,6 +108,23 @@ class Batches:
                 fg)
 
 
+def log_window(log, iteration: int, loss, window: np.ndarray, t0: float) -> None:
+    """One line of the training log: the last window's points (right before, right after, total),
+    which it then empties."""
+    rec = {"iteration": iteration, "loss": float(loss), "point_acc_coarse": window[0] / window[2],
+           "point_acc_refined": window[1] / window[2], "seconds": time.time() - t0}
+    log.write(json.dumps(rec) + "\n")
+    log.flush()
+    window[:] = 0
+
+
+def save_checkpoint(path: str, state: dict) -> None:
+    """``state`` into ``path``, written whole before it replaces the old one."""
+    tmp = path + ".tmp"
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+
+
 def masks_loss(refiner, fine, context, item, logits, grasps, ids, rng, masks_per_scene: int, points: int):
     """Summed loss over up to ``masks_per_scene`` masks of one scene, the mask count and the points'
     (correct before, correct after, total)."""
@@ -183,16 +200,10 @@ def train(data_root: str, split: str, out: str, iterations: int, batch: int, poi
         loss.backward()
         opt.step()
         if (it + 1) % 20 == 0:
-            rec = {"iteration": it + 1, "loss": float(loss), "point_acc_coarse": window[0] / window[2],
-                   "point_acc_refined": window[1] / window[2], "seconds": time.time() - t0}
-            log.write(json.dumps(rec) + "\n")
-            log.flush()
-            window[:] = 0
+            log_window(log, it + 1, loss, window, t0)
         if (it + 1) % 100 == 0 or it + 1 == iterations:
-            tmp = ckpt_path + ".tmp"
-            torch.save({"model": refiner.state_dict(), "optimizer": opt.state_dict(), "iteration": it + 1,
-                        "cfg": refiner.cfg}, tmp)
-            os.replace(tmp, ckpt_path)
+            save_checkpoint(ckpt_path, {"model": refiner.state_dict(), "optimizer": opt.state_dict(),
+                                        "iteration": it + 1, "cfg": refiner.cfg})
         if bar:
             bar.update(loss=f"{float(loss):.4f}")
     if bar:
@@ -295,16 +306,10 @@ def train_foreground(data_root: str, split: str, out: str, base: str, iterations
         loss.backward()
         opt.step()
         if (it + 1) % 20 == 0:
-            rec = {"iteration": it + 1, "loss": float(loss), "point_acc_coarse": window[0] / window[2],
-                   "point_acc_refined": window[1] / window[2], "seconds": time.time() - t0}
-            log.write(json.dumps(rec) + "\n")
-            log.flush()
-            window[:] = 0
+            log_window(log, it + 1, loss, window, t0)
         if (it + 1) % 100 == 0 or it + 1 == iterations:
-            tmp = ckpt_path + ".tmp"
-            torch.save({"fg_head": refiner.fg_head.state_dict(), "optimizer": opt.state_dict(), "iteration": it + 1,
-                        "base_sha256": digest, "cfg": refiner.cfg}, tmp)
-            os.replace(tmp, ckpt_path)
+            save_checkpoint(ckpt_path, {"fg_head": refiner.fg_head.state_dict(), "optimizer": opt.state_dict(),
+                                        "iteration": it + 1, "base_sha256": digest, "cfg": refiner.cfg})
         if bar:
             bar.update(loss=f"{float(loss):.4f}")
     if bar:
