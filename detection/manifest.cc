@@ -421,15 +421,8 @@ class ManifestParser {
     }
     m_.refine_point_channels =
         1 + 2 * m_.refine_fine_channels + 2 * m_.refine_context_channels + kRefineRawChannels;
-    const std::string pk = "refiner.points.inputs.point_features";
-    const std::vector<int> points = Shape(r_, pk);
-    if (points[0] != 1 || points[1] != m_.refine_point_channels || points[2] != -1 ||
-        points[3] != 1) {
-      r_.Fail(pk, "must be (1, " + std::to_string(m_.refine_point_channels) +
-                      ", -1, 1): 1 + 2 fine + 2 context + " + std::to_string(kRefineRawChannels) +
-                      " channels, any number of points");
-    }
-    NeedNames("refiner.points.outputs", {"logit_delta"});
+    NeedPointGraph("refiner.points", m_.refine_point_channels,
+                   "1 + 2 fine + 2 context + " + std::to_string(kRefineRawChannels));
     m_.refine_band_px = r_.Integer("refiner.band_px", 0, 64);
     m_.refine_depth_min_m = r_.Number("refiner.depth_min_m", 0.0, 100.0);
     m_.refine_depth_max_m = r_.Number("refiner.depth_max_m", 0.0, 100.0);
@@ -460,6 +453,18 @@ class ManifestParser {
     m_.rerank_bias = r_.Number("rerank.bias");
   }
 
+  /// A point graph's section: point_features (1, channels, -1, 1), any number of points, and one
+  /// output, logit_delta; `what` says what the channels are.
+  void NeedPointGraph(const std::string& section, int channels, const std::string& what) const {
+    const std::string key = section + ".inputs.point_features";
+    const std::vector<int> shape = Shape(r_, key);
+    if (shape[0] != 1 || shape[1] != channels || shape[2] != -1 || shape[3] != 1) {
+      r_.Fail(key, "must be (1, " + std::to_string(channels) + ", -1, 1): " + what +
+                       " channels, any number of points");
+    }
+    NeedNames(section + ".outputs", {"logit_delta"});
+  }
+
   /// The refiner's optional foreground head: its graph's point features against the maps.
   void ForegroundHead() {
     if (!r_.At("refiner.foreground").is_object())
@@ -468,15 +473,8 @@ class ManifestParser {
     m_.refine_foreground_file = r_.String("refiner.foreground.file");
     m_.refine_fg_point_channels =
         1 + m_.refine_fine_channels + m_.refine_context_channels + kRefineFgRawChannels;
-    const std::string key = "refiner.foreground.inputs.point_features";
-    const std::vector<int> shape = Shape(r_, key);
-    if (shape[0] != 1 || shape[1] != m_.refine_fg_point_channels || shape[2] != -1 ||
-        shape[3] != 1) {
-      r_.Fail(key, "must be (1, " + std::to_string(m_.refine_fg_point_channels) +
-                       ", -1, 1): 1 + fine + context + " + std::to_string(kRefineFgRawChannels) +
-                       " channels, any number of points");
-    }
-    NeedNames("refiner.foreground.outputs", {"logit_delta"});
+    NeedPointGraph("refiner.foreground", m_.refine_fg_point_channels,
+                   "1 + fine + context + " + std::to_string(kRefineFgRawChannels));
     // 0 would decide no point again: a head that does nothing is a manifest error, not a setting.
     m_.refine_fg_max_abs_logit = r_.Number("refiner.foreground.max_abs_logit", 1e-6, 1000.0);
   }

@@ -51,6 +51,11 @@ void Read(const cv::Mat& map, const Tap& t, float* out) {
   for (int k = 0; k < c; ++k) out[k] = a[k] * w00 + b[k] * w01 + d[k] * w10 + e[k] * w11;
 }
 
+/// Every channel of `map` (covering the whole camera image) at camera pixel (x, y) into out.
+void ReadAt(const cv::Mat& map, double x, double y, cv::Size camera, float* out) {
+  Read(map, TapAt(x, y, camera, map.cols, map.rows), out);
+}
+
 /// A (1, C, h, w) blob as h x w pixels of C interleaved channels (one transpose of the C x hw
 /// planes: cv::merge is several times slower for 16 channels).
 cv::Mat Interleaved(const cv::Mat& blob) {
@@ -145,14 +150,10 @@ cv::Mat PointFeatures(const ModelManifest& m, const RefineFrame& frame,
   const int k = m.refine_point_channels;
   CheckMaps(m, frame);
   const cv::Size camera = bgr.size();
-  const int fw = frame.fine.cols;
-  const int fh = frame.fine.rows;
-  const int gw = frame.context.cols;
-  const int gh = frame.context.rows;
   std::vector<float> fine_centre(static_cast<std::size_t>(cf));
   std::vector<float> context_centre(static_cast<std::size_t>(cc));
-  Read(frame.fine, TapAt(grasp.x, grasp.y, camera, fw, fh), fine_centre.data());
-  Read(frame.context, TapAt(grasp.x, grasp.y, camera, gw, gh), context_centre.data());
+  ReadAt(frame.fine, grasp.x, grasp.y, camera, fine_centre.data());
+  ReadAt(frame.context, grasp.x, grasp.y, camera, context_centre.data());
   const double zc = CentreDepth(depth, grasp.x, grasp.y, m.refine_centre_half_px);
   const double cos_t = std::cos(grasp.theta_rad);
   const double sin_t = std::sin(grasp.theta_rad);
@@ -165,11 +166,11 @@ cv::Mat PointFeatures(const ModelManifest& m, const RefineFrame& frame,
     const cv::Point p = points[static_cast<std::size_t>(i)];
     float* x = rows.ptr<float>(i);
     x[0] = coarse.at<float>(p.y, p.x);
-    Read(frame.fine, TapAt(p.x, p.y, camera, fw, fh), x + 1);
+    ReadAt(frame.fine, p.x, p.y, camera, x + 1);
     for (int c = 0; c < cf; ++c)
       x[1 + cf + c] = x[1 + c] - fine_centre[static_cast<std::size_t>(c)];
     float* g = x + 1 + static_cast<std::ptrdiff_t>(2 * cf);
-    Read(frame.context, TapAt(p.x, p.y, camera, gw, gh), g);
+    ReadAt(frame.context, p.x, p.y, camera, g);
     for (int c = 0; c < cc; ++c) g[cc + c] = g[c] - context_centre[static_cast<std::size_t>(c)];
     const auto& colour = bgr.at<cv::Vec3b>(p.y, p.x);
     for (int c = 0; c < 3; ++c) x[raw + c] = static_cast<float>(colour[c]) / 255.0f - 0.5f;
@@ -214,9 +215,8 @@ cv::Mat ForegroundFeatures(const ModelManifest& m, const RefineFrame& frame,
     const cv::Point p = points[static_cast<std::size_t>(i)];
     float* x = rows.ptr<float>(i);
     x[0] = coarse.at<float>(p.y, p.x);
-    Read(frame.fine, TapAt(p.x, p.y, camera, frame.fine.cols, frame.fine.rows), x + 1);
-    Read(frame.context, TapAt(p.x, p.y, camera, frame.context.cols, frame.context.rows),
-         x + 1 + cf);
+    ReadAt(frame.fine, p.x, p.y, camera, x + 1);
+    ReadAt(frame.context, p.x, p.y, camera, x + 1 + cf);
     const auto& colour = bgr.at<cv::Vec3b>(p.y, p.x);
     for (int c = 0; c < 3; ++c) x[raw + c] = static_cast<float>(colour[c]) / 255.0f - 0.5f;
     const float z = depth.at<float>(p.y, p.x);

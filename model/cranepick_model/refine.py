@@ -136,10 +136,13 @@ def band_points(coarse_camera: np.ndarray, band_px: int, max_abs_logit: float = 
 
 
 def centre_depth(depth_m: np.ndarray, x: float, y: float, half: int = 3) -> float:
-    """Median valid depth in the (2 half + 1)^2 window about camera pixel (x, y); NaN where none."""
+    """Median valid depth in the (2 half + 1)^2 window about the pixel nearest (x, y) (halves to even);
+    NaN where none, also where the window lies wholly beyond the image (the grasp re-ranking reads
+    there: rerank.py)."""
     h, w = depth_m.shape
     c, r = int(round(x)), int(round(y))
-    win = depth_m[max(r - half, 0):min(r + half + 1, h), max(c - half, 0):min(c + half + 1, w)]
+    # each stop clamped at 0 too: a negative one would count from the far end
+    win = depth_m[max(r - half, 0):max(min(r + half + 1, h), 0), max(c - half, 0):max(min(c + half + 1, w), 0)]
     valid = win[np.isfinite(win) & (win > 0)]
     return float(np.median(valid)) if valid.size else float("nan")
 

@@ -140,6 +140,21 @@ def write_into(weights_dir: str, graphs: dict[str, bytes], section: dict, refine
     os.replace(tmp, path)
 
 
+def _point_graph_parity(graph: bytes, head, channels: int, point_counts, g) -> float:
+    """Max |OpenCV DNN - PyTorch| of a point graph over random features at each point count."""
+    import cv2
+
+    net = cv2.dnn.readNetFromONNX(np.frombuffer(graph, np.uint8))
+    worst = 0.0
+    for n in point_counts:
+        x = torch.randn(1, channels, n, 1, generator=g)
+        with torch.no_grad():
+            want = head(x).numpy()
+        net.setInput(x.numpy(), "point_features")
+        worst = max(worst, float(np.abs(net.forward("logit_delta") - want).max()))
+    return worst
+
+
 def parity(refiner: refine.Refiner, graphs: dict[str, bytes], input_hw=(288, 384),
            point_counts=(1, 37, 2500)) -> dict[str, float]:
     """Max |OpenCV DNN - PyTorch| per output on random inputs (several point counts for the MLP)."""
@@ -161,24 +176,11 @@ def parity(refiner: refine.Refiner, graphs: dict[str, bytes], input_hw=(288, 384
     got = net.forward(["fine", "context"])
     out["fine"] = float(np.abs(got[0] - fine.numpy()).max())
     out["context"] = float(np.abs(got[1] - context.numpy()).max())
-    net = cv2.dnn.readNetFromONNX(np.frombuffer(graphs["refine_points.onnx"], np.uint8))
-    out["logit_delta"] = 0.0
-    for n in point_counts:
-        x = torch.randn(1, refine.point_channels(cfg), n, 1, generator=g)
-        with torch.no_grad():
-            want = refiner.head(x).numpy()
-        net.setInput(x.numpy(), "point_features")
-        out["logit_delta"] = max(out["logit_delta"], float(np.abs(net.forward("logit_delta") - want).max()))
+    out["logit_delta"] = _point_graph_parity(graphs[FILES["points"]], refiner.head, refine.point_channels(cfg),
+                                             point_counts, g)
     if cfg["foreground"]:
-        net = cv2.dnn.readNetFromONNX(np.frombuffer(graphs[FILES["foreground"]], np.uint8))
-        out["fg_logit_delta"] = 0.0
-        for n in point_counts:
-            x = torch.randn(1, refine.fg_point_channels(cfg), n, 1, generator=g)
-            with torch.no_grad():
-                want = refiner.fg_head(x).numpy()
-            net.setInput(x.numpy(), "point_features")
-            out["fg_logit_delta"] = max(out["fg_logit_delta"],
-                                        float(np.abs(net.forward("logit_delta") - want).max()))
+        out["fg_logit_delta"] = _point_graph_parity(graphs[FILES["foreground"]], refiner.fg_head,
+                                                    refine.fg_point_channels(cfg), point_counts, g)
     return out
 
 

@@ -16,7 +16,7 @@ each candidate (camera pixels ``x, y, w, h, theta_deg``; camera depth in metres)
 * whether the centre has no depth.
 
 Depths are medians of the valid pixels of the ``(2 half + 1)^2`` window about the rounded point
-(:func:`refine.centre_depth`'s rule); a side with no valid depth, or a centre without, reads 0. The
+(:func:`refine.centre_depth`); a side with no valid depth, or a centre without, reads 0. The
 new score is ``weights . features + bias``, fitted by logistic regression on whether each candidate
 passes the Jaccard criterion for the log under it (``rerank_train fit``), on the training split's scenes through
 the exported model. The manifest's ``rerank`` section carries the settings and the weights; the
@@ -36,7 +36,7 @@ import os
 
 import numpy as np
 
-from . import metrics
+from . import metrics, refine
 
 JAW_OFFSETS = (0.1, 0.2, 0.35, 0.5)
 ALONG = (-0.5, 0.0, 0.5)  # of h
@@ -47,16 +47,6 @@ def feature_count(cfg: dict) -> int:
     return 1 + 2 * len(cfg["jaw_offsets"]) + 1
 
 
-def window_depth(depth_m: np.ndarray, x: float, y: float, half: int) -> float:
-    """Median of the valid depths (finite, > 0) of the window about the pixel nearest (x, y) (halves to
-    even); NaN where none (or the point lies beyond the image by more than the window)."""
-    h, w = depth_m.shape
-    c, r = int(round(x)), int(round(y))
-    win = depth_m[max(r - half, 0):max(min(r + half + 1, h), 0), max(c - half, 0):max(min(c + half + 1, w), 0)]
-    valid = win[np.isfinite(win) & (win > 0)]
-    return float(np.median(valid)) if valid.size else float("nan")
-
-
 def features(grasps: np.ndarray, scores: np.ndarray, depth_m: np.ndarray, cfg: dict) -> np.ndarray:
     """(K, F) float32 of camera grasps (K, 5) with their network scores (K,) on the camera depth."""
     grasps = np.asarray(grasps, np.float64).reshape(-1, 5)
@@ -64,13 +54,13 @@ def features(grasps: np.ndarray, scores: np.ndarray, depth_m: np.ndarray, cfg: d
     half, clip = int(cfg["window_half_px"]), float(cfg["clip_m"])
     for i, (x, y, w, h, theta) in enumerate(grasps):
         f = [float(scores[i])]
-        zc = window_depth(depth_m, x, y, half)
+        zc = refine.centre_depth(depth_m, x, y, half)
         c, s = math.cos(math.radians(theta)), math.sin(math.radians(theta))
         for k in cfg["jaw_offsets"]:
             d = w / 2 + k * w
             sides = []
             for sign in (-1.0, 1.0):
-                zs = [window_depth(depth_m, x + sign * d * c - a * h * s, y - sign * d * s - a * h * c, half)
+                zs = [refine.centre_depth(depth_m, x + sign * d * c - a * h * s, y - sign * d * s - a * h * c, half)
                       for a in cfg["along"]]
                 zs = [z for z in zs if math.isfinite(z)]
                 sides.append(min(zs) - zc if zs and math.isfinite(zc) else 0.0)

@@ -240,7 +240,7 @@ class Pipeline:
         fg_logits = sem[1] - sem[0]
         coarse_fg = cv2.resize(fg_logits, (w0, h0), interpolation=cv2.INTER_LINEAR)
         refiner = self.refiner
-        refine_fg = refiner is not None and getattr(refiner, "has_foreground", False)
+        refine_fg = refiner is not None and refiner.has_foreground
         refine_state = None
         if refiner is not None and (refine_fg or (with_masks and len(grasps))):
             rblob, rdepth = blob, depth

@@ -26,6 +26,7 @@ import math
 import os
 import sys
 import time
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -80,6 +81,41 @@ def cache(weights: str, data_root: str, split: str, out: str, limit: int | None,
     return 0
 
 
+class CachedScene(NamedTuple):
+    """One cached scene as the trainings read it: the dataset item, the refiner's image and depth
+    inputs, the trunk's seg features, the coarse mask logits with their grasps and object ids, and
+    the coarse foreground logits (None in a cache written before the foreground head)."""
+    item: dict
+    image: np.ndarray
+    depth: np.ndarray
+    seg: np.ndarray
+    logits: np.ndarray
+    grasps: np.ndarray
+    ids: np.ndarray
+    fg: np.ndarray | None
+
+
+def frame_maps(refiner, scenes: list[CachedScene]):
+    """The refiner's fine and context maps of a batch of scenes."""
+    return refiner.features(torch.from_numpy(np.stack([sc.image for sc in scenes])),
+                            torch.from_numpy(np.stack([sc.depth for sc in scenes])),
+                            torch.from_numpy(np.stack([sc.seg for sc in scenes])))
+
+
+def cache_meta(out: str) -> dict:
+    """RUN/cache.json; FileNotFoundError naming it where there is no cache."""
+    path = os.path.join(out, "cache.json")
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"{path}: no cache (run `train_refine cache` first)")
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def set_cosine_lr(opt, lr: float, it: int, iterations: int) -> None:
+    for g in opt.param_groups:
+        g["lr"] = lr * 0.5 * (1 + math.cos(math.pi * it / iterations))
+
+
 class Batches:
     """Scenes of the cache with the dataset items they came from, as the refiner's training inputs."""
 
@@ -104,8 +140,12 @@ class Batches:
         image = blob[0]
         d = refine.depth_channels(depth_in, self.cfg["depth_min_m"], self.cfg["depth_max_m"])
         fg = c["fg"].astype(np.float32) if "fg" in c.files else None
-        return (item, image, d, c["seg"][0].astype(np.float32), c["logits"].astype(np.float32), c["grasps"], c["ids"],
-                fg)
+        return CachedScene(item, image, d, c["seg"][0].astype(np.float32), c["logits"].astype(np.float32),
+                           c["grasps"], c["ids"], fg)
+
+    def sample(self, rng, batch: int) -> list["CachedScene"]:
+        """``batch`` scenes drawn without replacement."""
+        return [self.scene(int(k)) for k in rng.choice(len(self.files), batch, replace=False)]
 
 
 def log_window(log, iteration: int, loss, window: np.ndarray, t0: float) -> None:
@@ -155,11 +195,7 @@ def masks_loss(refiner, fine, context, item, logits, grasps, ids, rng, masks_per
 
 def train(data_root: str, split: str, out: str, iterations: int, batch: int, points: int, lr: float,
           resume: bool, seed: int, progress: bool, fine_input: str = "network") -> int:
-    meta_path = os.path.join(out, "cache.json")
-    if not os.path.isfile(meta_path):
-        raise FileNotFoundError(f"{meta_path}: no cache (run `train_refine cache` first)")
-    with open(meta_path, encoding="utf-8") as f:
-        meta = json.load(f)
+    meta = cache_meta(out)
     refiner = refine.Refiner({"fine_input": fine_input})
     opt = torch.optim.Adam(refiner.parameters(), lr=lr)
     start = 0
@@ -182,16 +218,12 @@ def train(data_root: str, split: str, out: str, iterations: int, batch: int, poi
     t0 = time.time()
     for it in range(start, iterations):
         rng = np.random.default_rng(seed * 1_000_003 + it)
-        for g in opt.param_groups:
-            g["lr"] = lr * 0.5 * (1 + math.cos(math.pi * it / iterations))
-        scenes = [batches.scene(int(k)) for k in rng.choice(len(batches.files), batch, replace=False)]
-        image = torch.from_numpy(np.stack([s[1] for s in scenes]))
-        depth = torch.from_numpy(np.stack([s[2] for s in scenes]))
-        seg = torch.from_numpy(np.stack([s[3] for s in scenes]))
-        fine, context = refiner.features(image, depth, seg)
+        set_cosine_lr(opt, lr, it, iterations)
+        scenes = batches.sample(rng, batch)
+        fine, context = frame_maps(refiner, scenes)
         loss, count = torch.zeros(()), 0
-        for b, (item, _, _, _, logits, grasps, ids, _) in enumerate(scenes):
-            l, c, st = masks_loss(refiner, fine[b], context[b], item, logits, grasps, ids, rng, 6, points)
+        for b, sc in enumerate(scenes):
+            l, c, st = masks_loss(refiner, fine[b], context[b], sc.item, sc.logits, sc.grasps, sc.ids, rng, 6, points)
             loss, count, window = loss + l, count + c, window + st
         if count == 0:
             continue
@@ -245,11 +277,7 @@ def train_foreground(data_root: str, split: str, out: str, base: str, iterations
                      lr: float, resume: bool, seed: int, progress: bool, head: dict | None = None) -> int:
     """The foreground head on the frozen maps of the refiner ``base`` (its features and instance head
     are kept as they are): ``OUT/refiner-fg.pt``, checkpoints in ``OUT/refiner-fg-checkpoint.pt``."""
-    meta_path = os.path.join(out, "cache.json")
-    if not os.path.isfile(meta_path):
-        raise FileNotFoundError(f"{meta_path}: no cache (run `train_refine cache` first)")
-    with open(meta_path, encoding="utf-8") as f:
-        meta = json.load(f)
+    meta = cache_meta(out)
     trained = refine.load(base)
     if trained.cfg["foreground"]:
         raise ValueError(f"{base}: already has a foreground head; give the refiner it was trained on")
@@ -283,19 +311,16 @@ def train_foreground(data_root: str, split: str, out: str, base: str, iterations
     t0 = time.time()
     for it in range(start, iterations):
         rng = np.random.default_rng(seed * 1_000_003 + it)
-        for g in opt.param_groups:
-            g["lr"] = lr * 0.5 * (1 + math.cos(math.pi * it / iterations))
-        scenes = [batches.scene(int(k)) for k in rng.choice(len(batches.files), batch, replace=False)]
-        if any(sc[7] is None for sc in scenes):
+        set_cosine_lr(opt, lr, it, iterations)
+        scenes = batches.sample(rng, batch)
+        if any(sc.fg is None for sc in scenes):
             raise ValueError(f"{out}/cache: scenes without coarse foreground logits (cached before the "
                              "foreground head): run `train_refine cache` again, it fills them in")
         with torch.no_grad():
-            fine, context = refiner.features(torch.from_numpy(np.stack([sc[1] for sc in scenes])),
-                                             torch.from_numpy(np.stack([sc[2] for sc in scenes])),
-                                             torch.from_numpy(np.stack([sc[3] for sc in scenes])))
+            fine, context = frame_maps(refiner, scenes)
         losses = []
         for b, sc in enumerate(scenes):
-            loss, st = foreground_loss(refiner, fine[b], context[b], sc[0], sc[7], rng, points)
+            loss, st = foreground_loss(refiner, fine[b], context[b], sc.item, sc.fg, rng, points)
             window += st
             if loss is not None:
                 losses.append(loss)

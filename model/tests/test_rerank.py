@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from cranepick_model import rerank
+from cranepick_model import refine, rerank
 
 
 def drawn():
@@ -38,7 +38,7 @@ def test_no_depth_at_the_centre_reads_zero_beside_it():
     assert np.all(f[1:9] == 0.0) and f[9] == 1.0
     edge = rerank.features(np.array([[5.0, 50.0, 30.0, 10.0, 0.0]]), np.array([0.5]), drawn(), rerank.DEFAULTS)[0]
     assert edge[1] == pytest.approx(0.0, abs=1e-6)  # the jaw beyond the image reads no depth
-    assert math.isnan(rerank.window_depth(drawn(), -13.0, 50.0, 2))
+    assert math.isnan(refine.centre_depth(drawn(), -13.0, 50.0, 2))
 
 
 def test_fit_weights_finds_the_feature_that_separates():

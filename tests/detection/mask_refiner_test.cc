@@ -84,14 +84,18 @@ cv::Mat Maps(int channels, int h, int w, const std::function<float(int, int, int
   return blob;
 }
 
+/// The maps of a 16 x 12 camera image: fine at half size (8 x 6), channel 0 = its column, channel
+/// 1 = 10 + its row; context at a quarter (4 x 3): its column.
+RefineFrame SmallFrame() {
+  return FrameFromBlobs(
+      Maps(2, 6, 8, [](int c, int y, int x) { return static_cast<float>(c == 0 ? x : 10 + y); }),
+      Maps(1, 3, 4, [](int, int, int x) { return static_cast<float>(x); }));
+}
+
 TEST(MaskRefiner, PointFeaturesFollowTheReferenceLayout) {
   const ModelManifest m = SmallManifest();
   const cv::Size camera(16, 12);
-  // fine at half size (8 x 6): channel 0 = its column, channel 1 = 10 + its row; context at a
-  // quarter (4 x 3): its column.
-  const RefineFrame frame = FrameFromBlobs(
-      Maps(2, 6, 8, [](int c, int y, int x) { return static_cast<float>(c == 0 ? x : 10 + y); }),
-      Maps(1, 3, 4, [](int, int, int x) { return static_cast<float>(x); }));
+  const RefineFrame frame = SmallFrame();
   cv::Mat coarse(camera, CV_32F, cv::Scalar(-3.0f));
   coarse.at<float>(6, 9) = 1.25f;
   cv::Mat bgr(camera, CV_8UC3, cv::Scalar(0, 51, 255));
@@ -145,9 +149,7 @@ TEST(MaskRefiner, ForegroundFeaturesFollowTheReferenceLayout) {
   m.refine_depth_min_m = 1.0;
   m.refine_depth_max_m = 2.0;
   const cv::Size camera(16, 12);
-  const RefineFrame frame = FrameFromBlobs(
-      Maps(2, 6, 8, [](int c, int y, int x) { return static_cast<float>(c == 0 ? x : 10 + y); }),
-      Maps(1, 3, 4, [](int, int, int x) { return static_cast<float>(x); }));
+  const RefineFrame frame = SmallFrame();
   cv::Mat coarse(camera, CV_32F, cv::Scalar(-3.0f));
   coarse.at<float>(6, 9) = 1.25f;
   const cv::Mat bgr(camera, CV_8UC3, cv::Scalar(0, 51, 255));
