@@ -626,19 +626,18 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
   result.timing.grasp_head_ms = MsSince(t);
   const cv::Mat& seg = out.at("seg_features");
   RefineFrame refine_frame;
+  cv::Mat foreground;  // CV_8U at camera size, non-zero on the logs
   if (refiner_ && refiner_->refines_foreground()) {
     // The refiner's maps now rather than with the first mask: the foreground needs them too.
     t = Clock::now();
     refine_frame = refiner_->Frame(blob, depth_input, seg);
-    const cv::Mat refined =
-        refiner_->Foreground(refine_frame, coarse_foreground, frame.bgr, frame.depth);
-    result.foreground_fraction =
-        static_cast<double>(cv::countNonZero(refined)) / static_cast<double>(camera.area());
+    foreground = refiner_->Foreground(refine_frame, coarse_foreground, frame.bgr, frame.depth);
     result.timing.instance_ms += MsSince(t);
   } else {
-    result.foreground_fraction = static_cast<double>(cv::countNonZero(coarse_foreground > 0.0f)) /
-                                 static_cast<double>(camera.area());
+    foreground = coarse_foreground > 0.0f;
   }
+  result.foreground_fraction =
+      static_cast<double>(cv::countNonZero(foreground)) / static_cast<double>(camera.area());
 
   if (m_.rerank && settings_.rerank_grasps && !grasps.empty()) {
     // The candidates in the order of the room beside their jaws (grasp_rerank.h); that is their
@@ -700,8 +699,8 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
 
     t = Clock::now();
     SideBySide(n, [&](std::size_t k) {
-      analyses[k] = AnalyseGrasp(frame, todo[next + k].second.rect, masks[k], settings_,
-                                 options.sanity_checks);
+      analyses[k] = AnalyseGrasp(frame, foreground, todo[next + k].second.rect, masks[k],
+                                 settings_, options.sanity_checks);
     });
     result.timing.checks_ms += MsSince(t);
 

@@ -609,9 +609,9 @@ struct Closing {
 /// edge by more than the margin, and a neighbour there is in its way as much as one beyond the
 /// tip); no point higher than `limit_height_W_m` (m) + the tolerance. Why the first zone that is
 /// not free fails; empty when both are.
-std::string CheckLandingZones(const RgbdFrame& frame, const PipelineSettings& settings,
-                              const Closing& g, double opening_px, double axis_depth_m,
-                              double limit_height_W_m) {
+std::string CheckLandingZones(const RgbdFrame& frame, const cv::Mat& foreground,
+                              const PipelineSettings& settings, const Closing& g,
+                              double opening_px, double axis_depth_m, double limit_height_W_m) {
   const double outer_px = opening_px / 2.0 + settings.landing_zone_depth_m / g.m_per_px;
   const double zone_width_px = settings.landing_zone_width_m /
                                MetresPerPixel(frame.intrinsics, {-g.u.y, g.u.x}, axis_depth_m);
@@ -623,8 +623,10 @@ std::string CheckLandingZones(const RgbdFrame& frame, const PipelineSettings& se
         std::min((side < 0 ? g.chord.minus_px : g.chord.plus_px) + gap_px, outer_px);
     const double zone_len_px = outer_px - inner_px;
     const cv::Point2d zone_centre = g.centre + g.u * (side * (inner_px + outer_px) / 2.0);
-    const LandingZone zone = CheckLandingZone(frame, zone_centre, g.u, zone_len_px, zone_width_px,
-                                              limit_height_W_m, settings.height_tolerance_m);
+    const LandingZone zone =
+        CheckLandingZone(frame, zone_centre, g.u, zone_len_px, zone_width_px, limit_height_W_m,
+                         settings.height_tolerance_m,
+                         settings.blocked_needs_foreground ? foreground : cv::Mat());
     if (!zone.Free(settings.max_blocked_fraction, settings.min_depth_fraction) && blocked.empty()) {
       blocked = LandingZoneFailure(side, zone, settings);
     }
@@ -721,8 +723,9 @@ std::string FirstFailedCheck(const GraspAnalysis& a, int pieces, const ClosingCh
 
 /// Checks 2, 4 and 5 of grasp `rect` on the log `geometry` (check 5's ring around the `traced`
 /// log), their figures in `a`.
-ClosingChecks CheckAlongClosing(const RgbdFrame& frame, const GraspRectangle& rect,
-                                const cv::Mat& mask, const PipelineSettings& settings,
+ClosingChecks CheckAlongClosing(const RgbdFrame& frame, const cv::Mat& foreground,
+                                const GraspRectangle& rect, const cv::Mat& mask,
+                                const PipelineSettings& settings,
                                 const LogGeometry& geometry, const GraspDepth& depth,
                                 const TracedLog& traced, GraspAnalysis& a) {
   const cv::Point2d centre(rect.x, rect.y);
@@ -738,7 +741,7 @@ ClosingChecks CheckAlongClosing(const RgbdFrame& frame, const GraspRectangle& re
   if (!chord) return result;
   result.centre_on_mask = true;
   result.blocked = CheckLandingZones(
-      frame, settings, Closing{centre, u, *chord, m_per_px}, a.checks.opening_px,
+      frame, foreground, settings, Closing{centre, u, *chord, m_per_px}, a.checks.opening_px,
       geometry.axis_depth_m,
       depth.top_height_W_m - settings.landing_limit_below_top_diameters * a.diameter_m);
   a.checks.landing_zones_free = result.blocked.empty();
@@ -825,7 +828,7 @@ cv::Point2d MaskAxis(const cv::Mat& mask) { return AxisOf(cv::moments(mask != 0,
 
 LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Point2d dir,
                              double length_px, double width_px, double limit_height_W_m,
-                             double tolerance_m) {
+                             double tolerance_m, const cv::Mat& foreground) {
   const cv::Point2d u = dir * (1.0 / std::hypot(dir.x, dir.y));
   const cv::Point2d v(-u.y, u.x);
   const cv::RotatedRect zone(
@@ -844,7 +847,10 @@ LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Poi
       const float z = frame.depth.at<float>(row, col);
       if (!ValidDepth(z)) continue;
       ++result.valid_px;
-      if (height_W(col, row, z) > limit_height_W_m + tolerance_m) ++result.blocked_px;
+      if (height_W(col, row, z) > limit_height_W_m + tolerance_m &&
+          (foreground.empty() || foreground.at<unsigned char>(row, col) != 0)) {
+        ++result.blocked_px;
+      }
     }
   }
   return result;
@@ -920,6 +926,12 @@ std::optional<LogTrace> TraceLog(const RgbdFrame& frame, const cv::Mat& mask,
 
 GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRectangle& rect, const cv::Mat& mask,
                            const PipelineSettings& settings, bool enforce) {
+  return AnalyseGrasp(frame, cv::Mat(), rect, mask, settings, enforce);
+}
+
+GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const cv::Mat& foreground,
+                           const GraspRectangle& rect, const cv::Mat& mask,
+                           const PipelineSettings& settings, bool enforce) {
   GraspAnalysis a;
   const cv::Point2d centre(rect.x, rect.y);
   const cv::Point2d u(std::cos(rect.theta), -std::sin(rect.theta));  // closing direction
@@ -958,7 +970,7 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRectangle& rect, c
   a.checks.log_middle_px = traced.middle_px;
 
   const ClosingChecks closing =
-      CheckAlongClosing(frame, rect, mask, settings, geometry, depth, traced, a);
+      CheckAlongClosing(frame, foreground, rect, mask, settings, geometry, depth, traced, a);
   if (enforce) a.rejection = FirstFailedCheck(a, pieces, closing, settings);
   // The log's middle must be known where the release is centred on it.
   if (enforce && a.rejection.empty() && settings.require_trace &&

@@ -93,10 +93,11 @@ struct LandingZone {
 };
 
 /// The zone centred on `centre` (px), `length_px` along the unit `dir`, `width_px` across it:
-/// which of its pixels hold a point higher in W than `limit_height_W_m + tolerance_m`.
+/// which of its pixels hold a point higher in W than `limit_height_W_m + tolerance_m` (with a
+/// non-empty `foreground`, CV_8U at camera size, only those it marks non-zero count as blocked).
 LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Point2d dir,
                              double length_px, double width_px, double limit_height_W_m,
-                             double tolerance_m);
+                             double tolerance_m, const cv::Mat& foreground = cv::Mat());
 
 /// How far stereo depth smears a mask's edge onto a landing zone lying in image direction `outward`
 /// (unit) from it, px: edge_smear_px, falling to edge_smear_left_px for a zone straight to the
@@ -179,6 +180,13 @@ struct GraspAnalysis {
 /// (CV_8U at camera resolution) in `frame`. With `enforce` false every candidate with a 3-D
 /// position passes (the figures are still computed); a mask without valid depth never passes.
 GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRectangle& rect, const cv::Mat& mask,
+                           const PipelineSettings& settings, bool enforce);
+
+/// The same with the frame's `foreground` (CV_8U at camera resolution, non-zero where the
+/// model's fg/bg segmentation sees a log; empty: none), which
+/// PipelineSettings::blocked_needs_foreground lets check 4 consult.
+GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const cv::Mat& foreground,
+                           const GraspRectangle& rect, const cv::Mat& mask,
                            const PipelineSettings& settings, bool enforce);
 
 }  // namespace cranepick::detection

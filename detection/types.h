@@ -59,6 +59,10 @@ struct PipelineSettings {
   /// that side, where the left-right check leaves holes instead (docs/benchmarks.md, "Tuning the
   /// checks on stereo depth"). Negative: edge_smear_px on every side.
   double edge_smear_left_px = -1.0;
+  /// A landing-zone point above the limit blocks the zone only where the frame's foreground (the
+  /// model's fg/bg segmentation, refined where the model has a foreground head) sees a log there:
+  /// stereo depth carries a log's height onto the floor beside it, which the image shows as floor.
+  bool blocked_needs_foreground = false;
   double landing_zone_width_m = 0.08;  ///< the zone's extent along the log axis (plate width)
   double height_tolerance_m = 0.01;    ///< a zone point this much above the log's top blocks it
   /// The zones' limit lies this many log diameters below the log's top: 0 is the top itself

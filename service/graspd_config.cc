@@ -126,7 +126,8 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
                          "landing_zone_gap_m",
                          "max_axis_angle_deg",
                          "require_trace",
-                         "trace_from_grasp"});
+                         "trace_from_grasp",
+                         "blocked_needs_foreground"});
   detection::PipelineSettings& p = config.pipeline;
   p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
   p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
@@ -156,6 +157,9 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   optional("max_axis_angle_deg", p.max_axis_angle_deg, 0.0, 90.0);
   if (checks.Has("require_trace")) p.require_trace = checks.Boolean("require_trace");
   if (checks.Has("trace_from_grasp")) p.trace_from_grasp = checks.Boolean("trace_from_grasp");
+  if (checks.Has("blocked_needs_foreground")) {
+    p.blocked_needs_foreground = checks.Boolean("blocked_needs_foreground");
+  }
 
   const ConfigNode watchdog = root.Child("watchdog");
   watchdog.ExpectOnlyKeys({"stuck_after_s"});

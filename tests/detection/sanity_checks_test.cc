@@ -242,6 +242,39 @@ TEST(SanityChecks, LandingZonesSkipTheSmearedEdge) {
   EXPECT_TRUE(AnalyseGrasp(s.frame, AcrossTheLog(260.0, 239.5), s.mask, settings, true).passed);
 }
 
+TEST(SanityChecks, ALandingZoneOnTheFloorIsFreeWhereOnlyTheDepthSaysSomethingIsThere) {
+  const double r = 0.04;
+  LogScene s = MakeLogScene(r, 239.5, 200, 440);
+  int last_row = 0;
+  for (int row = 0; row < s.mask.rows; ++row) {
+    if (s.mask.at<unsigned char>(row, 260) != 0) last_row = row;
+  }
+  // The log's top carried 12 px onto the floor below its lower edge, past any edge_smear_px.
+  const cv::Rect smear(200, last_row + 1, 241, 12);
+  s.frame.depth(smear).setTo(kCameraHeightM - 2 * r);
+  PipelineSettings settings;
+  settings.landing_limit_below_top_diameters = 0.9;
+  settings.edge_smear_px = 4.0;
+  const cv::Mat foreground = s.mask.clone();  // the image sees the log and the floor beside it
+  const GraspRectangle grasp = AcrossTheLog(260.0, 239.5);
+  const GraspAnalysis depth_only = AnalyseGrasp(s.frame, foreground, grasp, s.mask, settings, true);
+  EXPECT_FALSE(depth_only.passed);  // the key is off: the depth alone blocks the zone
+  EXPECT_NE(depth_only.rejection.find("behind the grasp centre blocked"), std::string::npos)
+      << depth_only.rejection;
+  settings.blocked_needs_foreground = true;
+  const GraspAnalysis gated = AnalyseGrasp(s.frame, foreground, grasp, s.mask, settings, true);
+  EXPECT_TRUE(gated.passed) << gated.rejection;
+  // Without a foreground the key cannot gate anything.
+  EXPECT_FALSE(AnalyseGrasp(s.frame, cv::Mat(), grasp, s.mask, settings, true).passed);
+  // A neighbour the image sees where the depth is high blocks the zone as before.
+  cv::Mat with_neighbour = foreground.clone();
+  with_neighbour(smear).setTo(255);
+  const GraspAnalysis neighbour =
+      AnalyseGrasp(s.frame, with_neighbour, grasp, s.mask, settings, true);
+  EXPECT_FALSE(neighbour.passed);
+  EXPECT_NE(neighbour.rejection.find("blocked"), std::string::npos) << neighbour.rejection;
+}
+
 TEST(SanityChecks, ALogLyingOverTheEndFailsCheckFive) {
   // A log over the end of this one (columns 200..440): it covers columns 420..450 of this log's
   // rows and beyond, its top 14 cm up where this log's top is 8 cm; this log's mask stops at 420.

@@ -104,6 +104,8 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
               HasSubstr("graspd.yaml: checks.require_trace: must be true or false"));
   EXPECT_THAT(error("trace_from_grasp: true", "trace_from_grasp: 1"),
               HasSubstr("graspd.yaml: checks.trace_from_grasp: must be true or false"));
+  EXPECT_THAT(error("trace_from_grasp: true", "trace_from_grasp: true\n  blocked_needs_foreground: 2"),
+              HasSubstr("graspd.yaml: checks.blocked_needs_foreground: must be true or false"));
   EXPECT_THAT(
       error("convolution: auto", "convolution: avx512"),
       HasSubstr("graspd.yaml: model.convolution: 'avx512' is not one of auto, opencv, fast"));
