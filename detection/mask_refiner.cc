@@ -22,18 +22,45 @@ struct Tap {
   float ax, ay;
 };
 
-Tap TapAt(double x, double y, cv::Size camera, int w, int h) {
-  const double mx = std::clamp((x + 0.5) * w / camera.width - 0.5, 0.0, w - 1.0);
-  const double my = std::clamp((y + 0.5) * h / camera.height - 0.5, 0.0, h - 1.0);
-  Tap t{};
-  t.x0 = static_cast<int>(mx);
-  t.y0 = static_cast<int>(my);
-  t.x1 = std::min(t.x0 + 1, w - 1);
-  t.y1 = std::min(t.y0 + 1, h - 1);
-  t.ax = static_cast<float>(mx - t.x0);
-  t.ay = static_cast<float>(my - t.y0);
+/// One axis of a Tap: camera coordinate `v` on an axis of `camera_px` pixels, read on a map axis of
+/// `cells` cells.
+struct AxisTap {
+  int i0, i1;
+  float a;
+};
+
+AxisTap AxisTapAt(double v, int camera_px, int cells) {
+  const double m = std::clamp((v + 0.5) * cells / camera_px - 0.5, 0.0, cells - 1.0);
+  AxisTap t{};
+  t.i0 = static_cast<int>(m);
+  t.i1 = std::min(t.i0 + 1, cells - 1);
+  t.a = static_cast<float>(m - t.i0);
   return t;
 }
+
+Tap TapOf(const AxisTap& x, const AxisTap& y) { return {x.i0, x.i1, y.i0, y.i1, x.a, y.a}; }
+
+Tap TapAt(double x, double y, cv::Size camera, int w, int h) {
+  return TapOf(AxisTapAt(x, camera.width, w), AxisTapAt(y, camera.height, h));
+}
+
+/// The taps of every camera column and row of `camera` on `map`: the points' pixels are integers,
+/// so each is looked up rather than worked out again.
+struct MapTaps {
+  std::vector<AxisTap> cols;
+  std::vector<AxisTap> rows;
+
+  MapTaps(const cv::Mat& map, cv::Size camera) {
+    cols.reserve(static_cast<std::size_t>(camera.width));
+    rows.reserve(static_cast<std::size_t>(camera.height));
+    for (int x = 0; x < camera.width; ++x) cols.push_back(AxisTapAt(x, camera.width, map.cols));
+    for (int y = 0; y < camera.height; ++y) rows.push_back(AxisTapAt(y, camera.height, map.rows));
+  }
+
+  Tap At(cv::Point p) const {
+    return TapOf(cols[static_cast<std::size_t>(p.x)], rows[static_cast<std::size_t>(p.y)]);
+  }
+};
 
 /// Every channel of an interleaved map (CV_32FC(C)) read through `t` into out[0 … C).
 void Read(const cv::Mat& map, const Tap& t, float* out) {
@@ -158,37 +185,45 @@ cv::Mat PointFeatures(const ModelManifest& m, const RefineFrame& frame,
   const double cos_t = std::cos(grasp.theta_rad);
   const double sin_t = std::sin(grasp.theta_rad);
   const int raw = 1 + 2 * cf + 2 * cc;
+  const MapTaps fine_taps(frame.fine, camera);
+  const MapTaps context_taps(frame.context, camera);
 
-  // Point by point into rows of K (each point's channels side by side), then turned into the
-  // graph's channel-major (1, K, N, 1).
-  cv::Mat rows(n, k, CV_32F);
+  // Straight into the graph's channel-major (1, K, N, 1): channel c of point i at c * N + i.
+  cv::Mat out = Blob({1, k, n, 1});
+  float* x = out.ptr<float>();
+  const auto at = [x, n](int channel) { return x + static_cast<std::ptrdiff_t>(channel) * n; };
+  std::vector<float> f(static_cast<std::size_t>(cf));
+  std::vector<float> g(static_cast<std::size_t>(cc));
   for (int i = 0; i < n; ++i) {
     const cv::Point p = points[static_cast<std::size_t>(i)];
-    float* x = rows.ptr<float>(i);
-    x[0] = coarse.at<float>(p.y, p.x);
-    ReadAt(frame.fine, p.x, p.y, camera, x + 1);
-    for (int c = 0; c < cf; ++c)
-      x[1 + cf + c] = x[1 + c] - fine_centre[static_cast<std::size_t>(c)];
-    float* g = x + 1 + static_cast<std::ptrdiff_t>(2 * cf);
-    ReadAt(frame.context, p.x, p.y, camera, g);
-    for (int c = 0; c < cc; ++c) g[cc + c] = g[c] - context_centre[static_cast<std::size_t>(c)];
+    at(0)[i] = coarse.at<float>(p.y, p.x);
+    Read(frame.fine, fine_taps.At(p), f.data());
+    for (int c = 0; c < cf; ++c) {
+      const auto uc = static_cast<std::size_t>(c);
+      at(1 + c)[i] = f[uc];
+      at(1 + cf + c)[i] = f[uc] - fine_centre[uc];
+    }
+    Read(frame.context, context_taps.At(p), g.data());
+    for (int c = 0; c < cc; ++c) {
+      const auto uc = static_cast<std::size_t>(c);
+      at(1 + 2 * cf + c)[i] = g[uc];
+      at(1 + 2 * cf + cc + c)[i] = g[uc] - context_centre[uc];
+    }
     const auto& colour = bgr.at<cv::Vec3b>(p.y, p.x);
-    for (int c = 0; c < 3; ++c) x[raw + c] = static_cast<float>(colour[c]) / 255.0f - 0.5f;
+    for (int c = 0; c < 3; ++c) at(raw + c)[i] = static_cast<float>(colour[c]) / 255.0f - 0.5f;
     const float z = depth.at<float>(p.y, p.x);
     const bool has = Valid(z);
-    x[raw + 3] = has && std::isfinite(zc)
-                     ? static_cast<float>(std::clamp((z - zc) * 10.0, -3.0, 3.0))
-                     : 0.0f;
-    x[raw + 4] = has ? 1.0f : 0.0f;
+    at(raw + 3)[i] = has && std::isfinite(zc)
+                         ? static_cast<float>(std::clamp((z - zc) * 10.0, -3.0, 3.0))
+                         : 0.0f;
+    at(raw + 4)[i] = has ? 1.0f : 0.0f;
     const double dx = p.x - grasp.x;
     const double dy = p.y - grasp.y;
-    x[raw + 5] = static_cast<float>(
+    at(raw + 5)[i] = static_cast<float>(
         std::clamp(std::abs(dx * cos_t - dy * sin_t) / m.refine_radius_px, 0.0, 1.5));
-    x[raw + 6] = static_cast<float>(
+    at(raw + 6)[i] = static_cast<float>(
         std::clamp(std::abs(dx * sin_t + dy * cos_t) / m.refine_radius_px, 0.0, 1.5));
   }
-  cv::Mat out = Blob({1, k, n, 1});
-  if (n > 0) cv::transpose(rows, cv::Mat(k, n, CV_32F, out.ptr<float>()));
   return out;
 }
 
@@ -210,22 +245,26 @@ cv::Mat ForegroundFeatures(const ModelManifest& m, const RefineFrame& frame,
   const double lo = m.refine_depth_min_m;
   const double span = m.refine_depth_max_m - m.refine_depth_min_m;
   const int raw = 1 + cf + cc;
-  cv::Mat rows(n, k, CV_32F);
+  const MapTaps fine_taps(frame.fine, camera);
+  const MapTaps context_taps(frame.context, camera);
+  cv::Mat out = Blob({1, k, n, 1});  // channel c of point i at c * N + i
+  float* x = out.ptr<float>();
+  const auto at = [x, n](int channel) { return x + static_cast<std::ptrdiff_t>(channel) * n; };
+  std::vector<float> f(static_cast<std::size_t>(std::max(cf, cc)));
   for (int i = 0; i < n; ++i) {
     const cv::Point p = points[static_cast<std::size_t>(i)];
-    float* x = rows.ptr<float>(i);
-    x[0] = coarse.at<float>(p.y, p.x);
-    ReadAt(frame.fine, p.x, p.y, camera, x + 1);
-    ReadAt(frame.context, p.x, p.y, camera, x + 1 + cf);
+    at(0)[i] = coarse.at<float>(p.y, p.x);
+    Read(frame.fine, fine_taps.At(p), f.data());
+    for (int c = 0; c < cf; ++c) at(1 + c)[i] = f[static_cast<std::size_t>(c)];
+    Read(frame.context, context_taps.At(p), f.data());
+    for (int c = 0; c < cc; ++c) at(1 + cf + c)[i] = f[static_cast<std::size_t>(c)];
     const auto& colour = bgr.at<cv::Vec3b>(p.y, p.x);
-    for (int c = 0; c < 3; ++c) x[raw + c] = static_cast<float>(colour[c]) / 255.0f - 0.5f;
+    for (int c = 0; c < 3; ++c) at(raw + c)[i] = static_cast<float>(colour[c]) / 255.0f - 0.5f;
     const float z = depth.at<float>(p.y, p.x);
     const bool has = Valid(z);
-    x[raw + 3] = has ? static_cast<float>(std::clamp((z - lo) / span, 0.0, 1.0)) : 1.0f;
-    x[raw + 4] = has ? 1.0f : 0.0f;
+    at(raw + 3)[i] = has ? static_cast<float>(std::clamp((z - lo) / span, 0.0, 1.0)) : 1.0f;
+    at(raw + 4)[i] = has ? 1.0f : 0.0f;
   }
-  cv::Mat out = Blob({1, k, n, 1});
-  if (n > 0) cv::transpose(rows, cv::Mat(k, n, CV_32F, out.ptr<float>()));
   return out;
 }
 
