@@ -180,9 +180,11 @@ TEST(PlcLink, WatchdogTripsAndHoldsWhenTheClientIsKilled) {
       {"--config", cranepick::testing::RepoFile("deploy/config/crane.yaml").string(), "--port",
        std::to_string(emulator.server.port()), "--target", "60", "20", "-60", "0.1", "0", "0.1"},
       log);
-  // Wait until the crane slews under the client's command, then kill the client outright.
+  // Wait until the crane slews under the client's command, then kill the client outright. Soon
+  // after it starts: on a loaded machine a stalled client trips the watchdog by itself, and the
+  // test is about the kill.
   ASSERT_TRUE(
-      cranepick::testing::WaitFor([&] { return emulator.core.true_joints()[0] > 10 * kDeg; }, 10s))
+      cranepick::testing::WaitFor([&] { return emulator.core.true_joints()[0] > 2 * kDeg; }, 10s))
       << cranepick::testing::ReadFile(log);
   client.Signal(SIGKILL);
   client.Wait();

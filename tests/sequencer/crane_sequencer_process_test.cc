@@ -177,8 +177,11 @@ TEST(CraneSequencerProcessTest, PicksWhatGraspdDetectsAndPublishesStateAndEvents
   EXPECT_TRUE(monitor.SawState("descend_pick"));
   EXPECT_TRUE(monitor.SawState("park"));
   EXPECT_GT(monitor.enabled_samples(), 0);
-  // The crane holds after the run: the PLC is no longer enabled.
-  EXPECT_EQ(emulator.core().feedback().status & plc::status::kEnabled, 0);
+  // The crane holds after the run: the PLC is no longer enabled (from its next cycle after the
+  // sequencer's last write, which on a loaded machine may come after the sequencer has exited).
+  EXPECT_TRUE(cranepick::testing::WaitFor(
+      [&] { return (emulator.core().feedback().status & plc::status::kEnabled) == 0; }, 2s))
+      << "the PLC is still enabled 2 s after the sequencer ended";
 }
 
 // Also asks for real time on the PLC cycle thread (priority 1): the log says what came of it.
