@@ -3,7 +3,7 @@
 // fails on them.
 //
 //   detect-bench --model DIR [--frames N] [--threads T] [--convolution C] [--inline] [--domain D]
-//                [--seed S] [--dds-security] [--graspd PATH] [--idle-s G]
+//                [--seed S] [--dds-security] [--graspd PATH] [--idle-s G] [--coarse-masks]
 //
 // 1. Renders N crane-sim scenes (5…10 logs, 640x480) into a scratch directory.
 // 2. Starts graspd (--model DIR, --threads T, and --convolution C where given) over loopback DDS
@@ -198,7 +198,8 @@ struct BenchOptions {
   int threads = 1;
   bool inline_frames = false;
   std::string convolution;
-  bool refine_masks = false;  ///< graspd runs the model's mask refiner (and torch_forward times it)
+  /// graspd runs the model's mask refiner (and torch_forward times it), as the shipped graspd.yaml
+  bool refine_masks = true;
   double idle_s = 0.0;        ///< s graspd idles before each timed request (--idle-s)
   std::uint32_t domain = 225;
   std::uint64_t seed = 2024;
@@ -477,8 +478,11 @@ int main(int argc, char** argv) {
                  "graspd's convolution auto|opencv|fast (default: graspd.yaml's)")
       ->check(CLI::IsMember({"auto", "opencv", "fast"}));
   app.add_flag("--refine-masks", options.refine_masks,
-               "graspd refines the masks with the model's refiner (graspd.yaml ships it off), and "
-               "the PyTorch reference times the refiner too");
+               "graspd refines the masks with the model's refiner, and the PyTorch reference "
+               "times the refiner too (the default, as graspd.yaml ships it)");
+  app.add_flag_callback(
+      "--coarse-masks", [&options] { options.refine_masks = false; },
+      "graspd and the PyTorch reference keep the instance head's coarse masks");
   app.add_flag("--inline", options.inline_frames,
                "send the frames in the requests (default: camera/rgbd)");
   app.add_option("--idle-s", options.idle_s, "seconds graspd idles before each timed request")

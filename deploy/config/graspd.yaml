@@ -15,10 +15,10 @@ model:
   dir: ../../model/weights/default   # manifest.json + the ONNX graphs it names (docs/model.md)
   threads: 0                 # OpenCV threads and masks computed side by side; 0 keeps OpenCV's default (all cores)
   convolution: auto          # auto: cranepick's AVX-512F convolution where the CPU has it, else OpenCV's | opencv | fast
-  # The model's mask refiner (docs/model.md "Mask refinement"): off until the checks below are
-  # tuned to its masks. They were tuned on the coarse masks, and the refined ones move the mask
-  # edges the openings and landing zones are measured from (docs/service.md).
-  refine_masks: false
+  # The model's mask refiner (docs/model.md "Mask refinement"), with the landing zones asking
+  # its foreground (checks.blocked_needs_foreground): tuned on grade-bench's tuning piles and
+  # confirmed on others (docs/benchmarks.md "The landing zones ask the image too").
+  refine_masks: true
   # The model's grasp re-ranking by the room beside the jaws (docs/model.md "Grasp re-ranking"):
   # off until the closed loop has been measured with it (the checks and the sequencer's choice
   # were tuned on the grasp head's order).
@@ -52,6 +52,8 @@ checks:
   landing_limit_below_top_diameters: 0.9  # the zone must be free down to this below the log's top
   height_tolerance_m: 0.01   # a zone point this much above the limit blocks the zone
   max_blocked_fraction: 0.02 # of a zone's valid pixels
+  blocked_needs_foreground: true  # ...counting only points the model's foreground sees as a log:
+                             # stereo carries a log's height onto the floor beside it
   min_depth_fraction: 0.5    # checks 4, 5: less depth than this in a zone or ring fails (unseen)
   grapple_max_opening_m: 0.30
   covered_ring_m: 0.02       # check 5: the ring around the mask where nothing may rise above...

@@ -48,7 +48,8 @@ TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
   EXPECT_TRUE(config.pipeline.require_trace);
   EXPECT_TRUE(config.pipeline.trace_from_grasp);
   EXPECT_EQ(config.pipeline.convolution, detection::Convolution::kAuto);
-  EXPECT_FALSE(config.pipeline.refine_masks) << "off until the checks are tuned to refined masks";
+  EXPECT_TRUE(config.pipeline.refine_masks);
+  EXPECT_TRUE(config.pipeline.blocked_needs_foreground);
   EXPECT_TRUE(std::filesystem::exists(config.model_dir / "manifest.json"));
 }
 
@@ -104,12 +105,12 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
               HasSubstr("graspd.yaml: checks.require_trace: must be true or false"));
   EXPECT_THAT(error("trace_from_grasp: true", "trace_from_grasp: 1"),
               HasSubstr("graspd.yaml: checks.trace_from_grasp: must be true or false"));
-  EXPECT_THAT(error("trace_from_grasp: true", "trace_from_grasp: true\n  blocked_needs_foreground: 2"),
+  EXPECT_THAT(error("blocked_needs_foreground: true", "blocked_needs_foreground: 2"),
               HasSubstr("graspd.yaml: checks.blocked_needs_foreground: must be true or false"));
   EXPECT_THAT(
       error("convolution: auto", "convolution: avx512"),
       HasSubstr("graspd.yaml: model.convolution: 'avx512' is not one of auto, opencv, fast"));
-  EXPECT_THAT(error("refine_masks: false", "refine_masks: off"),
+  EXPECT_THAT(error("refine_masks: true", "refine_masks: off"),
               HasSubstr("graspd.yaml: model.refine_masks: must be true or false"));
   EXPECT_THAT(error("stuck_after_s: 60", "stuck_after_s: 2"),
               HasSubstr("graspd.yaml: watchdog.stuck_after_s: must be longer than frames.wait_s "
@@ -133,7 +134,7 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
         "  max_centroid_moment_m3: 0.0007", "  covered_band_diameters: 0.5",
         "  covered_free_near_grasp_m: 0.20", "  require_trace: true", "  trace_from_grasp: true",
         "  convolution: auto", "  frame_id: zed-ceiling", "  max_stamp_skew_s: 5.0",
-        "  refine_masks: false"}) {
+        "  refine_masks: true", "  blocked_needs_foreground: true"}) {
     const std::size_t at = older.find(key);
     ASSERT_NE(at, std::string::npos) << key;
     older.erase(at, older.find('\n', at) + 1 - at);
@@ -150,6 +151,7 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_FALSE(defaults.pipeline.trace_from_grasp);
   EXPECT_EQ(defaults.pipeline.convolution, detection::Convolution::kAuto);
   EXPECT_TRUE(defaults.pipeline.refine_masks) << "without the key: as the model ships";
+  EXPECT_FALSE(defaults.pipeline.blocked_needs_foreground);
   EXPECT_EQ(defaults.frame_id, "");
   EXPECT_EQ(defaults.max_stamp_skew.count(), 0);
   EXPECT_EQ(ParseFrameSourceKind("inline"), FrameSourceKind::kInline);
