@@ -200,7 +200,7 @@ struct BenchOptions {
   std::string convolution;
   /// graspd runs the model's mask refiner (and torch_forward times it), as the shipped graspd.yaml
   bool refine_masks = true;
-  double idle_s = 0.0;        ///< s graspd idles before each timed request (--idle-s)
+  double idle_s = 0.0;  ///< s graspd idles before each timed request (--idle-s)
   std::uint32_t domain = 225;
   std::uint64_t seed = 2024;
   /// DDS Security (docs/security.md): a throwaway site whose graspd and operator (this bench)

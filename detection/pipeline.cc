@@ -699,8 +699,8 @@ DetectionResult Pipeline::Impl::Detect(const RgbdFrame& frame, const DetectOptio
 
     t = Clock::now();
     SideBySide(n, [&](std::size_t k) {
-      analyses[k] = AnalyseGrasp(frame, foreground, todo[next + k].second.rect, masks[k],
-                                 settings_, options.sanity_checks);
+      analyses[k] = AnalyseGrasp(frame, foreground, todo[next + k].second.rect, masks[k], settings_,
+                                 options.sanity_checks);
     });
     result.timing.checks_ms += MsSince(t);
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <stdexcept>
 #include <tuple>
 #include <utility>
 #include <vector>
@@ -610,8 +611,8 @@ struct Closing {
 /// tip); no point higher than `limit_height_W_m` (m) + the tolerance. Why the first zone that is
 /// not free fails; empty when both are.
 std::string CheckLandingZones(const RgbdFrame& frame, const cv::Mat& foreground,
-                              const PipelineSettings& settings, const Closing& g,
-                              double opening_px, double axis_depth_m, double limit_height_W_m) {
+                              const PipelineSettings& settings, const Closing& g, double opening_px,
+                              double axis_depth_m, double limit_height_W_m) {
   const double outer_px = opening_px / 2.0 + settings.landing_zone_depth_m / g.m_per_px;
   const double zone_width_px = settings.landing_zone_width_m /
                                MetresPerPixel(frame.intrinsics, {-g.u.y, g.u.x}, axis_depth_m);
@@ -623,10 +624,9 @@ std::string CheckLandingZones(const RgbdFrame& frame, const cv::Mat& foreground,
         std::min((side < 0 ? g.chord.minus_px : g.chord.plus_px) + gap_px, outer_px);
     const double zone_len_px = outer_px - inner_px;
     const cv::Point2d zone_centre = g.centre + g.u * (side * (inner_px + outer_px) / 2.0);
-    const LandingZone zone =
-        CheckLandingZone(frame, zone_centre, g.u, zone_len_px, zone_width_px, limit_height_W_m,
-                         settings.height_tolerance_m,
-                         settings.blocked_needs_foreground ? foreground : cv::Mat());
+    const LandingZone zone = CheckLandingZone(
+        frame, zone_centre, g.u, zone_len_px, zone_width_px, limit_height_W_m,
+        settings.height_tolerance_m, settings.blocked_needs_foreground ? foreground : cv::Mat());
     if (!zone.Free(settings.max_blocked_fraction, settings.min_depth_fraction) && blocked.empty()) {
       blocked = LandingZoneFailure(side, zone, settings);
     }
@@ -725,9 +725,9 @@ std::string FirstFailedCheck(const GraspAnalysis& a, int pieces, const ClosingCh
 /// log), their figures in `a`.
 ClosingChecks CheckAlongClosing(const RgbdFrame& frame, const cv::Mat& foreground,
                                 const GraspRectangle& rect, const cv::Mat& mask,
-                                const PipelineSettings& settings,
-                                const LogGeometry& geometry, const GraspDepth& depth,
-                                const TracedLog& traced, GraspAnalysis& a) {
+                                const PipelineSettings& settings, const LogGeometry& geometry,
+                                const GraspDepth& depth, const TracedLog& traced,
+                                GraspAnalysis& a) {
   const cv::Point2d centre(rect.x, rect.y);
   const cv::Point2d u(std::cos(rect.theta), -std::sin(rect.theta));  // closing direction
   const double m_per_px = MetresPerPixel(frame.intrinsics, u, geometry.axis_depth_m);
@@ -932,6 +932,10 @@ GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const GraspRectangle& rect, c
 GraspAnalysis AnalyseGrasp(const RgbdFrame& frame, const cv::Mat& foreground,
                            const GraspRectangle& rect, const cv::Mat& mask,
                            const PipelineSettings& settings, bool enforce) {
+  if (!foreground.empty() &&
+      (foreground.size() != frame.depth.size() || foreground.type() != CV_8U)) {
+    throw std::invalid_argument("AnalyseGrasp: the foreground must be CV_8U of the frame's size");
+  }
   GraspAnalysis a;
   const cv::Point2d centre(rect.x, rect.y);
   const cv::Point2d u(std::cos(rect.theta), -std::sin(rect.theta));  // closing direction

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <stdexcept>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
@@ -266,6 +267,9 @@ TEST(SanityChecks, ALandingZoneOnTheFloorIsFreeWhereOnlyTheDepthSaysSomethingIsT
   EXPECT_TRUE(gated.passed) << gated.rejection;
   // Without a foreground the key cannot gate anything.
   EXPECT_FALSE(AnalyseGrasp(s.frame, cv::Mat(), grasp, s.mask, settings, true).passed);
+  EXPECT_THROW(AnalyseGrasp(s.frame, foreground(cv::Rect(0, 0, 320, 240)).clone(), grasp, s.mask,
+                            settings, true),
+               std::invalid_argument);
   // A neighbour the image sees where the depth is high blocks the zone as before.
   cv::Mat with_neighbour = foreground.clone();
   with_neighbour(smear).setTo(255);
