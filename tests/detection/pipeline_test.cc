@@ -34,6 +34,15 @@ Pipeline& SharedPipeline() {
   return pipeline;
 }
 
+/// Every candidate of a frame, the checks' verdicts left out, each with its mask.
+DetectOptions EveryCandidateWithItsMask() {
+  DetectOptions options;
+  options.max_candidates = 100;
+  options.sanity_checks = false;
+  options.return_masks = true;
+  return options;
+}
+
 const RgbdFrame& Scene() {
   static const RgbdFrame frame =
       LoadFixtureFrame(RepoFile("tests/data/detection/scene_seed12_480x360"));
@@ -217,10 +226,7 @@ TEST(PipelineModel, BothInstanceHeadLayoutsGiveTheSameCandidates) {
   // The shipped manifest splits the instance head; the first layout runs instance_head.onnx whole.
   const EditedModel whole(UseTheWholeInstanceHead);
   Pipeline old_layout(whole.dir());
-  DetectOptions options;
-  options.max_candidates = 100;
-  options.sanity_checks = false;
-  options.return_masks = true;
+  const DetectOptions options = EveryCandidateWithItsMask();
   const DetectionResult a = SharedPipeline().Detect(Scene(), options);
   const DetectionResult b = old_layout.Detect(Scene(), options);
   ASSERT_EQ(a.candidates.size(), b.candidates.size());
@@ -242,10 +248,7 @@ TEST(PipelineModel, TheRefinerDecidesTheMasksAgainAndNothingElse) {
   // the same graphs give the coarse masks. Grasps, scores and order are the same either way.
   const EditedModel coarse_model([](nlohmann::json& m) { m.erase("refiner"); });
   Pipeline coarse(coarse_model.dir());
-  DetectOptions options;
-  options.max_candidates = 100;
-  options.sanity_checks = false;
-  options.return_masks = true;
+  const DetectOptions options = EveryCandidateWithItsMask();
   const DetectionResult refined = SharedPipeline().Detect(Scene(), options);
   const DetectionResult plain = coarse.Detect(Scene(), options);
   ASSERT_EQ(refined.candidates.size(), plain.candidates.size());
@@ -280,6 +283,45 @@ TEST(PipelineModel, TheRefinerDecidesTheMasksAgainAndNothingElse) {
   }
 }
 
+TEST(PipelineModel, TheLandingZonesAskTheFramesForegroundOnlyWithTheKey) {
+  // The same candidates checked twice, as graspd.yaml checks them, with and without
+  // blocked_needs_foreground: the pipeline hands the frame's (refined) foreground to check 4, which
+  // then no longer counts the depth it alone sees above a zone's limit.
+  PipelineSettings depth_only;
+  depth_only.landing_limit_below_top_diameters = 0.9;
+  depth_only.edge_smear_px = 4.0;
+  PipelineSettings asks = depth_only;
+  asks.blocked_needs_foreground = true;
+  Pipeline a(DefaultModel(), depth_only);
+  Pipeline b(DefaultModel(), asks);
+  DetectOptions options;
+  options.max_candidates = 100;
+  options.return_masks = true;
+  const DetectionResult without = a.Detect(Scene(), options);
+  const DetectionResult with = b.Detect(Scene(), options);
+  ASSERT_EQ(without.candidates.size(), with.candidates.size());
+  const auto blocked = [](const DetectionResult& r) {
+    int n = 0;
+    for (const Candidate& c : r.candidates) n += c.rejection.find("blocked") != std::string::npos;
+    return n;
+  };
+  int freed = 0;
+  for (std::size_t i = 0; i < with.candidates.size(); ++i) {
+    const Candidate& x = without.candidates[i];
+    const Candidate& y = with.candidates[i];
+    EXPECT_EQ(x.rect.x, y.rect.x) << "candidate " << i;
+    // Asking the foreground never blocks a zone that the depth alone left free.
+    if (x.rejection.find("blocked") == std::string::npos) {
+      EXPECT_EQ(y.rejection.find("blocked"), std::string::npos) << "candidate " << i;
+    } else if (y.rejection.find("blocked") == std::string::npos) {
+      ++freed;
+    }
+  }
+  std::printf("blocked zones: %d by depth alone, %d asking the foreground, %d freed\n",
+              blocked(without), blocked(with), freed);
+  EXPECT_GT(freed, 0) << "no zone on this pile was blocked only by what the image shows as floor";
+}
+
 TEST(PipelineModel, TheForegroundHeadDecidesTheForegroundAgainAndNothingElse) {
   // The shipped refiner decides the foreground again (refiner.foreground); without that part of
   // its section the masks are the same and the foreground the coarse one.
@@ -287,10 +329,7 @@ TEST(PipelineModel, TheForegroundHeadDecidesTheForegroundAgainAndNothingElse) {
       << "the shipped refiner has a foreground head";
   const EditedModel without_head([](nlohmann::json& m) { m["refiner"].erase("foreground"); });
   Pipeline coarse_foreground(without_head.dir());
-  DetectOptions options;
-  options.max_candidates = 100;
-  options.sanity_checks = false;
-  options.return_masks = true;
+  const DetectOptions options = EveryCandidateWithItsMask();
   const DetectionResult refined = SharedPipeline().Detect(Scene(), options);
   const DetectionResult coarse = coarse_foreground.Detect(Scene(), options);
   ASSERT_EQ(refined.candidates.size(), coarse.candidates.size());
@@ -317,10 +356,7 @@ TEST(PipelineModel, TheRerankingReordersTheCandidatesAndChangesNoMask) {
   PipelineSettings off;
   off.rerank_grasps = false;
   Pipeline head_order(DefaultModel(), off);
-  DetectOptions options;
-  options.max_candidates = 100;
-  options.sanity_checks = false;
-  options.return_masks = true;
+  const DetectOptions options = EveryCandidateWithItsMask();
   const DetectionResult ranked = SharedPipeline().Detect(Scene(), options);
   const DetectionResult plain = head_order.Detect(Scene(), options);
   ASSERT_GE(ranked.candidates.size(), 5u);
