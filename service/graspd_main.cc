@@ -31,9 +31,9 @@ using cranepick::service::LogPriority;
 int Serve(const cranepick::service::GraspdConfig& config, const sigset_t& signals) {
   // A request allocates and frees megabytes (the graphs' blobs, the refiner's point features,
   // whose sizes change with every mask): keep them in the heap rather than mapping fresh pages
-  // for each and trimming the heap after each free; page faults cost a sixth of a request on
-  // the development VM (docs/benchmarks.md "The refiner's cost"). What the requests freed goes
-  // back to the system when graspd idles (memory.trim_when_idle_s: malloc_trim).
+  // for each and trimming the heap after each free; that cost an eighth of a request on the
+  // development VM (docs/benchmarks.md "The landing zones ask the image too"). What the requests
+  // freed goes back to the system when graspd idles (memory.trim_when_idle_s: malloc_trim).
   mallopt(M_MMAP_THRESHOLD, 64 << 20);
   mallopt(M_TRIM_THRESHOLD, 512 << 20);
   Log(LogPriority::kInfo, "loading model " + config.model_dir.string());
