@@ -608,15 +608,16 @@ struct Closing {
 /// landing_zone_gap_m (at least edge_smear_px) beyond the mask's edge to landing_zone_depth_m
 /// beyond the open tip (on the side nearer the grasp centre the jaw opens wider than the log's
 /// edge by more than the margin, and a neighbour there is in its way as much as one beyond the
-/// tip); no point higher than `limit_height_W_m` (m) + the tolerance. Why the first zone that is
-/// not free fails; empty when both are.
+/// tip); no point higher than `limit_height_W_m` (m) + the tolerance. With footprint_tolerance_m,
+/// then the grapple's footprint, from one open tip to the other and footprint_width_m along the
+/// log: no point more than that above the log's top `top_height_W_m` (m), whatever the
+/// foreground says. Why the first that is not free fails; empty when all are.
 std::string CheckLandingZones(const RgbdFrame& frame, const cv::Mat& foreground,
                               const PipelineSettings& settings, const Closing& g, double opening_px,
-                              double axis_depth_m, double limit_height_W_m) {
+                              double axis_depth_m, double limit_height_W_m, double top_height_W_m) {
   const double outer_px = opening_px / 2.0 + settings.landing_zone_depth_m / g.m_per_px;
-  const double zone_width_px = settings.landing_zone_width_m /
-                               MetresPerPixel(frame.intrinsics, {-g.u.y, g.u.x}, axis_depth_m);
-  std::string blocked;
+  const double along_m_per_px = MetresPerPixel(frame.intrinsics, {-g.u.y, g.u.x}, axis_depth_m);
+  const double zone_width_px = settings.landing_zone_width_m / along_m_per_px;
   for (const double side : {-1.0, 1.0}) {
     const double gap_px =
         std::max(settings.landing_zone_gap_m / g.m_per_px, EdgeSmearPx(settings, side * g.u));
@@ -627,11 +628,20 @@ std::string CheckLandingZones(const RgbdFrame& frame, const cv::Mat& foreground,
     const LandingZone zone = CheckLandingZone(
         frame, zone_centre, g.u, zone_len_px, zone_width_px, limit_height_W_m,
         settings.height_tolerance_m, settings.blocked_needs_foreground ? foreground : cv::Mat());
-    if (!zone.Free(settings.max_blocked_fraction, settings.min_depth_fraction) && blocked.empty()) {
-      blocked = LandingZoneFailure(side, zone, settings);
+    if (!zone.Free(settings.max_blocked_fraction, settings.min_depth_fraction)) {
+      return LandingZoneFailure(side, zone, settings);
     }
   }
-  return blocked;
+  if (settings.footprint_tolerance_m <= 0.0) return {};
+  const double width_m =
+      settings.footprint_width_m > 0.0 ? settings.footprint_width_m : settings.landing_zone_width_m;
+  const LandingZone footprint =
+      CheckLandingZone(frame, g.centre, g.u, 2.0 * outer_px, width_m / along_m_per_px,
+                       top_height_W_m, settings.footprint_tolerance_m);
+  if (footprint.blocked_px <= settings.max_blocked_fraction * footprint.valid_px) return {};
+  return "something higher than the log where the grapple comes down (" +
+         std::to_string(footprint.blocked_px) + " of " + std::to_string(footprint.valid_px) +
+         " points above its top): the grapple lands on that first";
 }
 
 /// Check 5's band: with covered_band_diameters, the ring points near the mask's axis through its
@@ -743,7 +753,8 @@ ClosingChecks CheckAlongClosing(const RgbdFrame& frame, const cv::Mat& foregroun
   result.blocked = CheckLandingZones(
       frame, foreground, settings, Closing{centre, u, *chord, m_per_px}, a.checks.opening_px,
       geometry.axis_depth_m,
-      depth.top_height_W_m - settings.landing_limit_below_top_diameters * a.diameter_m);
+      depth.top_height_W_m - settings.landing_limit_below_top_diameters * a.diameter_m,
+      depth.top_height_W_m);
   a.checks.landing_zones_free = result.blocked.empty();
   if (settings.covered_ring_m > 0.0) {
     const CoveredCheck covered = CheckCovered(

@@ -70,6 +70,15 @@ struct PipelineSettings {
   /// neighbours they would meet).
   double landing_limit_below_top_diameters = 0.0;
   double max_blocked_fraction = 0.02;  ///< of a zone's valid pixels that may lie above the top
+  /// > 0: check 4 then looks at the grapple's whole footprint, from one open jaw tip to the other
+  /// and footprint_width_m along the log: more than max_blocked_fraction of its points more than
+  /// this above the log's top fail it, whatever the foreground says (stereo smears a log's own
+  /// height, never more, onto the floor beside it): a log lying over this one's end beside the
+  /// grasp, or higher beside it, is what the grapple lands on first. 0: off.
+  double footprint_tolerance_m = 0.0;
+  /// The footprint's extent along the log, m; 0: landing_zone_width_m. Wider than the plates: the
+  /// jaws meet a log whose body comes within their reach, and its top is seen beyond that.
+  double footprint_width_m = 0.0;
   /// Checks 4 and 5 need depth: a landing zone or ring with valid depth on less than this share
   /// of its pixels fails, as unknown (a hole in stereo depth is never free space).
   double min_depth_fraction = 0.5;

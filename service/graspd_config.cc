@@ -127,7 +127,9 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
                          "max_axis_angle_deg",
                          "require_trace",
                          "trace_from_grasp",
-                         "blocked_needs_foreground"});
+                         "blocked_needs_foreground",
+                         "footprint_tolerance_m",
+                         "footprint_width_m"});
   detection::PipelineSettings& p = config.pipeline;
   p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
   p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
@@ -155,6 +157,8 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   optional("covered_free_near_grasp_m", p.covered_free_near_grasp_m, 0.0, 1.0);
   optional("max_log_length_m", p.max_log_length_m, 0.0, 20.0);
   optional("max_axis_angle_deg", p.max_axis_angle_deg, 0.0, 90.0);
+  optional("footprint_tolerance_m", p.footprint_tolerance_m, 0.0, 0.5);
+  optional("footprint_width_m", p.footprint_width_m, 0.0, 1.0);
   if (checks.Has("require_trace")) p.require_trace = checks.Boolean("require_trace");
   if (checks.Has("trace_from_grasp")) p.trace_from_grasp = checks.Boolean("trace_from_grasp");
   if (checks.Has("blocked_needs_foreground")) {

@@ -54,6 +54,8 @@ checks:
   max_blocked_fraction: 0.02 # of a zone's valid pixels
   blocked_needs_foreground: true  # ...counting only points the model's foreground sees as a log:
                              # stereo carries a log's height onto the floor beside it
+  footprint_tolerance_m: 0.02  # ...and nothing more than this above the log's top from one open
+  footprint_width_m: 0.12      # tip to the other, this far along the log (the grapple lands on it)
   min_depth_fraction: 0.5    # checks 4, 5: less depth than this in a zone or ring fails (unseen)
   grapple_max_opening_m: 0.30
   covered_ring_m: 0.02       # check 5: the ring around the mask where nothing may rise above...

@@ -279,6 +279,39 @@ TEST(SanityChecks, ALandingZoneOnTheFloorIsFreeWhereOnlyTheDepthSaysSomethingIsT
   EXPECT_NE(neighbour.rejection.find("blocked"), std::string::npos) << neighbour.rejection;
 }
 
+TEST(SanityChecks, ALogHigherWhereTheGrappleComesDownFailsTheFootprint) {
+  // This log (columns 100..274, top 8 cm up) ends 12 px beyond the grasp; a thicker log lies over
+  // the floor right beyond its end (columns 277..320, top 15 cm up), across the jaws' path but
+  // beyond the 0.08 m zones along the log (±13 px at this depth, 1 px ≈ 3.1 mm).
+  const double r = 0.04;
+  LogScene s = MakeLogScene(r, 239.5, 100, 274);
+  const GraspRectangle grasp = AcrossTheLog(262.0, 239.5);
+  PipelineSettings settings;
+  settings.landing_limit_below_top_diameters = 0.9;
+  ASSERT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, settings, true).passed);
+  s.frame.depth(cv::Rect(277, 150, 44, 180)).setTo(kCameraHeightM - 0.15);
+  // The zones alone do not see it.
+  const GraspAnalysis zones = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
+  EXPECT_TRUE(zones.passed) << zones.rejection;
+  // The footprint as wide as the zones does not either; 0.12 m along the log (±19 px) does.
+  settings.footprint_tolerance_m = 0.02;
+  EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, settings, true).passed);
+  settings.footprint_width_m = 0.12;
+  const GraspAnalysis footprint = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
+  EXPECT_FALSE(footprint.passed);
+  EXPECT_FALSE(footprint.checks.landing_zones_free);
+  EXPECT_NE(footprint.rejection.find("higher than the log where the grapple comes down"),
+            std::string::npos)
+      << footprint.rejection;
+  // The foreground does not gate it: the image agreeing there is floor changes nothing.
+  settings.blocked_needs_foreground = true;
+  EXPECT_FALSE(AnalyseGrasp(s.frame, s.mask.clone(), grasp, s.mask, settings, true).passed);
+  // A neighbour no higher than this log's top (within the tolerance) is not in the grapple's way.
+  s.frame.depth(cv::Rect(277, 150, 44, 180)).setTo(kCameraHeightM - 2 * r - 0.01);
+  const GraspAnalysis level = AnalyseGrasp(s.frame, s.mask.clone(), grasp, s.mask, settings, true);
+  EXPECT_TRUE(level.passed) << level.rejection;
+}
+
 TEST(SanityChecks, ALogLyingOverTheEndFailsCheckFive) {
   // A log over the end of this one (columns 200..440): it covers columns 420..450 of this log's
   // rows and beyond, its top 14 cm up where this log's top is 8 cm; this log's mask stops at 420.

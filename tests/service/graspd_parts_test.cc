@@ -50,6 +50,8 @@ TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
   EXPECT_EQ(config.pipeline.convolution, detection::Convolution::kAuto);
   EXPECT_TRUE(config.pipeline.refine_masks);
   EXPECT_TRUE(config.pipeline.blocked_needs_foreground);
+  EXPECT_DOUBLE_EQ(config.pipeline.footprint_tolerance_m, 0.02);
+  EXPECT_DOUBLE_EQ(config.pipeline.footprint_width_m, 0.12);
   EXPECT_TRUE(std::filesystem::exists(config.model_dir / "manifest.json"));
 }
 
@@ -107,6 +109,8 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
               HasSubstr("graspd.yaml: checks.trace_from_grasp: must be true or false"));
   EXPECT_THAT(error("blocked_needs_foreground: true", "blocked_needs_foreground: 2"),
               HasSubstr("graspd.yaml: checks.blocked_needs_foreground: must be true or false"));
+  EXPECT_THAT(error("footprint_width_m: 0.12", "footprint_width_m: -0.1"),
+              HasSubstr("graspd.yaml: checks.footprint_width_m"));
   EXPECT_THAT(
       error("convolution: auto", "convolution: avx512"),
       HasSubstr("graspd.yaml: model.convolution: 'avx512' is not one of auto, opencv, fast"));
@@ -134,7 +138,8 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
         "  max_centroid_moment_m3: 0.0007", "  covered_band_diameters: 0.5",
         "  covered_free_near_grasp_m: 0.20", "  require_trace: true", "  trace_from_grasp: true",
         "  convolution: auto", "  frame_id: zed-ceiling", "  max_stamp_skew_s: 5.0",
-        "  refine_masks: true", "  blocked_needs_foreground: true"}) {
+        "  refine_masks: true", "  blocked_needs_foreground: true", "  footprint_tolerance_m: 0.02",
+        "  footprint_width_m: 0.12"}) {
     const std::size_t at = older.find(key);
     ASSERT_NE(at, std::string::npos) << key;
     older.erase(at, older.find('\n', at) + 1 - at);
@@ -152,6 +157,8 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_EQ(defaults.pipeline.convolution, detection::Convolution::kAuto);
   EXPECT_TRUE(defaults.pipeline.refine_masks) << "without the key: as the model ships";
   EXPECT_FALSE(defaults.pipeline.blocked_needs_foreground);
+  EXPECT_DOUBLE_EQ(defaults.pipeline.footprint_tolerance_m, 0.0);
+  EXPECT_DOUBLE_EQ(defaults.pipeline.footprint_width_m, 0.0);
   EXPECT_EQ(defaults.frame_id, "");
   EXPECT_EQ(defaults.max_stamp_skew.count(), 0);
   EXPECT_EQ(ParseFrameSourceKind("inline"), FrameSourceKind::kInline);
