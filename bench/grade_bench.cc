@@ -254,12 +254,14 @@ class Grader final {
       int chosen = -1;
       std::vector<std::string> skipped(detection.candidates.size());
       if (detection.status == sequencer::DetectionStatus::kOk) {
-        for (std::size_t i = 0; i < detection.candidates.size() && chosen < 0; ++i) {
+        for (const int k : sequencer::ChoiceOrder(tried, detection.candidates, config.detect)) {
+          const auto i = static_cast<std::size_t>(k);
           skipped[i] = sequencer::SkipBeforePlanning(tried, detection.candidates[i], config.detect);
           if (!skipped[i].empty()) continue;
           try {
             kinematics::PlanPickAndPlace(setup_.model, config.cell, commanded[i], p_WG_park_);
-            chosen = static_cast<int>(i);
+            chosen = k;
+            break;
           } catch (const std::invalid_argument& e) {
             skipped[i] = e.what();
           }

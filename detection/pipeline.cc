@@ -96,6 +96,9 @@ void CheckSettings(const PipelineSettings& s) {
   non_negative("trace_tolerance_m", s.trace_tolerance_m);
   non_negative("max_log_length_m", s.max_log_length_m);
   non_negative("max_axis_angle_deg", s.max_axis_angle_deg);
+  non_negative("footprint_tolerance_m", s.footprint_tolerance_m);
+  non_negative("footprint_width_m", s.footprint_width_m);
+  non_negative("landing_limit_below_top_m", s.landing_limit_below_top_m);
   if (!(s.max_covered_fraction >= 0.0 && s.max_covered_fraction <= 1.0)) {
     throw std::invalid_argument("PipelineSettings.max_covered_fraction must lie in [0, 1], got " +
                                 std::to_string(s.max_covered_fraction));

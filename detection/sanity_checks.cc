@@ -753,7 +753,8 @@ ClosingChecks CheckAlongClosing(const RgbdFrame& frame, const cv::Mat& foregroun
   result.blocked = CheckLandingZones(
       frame, foreground, settings, Closing{centre, u, *chord, m_per_px}, a.checks.opening_px,
       geometry.axis_depth_m,
-      depth.top_height_W_m - settings.landing_limit_below_top_diameters * a.diameter_m,
+      depth.top_height_W_m - settings.landing_limit_below_top_diameters * a.diameter_m -
+          settings.landing_limit_below_top_m,
       depth.top_height_W_m);
   a.checks.landing_zones_free = result.blocked.empty();
   if (settings.covered_ring_m > 0.0) {

@@ -69,6 +69,10 @@ struct PipelineSettings {
   /// (nothing beside the log may stand higher), 0.5 the log's axis (the jaws then also avoid lower
   /// neighbours they would meet).
   double landing_limit_below_top_diameters = 0.0;
+  /// ...and this much further down, m: the jaws' tips must close a share of the radius below the
+  /// axis (a multiple of the diameter) and reach half their thickness beyond their tip (a
+  /// constant).
+  double landing_limit_below_top_m = 0.0;
   double max_blocked_fraction = 0.02;  ///< of a zone's valid pixels that may lie above the top
   /// > 0: check 4 then looks at the grapple's whole footprint, from one open jaw tip to the other
   /// and footprint_width_m along the log: more than max_blocked_fraction of its points more than

@@ -59,6 +59,13 @@ struct DetectSettings {
   int max_tries_per_grasp = 2;
   double same_grasp_radius = 0.03;
   double same_grasp_yaw = 0.26;
+  /// Candidates on the log of an earlier attempt of the run (OnATriedLog) are considered after
+  /// every other: a log that failed once (pinned, or a neighbour in the jaws' way) most often fails
+  /// again wherever along it it is taken, and taking another first may free it.
+  bool prefer_untried_logs = false;
+  /// ...a candidate counting as on that log when it lies on the earlier grasp's log axis (within
+  /// half its diameter and same_grasp_radius, across and in height), at most this far along it, m.
+  double same_log_length = 1.0;
 };
 
 /// Where G goes down to at the pick (section `grip`). Detection's p_WG lies on the log's visible

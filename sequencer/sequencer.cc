@@ -1,11 +1,13 @@
 #include "sequencer/sequencer.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
 #include <utility>
+#include <vector>
 
 #include "kinematics/forward_kinematics.h"
 #include "kinematics/waypoints.h"
@@ -68,6 +70,38 @@ int TriesAt(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candid
     if (distance <= detect.same_grasp_radius && yaw <= detect.same_grasp_yaw) ++tries;
   }
   return tries;
+}
+
+bool OnATriedLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
+                 const DetectSettings& detect) {
+  for (const DetectedGrasp& earlier : tried) {
+    if (std::abs(kinematics::GraspYawDifference(earlier.grasp.yaw, candidate.grasp.yaw)) >
+        detect.same_grasp_yaw) {
+      continue;
+    }
+    const Eigen::Vector3d d = candidate.grasp.p_WG - earlier.grasp.p_WG;
+    const Eigen::Vector2d closing(std::cos(earlier.grasp.yaw), std::sin(earlier.grasp.yaw));
+    const Eigen::Vector2d axis(-closing.y(), closing.x());
+    const double near = 0.5 * earlier.diameter + detect.same_grasp_radius;
+    if (std::abs(d.head<2>().dot(closing)) <= near && std::abs(d.z()) <= near &&
+        std::abs(d.head<2>().dot(axis)) <= detect.same_log_length) {
+      return true;
+    }
+  }
+  return false;
+}
+
+std::vector<int> ChoiceOrder(const std::vector<DetectedGrasp>& tried,
+                             const std::vector<DetectedGrasp>& candidates,
+                             const DetectSettings& detect) {
+  std::vector<int> order(candidates.size());
+  for (std::size_t i = 0; i < candidates.size(); ++i) order[i] = static_cast<int>(i);
+  if (detect.prefer_untried_logs) {
+    std::stable_partition(order.begin(), order.end(), [&](int i) {
+      return !OnATriedLog(tried, candidates[static_cast<std::size_t>(i)], detect);
+    });
+  }
+  return order;
 }
 
 std::string SkipBeforePlanning(const std::vector<DetectedGrasp>& tried,
@@ -204,8 +238,8 @@ Sequencer::Choice Sequencer::Choose(const Detection& detection, DetectionRecord&
   const JointVector q_now = MeasuredJoints(&opening_now);
   const Eigen::Vector3d p_WG_now = kinematics::ComputeGrapplePose(solver_.model(), q_now).p_WG;
   const double yaw_now = q_now[0] + q_now[4];
-  for (int i = 0; i < static_cast<int>(detection.candidates.size()); ++i) {
-    const DetectedGrasp& candidate = detection.candidates[i];
+  for (const int i : ChoiceOrder(tried_, detection.candidates, config_.detect)) {
+    const DetectedGrasp& candidate = detection.candidates[static_cast<std::size_t>(i)];
     if (std::string skip = SkipBeforePlanning(tried_, candidate, config_.detect); !skip.empty()) {
       record.skipped.push_back({i, std::move(skip)});
       continue;

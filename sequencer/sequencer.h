@@ -33,6 +33,20 @@ kinematics::GraspInW CommandedGrasp(const kinematics::CraneModel& model, const G
 int TriesAt(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
             const DetectSettings& detect);
 
+/// Whether `candidate` lies on the log of a grasp in `tried`: its yaw within detect.same_grasp_yaw
+/// of that grasp's, its centre within half that log's diameter and detect.same_grasp_radius of
+/// the log's axis (the line through the earlier centre across its closing direction, in plan
+/// view) and of its height, and at most detect.same_log_length along it.
+bool OnATriedLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
+                 const DetectSettings& detect);
+
+/// The order in which the sequencer considers `candidates`: detection's own (best first), with
+/// detect.prefer_untried_logs those on a log already tried in the run (OnATriedLog) after all the
+/// others, each part in detection's order.
+std::vector<int> ChoiceOrder(const std::vector<DetectedGrasp>& tried,
+                             const std::vector<DetectedGrasp>& candidates,
+                             const DetectSettings& detect);
+
 /// Why the sequencer passes over `candidate` before planning its motion: it failed detection's
 /// sanity checks (when detect.sanity_checks is on), or the same grasp was tried
 /// detect.max_tries_per_grasp times already (TriesAt over `tried`). Empty when it may be planned.

@@ -129,7 +129,8 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
                          "trace_from_grasp",
                          "blocked_needs_foreground",
                          "footprint_tolerance_m",
-                         "footprint_width_m"});
+                         "footprint_width_m",
+                         "landing_limit_below_top_m"});
   detection::PipelineSettings& p = config.pipeline;
   p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
   p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
@@ -159,6 +160,7 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   optional("max_axis_angle_deg", p.max_axis_angle_deg, 0.0, 90.0);
   optional("footprint_tolerance_m", p.footprint_tolerance_m, 0.0, 0.5);
   optional("footprint_width_m", p.footprint_width_m, 0.0, 1.0);
+  optional("landing_limit_below_top_m", p.landing_limit_below_top_m, 0.0, 0.5);
   if (checks.Has("require_trace")) p.require_trace = checks.Boolean("require_trace");
   if (checks.Has("trace_from_grasp")) p.trace_from_grasp = checks.Boolean("trace_from_grasp");
   if (checks.Has("blocked_needs_foreground")) {

@@ -55,6 +55,8 @@ detect:
   max_tries_per_grasp: 1    # a grasp that failed stays where it was: skip it after this many tries
   same_grasp_radius_m: 0.03 # ...counting candidates this close (detected centre, in W) as the same grasp
   same_grasp_yaw_deg: 15    # ...and this close in yaw (modulo 180 deg)
+  prefer_untried_logs: true # candidates on a log already tried in the run come after all others
+  same_log_length_m: 1.0    # ...a candidate on that log's axis, this far along it at most, is on it
 
 # Where G goes down to at the pick. Detection's grasp point lies on the log's visible surface; G
 # is where the log's axis sits when held.

@@ -186,6 +186,8 @@ TEST(SequencerConfigTest, ShippedConfigLoads) {
   EXPECT_TRUE(config.detect.sanity_checks);
   EXPECT_EQ(config.max_attempts, 0);
   EXPECT_EQ(config.recovery.resume_after_link_loss, 0) << "shipped: a run stops held";
+  EXPECT_TRUE(config.detect.prefer_untried_logs);
+  EXPECT_NEAR(config.detect.same_log_length, 1.0, 1e-12);
   const plc::ClientOptions options = MakeClientOptions(config, model);
   EXPECT_EQ(options.max[5], model.grapple.max_opening);
   EXPECT_EQ(options.rate_hz, 100.0);
@@ -220,6 +222,10 @@ TEST(SequencerConfigTest, BadValuesAreNamed) {
   EXPECT_THAT(error("sanity_checks: true", "sanity_checks: maybe"),
               HasSubstr("detect.sanity_checks: must be true or false"));
   EXPECT_THAT(error("retries: 2", "retriez: 2"), HasSubstr("retriez"));
+  EXPECT_THAT(error("prefer_untried_logs: true", "prefer_untried_logs: 1"),
+              HasSubstr("detect.prefer_untried_logs: must be true or false"));
+  EXPECT_THAT(error("same_log_length_m: 1.0", "same_log_length_m: -1"),
+              HasSubstr("detect.same_log_length_m"));
   EXPECT_THAT(error("port: 5020", "port: 70000"), HasSubstr("plc.port"));
   EXPECT_THAT(error("resume_after_link_loss: 0", "resume_after_link_loss: -1"),
               HasSubstr("recovery.resume_after_link_loss"));

@@ -302,6 +302,47 @@ TEST_F(SequencerRunTest, TriesTheSameGraspOnlyAsOftenAsConfigured) {
   EXPECT_THAT(result.detail, HasSubstr("tried"));
 }
 
+TEST(ChoiceOrder, CandidatesOnATriedLogComeAfterTheOthers) {
+  DetectSettings detect;
+  // The log of the earlier attempt runs across its closing direction (yaw 30°): along 120°.
+  const DetectedGrasp earlier = Grasp({1.25, 0.10, 0.04}, 30 * kDeg);
+  const Eigen::Vector3d along(std::cos(120 * kDeg), std::sin(120 * kDeg), 0.0);
+  const Eigen::Vector3d across(std::cos(30 * kDeg), std::sin(30 * kDeg), 0.0);
+  const std::vector<DetectedGrasp> candidates = {
+      Grasp(earlier.grasp.p_WG + 0.30 * along, 210 * kDeg),  // the same log, farther on
+      Grasp(earlier.grasp.p_WG + 0.09 * across, 30 * kDeg),  // the neighbour beside it
+      Grasp(earlier.grasp.p_WG + 0.10 * along, 120 * kDeg),  // a log crossing it
+      Grasp(earlier.grasp.p_WG + Eigen::Vector3d(0, 0, -0.06), 30 * kDeg),  // the log under it
+      Grasp(earlier.grasp.p_WG + 1.20 * along, 30 * kDeg),                  // beyond a log's length
+  };
+  const std::vector<DetectedGrasp> tried = {earlier};
+  EXPECT_TRUE(OnATriedLog(tried, candidates[0], detect));
+  for (std::size_t i = 1; i < candidates.size(); ++i) {
+    EXPECT_FALSE(OnATriedLog(tried, candidates[i], detect)) << i;
+  }
+  EXPECT_FALSE(OnATriedLog({}, candidates[0], detect));
+  // Off (the default): detection's order.
+  EXPECT_EQ(ChoiceOrder(tried, candidates, detect), (std::vector<int>{0, 1, 2, 3, 4}));
+  detect.prefer_untried_logs = true;
+  EXPECT_EQ(ChoiceOrder(tried, candidates, detect), (std::vector<int>{1, 2, 3, 4, 0}));
+  EXPECT_EQ(ChoiceOrder({}, candidates, detect), (std::vector<int>{0, 1, 2, 3, 4}));
+}
+
+TEST_F(SequencerRunTest, WithPreferUntriedLogsAnotherLogIsTakenBeforeTheTriedOneAgain) {
+  config_.max_attempts = 2;
+  config_.detect.prefer_untried_logs = true;
+  // The empty world never changes: the first grasp's log is offered again 0.2 m along it, first.
+  const DetectedGrasp first = Grasp({1.25, 0.10, 0.04}, 0.0);  // the log runs along W y
+  const DetectedGrasp same_log = Grasp({1.25, 0.30, 0.04}, 0.0);
+  const DetectedGrasp other_log = Grasp({1.40, 0.10, 0.04}, 0.0);
+  ScriptedDetector detector({Found({first}), Found({same_log, other_log})}, /*repeat=*/true);
+  Make(detector);
+  const RunResult result = RunToEnd();
+  ASSERT_EQ(result.attempts.size(), 2u) << result.detail;
+  EXPECT_EQ(result.attempts[0].candidate_index, 0);
+  EXPECT_EQ(result.attempts[1].candidate_index, 1);  // the other log, though ranked second
+}
+
 TEST(EndsWithNoGrasp, WithoutTheChecksRejectedCandidatesAreStillTaken) {
   DetectSettings detect;
   Detection none;
