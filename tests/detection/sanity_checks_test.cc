@@ -185,6 +185,14 @@ TEST(SanityChecks, LandingZoneBlockedOnlyByWhatRisesAboveTheLog) {
   const GraspAnalysis above_axis = AnalyseGrasp(s.frame, grasp, s.mask, axis_limit, true);
   EXPECT_FALSE(above_axis.checks.landing_zones_free);
   EXPECT_NE(above_axis.rejection.find("too high"), std::string::npos) << above_axis.rejection;
+  // ...or lies further down by landing_limit_below_top_m: 8 cm less 0.25 d (2 cm) and 1.5 cm is
+  // 4.5 cm, and the lower log's 6 cm is more than the 1 cm tolerance above it; with the diameters'
+  // part alone (the limit at 6 cm, blocking above 7) it passes.
+  PipelineSettings offset_limit;
+  offset_limit.landing_limit_below_top_diameters = 0.25;
+  EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, offset_limit, true).passed);
+  offset_limit.landing_limit_below_top_m = 0.015;
+  EXPECT_FALSE(AnalyseGrasp(s.frame, grasp, s.mask, offset_limit, true).checks.landing_zones_free);
 
   // A higher one (top 15 cm) blocks it.
   s.frame.depth(in_zone).setTo(kCameraHeightM - 0.15);

@@ -112,6 +112,9 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_THAT(error("footprint_width_m: 0.12", "footprint_width_m: -0.1"),
               HasSubstr("graspd.yaml: checks.footprint_width_m"));
   EXPECT_THAT(
+      error("footprint_width_m: 0.12", "footprint_width_m: 0.12\n  landing_limit_below_top_m: 0.6"),
+      HasSubstr("graspd.yaml: checks.landing_limit_below_top_m: must lie in [0, 0.5]"));
+  EXPECT_THAT(
       error("convolution: auto", "convolution: avx512"),
       HasSubstr("graspd.yaml: model.convolution: 'avx512' is not one of auto, opencv, fast"));
   EXPECT_THAT(error("refine_masks: true", "refine_masks: off"),
