@@ -18,9 +18,10 @@
 //    NO_GRASP when no candidate passed the checks) and the reply as the sequencer reads it
 //    (ToDetection). NO_GRASP ends the pile as it ends the sequencer's run (EndsWithNoGrasp: with
 //    the checks, or without them when no candidate came at all).
-// 3. The sequencer's choice: the first candidate not skipped before planning (SkipBeforePlanning:
-//    sanity checks, tries of the same grasp) whose pick-and-place waypoints PlanPickAndPlace
-//    accepts. The IK planning of the motion is skipped: every such candidate counts as reachable.
+// 3. The sequencer's choice: in its order (ChoiceOrder: with detect.prefer_untried_logs the
+//    candidates on a log tried earlier in the pile last), the first candidate not skipped before
+//    planning (SkipBeforePlanning: sanity checks, tries of the same grasp) whose pick-and-place
+//    waypoints PlanPickAndPlace accepts. The IK planning of the motion is skipped: every such candidate counts as reachable.
 //    Detections in a row without a choice end the pile after detect.max_unusable_detections.
 // 4. The chosen grasp as commanded (CommandedGrasp) made with perfect positioning
 //    (World::PickIdeal): held, the log goes into the container and the logs on it resettle;
