@@ -21,8 +21,9 @@
 // 3. The sequencer's choice: in its order (ChoiceOrder: with detect.prefer_untried_logs the
 //    candidates on a log tried earlier in the pile last), the first candidate not skipped before
 //    planning (SkipBeforePlanning: sanity checks, tries of the same grasp) whose pick-and-place
-//    waypoints PlanPickAndPlace accepts. The IK planning of the motion is skipped: every such candidate counts as reachable.
-//    Detections in a row without a choice end the pile after detect.max_unusable_detections.
+//    waypoints PlanPickAndPlace accepts. The IK planning of the motion is skipped: every such
+//    candidate counts as reachable. Detections in a row without a choice end the pile after
+//    detect.max_unusable_detections.
 // 4. The chosen grasp as commanded (CommandedGrasp) made with perfect positioning
 //    (World::PickIdeal): held, the log goes into the container and the logs on it resettle;
 //    otherwise the world is unchanged and the next frame (fresh noise) may offer the same grasp.
