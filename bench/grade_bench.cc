@@ -90,7 +90,8 @@ struct Options {
   bool no_sanity_checks = false;
   int attempt_limit = 30;
   std::string csv;
-  std::string overlays;  // folder for the picture of every failed chosen grasp; empty = none
+  std::string overlays;  // folder for the picture of every failed chosen grasp and of the last
+                         // detection of a pile that ends with logs left; empty = none
   int threads = 1;
 };
 
@@ -117,6 +118,7 @@ struct Judged {
   /// container is longer than the log.
   double log_length_m = std::numeric_limits<double>::quiet_NaN();
   double middle_error_m = std::numeric_limits<double>::quiet_NaN();
+  int log_id = -1;  ///< the world's id of that log; -1: none
 };
 
 sim::CommandedGrasp ToWorld(const kinematics::GraspInW& commanded, int attempt) {
@@ -242,6 +244,7 @@ class Grader final {
           judged.push_back(Judge(outcome));
           if (outcome.log_id >= 1) {  // ids are 1…N, in the order of World::logs()
             const sim::Log& log = world.logs()[static_cast<std::size_t>(outcome.log_id - 1)];
+            judged.back().log_id = outcome.log_id;
             judged.back().log_length_m = log.length;
             judged.back().middle_error_m =
                 std::abs((candidate.grasp.p_W_centroid - log.p_W()).dot(log.axis_W()));
@@ -299,6 +302,9 @@ class Grader final {
         const sim::GraspOutcome picked = world.PickIdeal(ToWorld(commanded[chosen], attempts));
         held += picked.held() ? 1 : 0;
       }
+    }
+    if (!options_.overlays.empty() && world.logs_left() > 0) {
+      WriteOverlay(pile, attempts, 0, "-end-" + end);  // the last detection, in its own order
     }
     totals.attempts += attempts;
     totals.logs_left += world.logs_left();
@@ -391,7 +397,7 @@ class Grader final {
             << (i < last_checks_.size() ? Fixed(last_checks_[i].traced_beyond_mask_m, 4) : "")
             << ','
             << (i < last_checks_.size() ? (last_checks_[i].traced_under_higher ? "1" : "0") : "")
-            << '\n';
+            << ',' << (judged[i].log_id >= 1 ? std::to_string(judged[i].log_id) : "") << '\n';
     }
   }
 
@@ -424,7 +430,7 @@ int Run(const Options& options) {
     *csv << "pile,attempt,detection,candidate,score,passed,rejection,chosen,centroid_offset_m,"
             "diameter_m,opening_m,commanded_z_m,ideal_reason,ideal_detail,skipped,covered_fraction,"
             "traced_length_px,axis_angle_deg,log_length_m,middle_error_m,traced_length_m,"
-            "traced_beyond_mask_m,traced_under_higher\n";
+            "traced_beyond_mask_m,traced_under_higher,log_id\n";
   }
   Grader grader(options, setup, csv ? &*csv : nullptr);
   const std::vector<int> sizes = sim::PileSizes(options.experiment);
@@ -502,7 +508,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--csv", options.csv, "one row per candidate of every detection");
   app.add_option("--overlays", options.overlays,
-                 "existing folder: the picture of every chosen grasp that failed");
+                 "existing folder: the picture of every chosen grasp that failed, and of the "
+                 "last detection of every pile that ends with logs left");
   app.add_option("--threads", options.threads, "OpenCV threads, 0 = OpenCV's default")
       ->check(CLI::Range(0, 256))
       ->capture_default_str();

@@ -99,6 +99,9 @@ void CheckSettings(const PipelineSettings& s) {
   non_negative("footprint_tolerance_m", s.footprint_tolerance_m);
   non_negative("footprint_width_m", s.footprint_width_m);
   non_negative("landing_limit_below_top_m", s.landing_limit_below_top_m);
+  non_negative("jaw_path_below_top_diameters", s.jaw_path_below_top_diameters);
+  non_negative("jaw_path_below_top_m", s.jaw_path_below_top_m);
+  non_negative("jaw_path_beyond_tip_m", s.jaw_path_beyond_tip_m);
   if (!(s.max_covered_fraction >= 0.0 && s.max_covered_fraction <= 1.0)) {
     throw std::invalid_argument("PipelineSettings.max_covered_fraction must lie in [0, 1], got " +
                                 std::to_string(s.max_covered_fraction));

@@ -73,6 +73,14 @@ struct PipelineSettings {
   /// axis (a multiple of the diameter) and reach half their thickness beyond their tip (a
   /// constant).
   double landing_limit_below_top_m = 0.0;
+  /// > 0: each jaw's path, from where its zone starts to jaw_path_beyond_tip_m beyond the open
+  /// tip, must also be free down to this many diameters below the log's top (and
+  /// jaw_path_below_top_m further): where the tips close (the axis, 0.5, and the grip depth below
+  /// it), less the reach of the jaw's thickness. A lower neighbour within the jaws' path holds the
+  /// grapple up; one beyond the open tip does not. 0: off.
+  double jaw_path_below_top_diameters = 0.0;
+  double jaw_path_below_top_m = 0.0;
+  double jaw_path_beyond_tip_m = 0.0;
   double max_blocked_fraction = 0.02;  ///< of a zone's valid pixels that may lie above the top
   /// > 0: check 4 then looks at the grapple's whole footprint, from one open jaw tip to the other
   /// and footprint_width_m along the log: more than max_blocked_fraction of its points more than

@@ -57,7 +57,7 @@ DetectSettings ParseDetect(const ConfigNode& node) {
   node.ExpectOnlyKeys({"timeout_ms", "retries", "retry_delay_ms", "settle_ms", "max_candidates",
                        "sanity_checks", "max_unusable_detections", "frame_after_park",
                        "max_tries_per_grasp", "same_grasp_radius_m", "same_grasp_yaw_deg",
-                       "prefer_untried_logs", "same_log_length_m"});
+                       "prefer_untried_logs", "same_log_length_m", "max_tries_per_log"});
   DetectSettings d;
   d.timeout = Milliseconds(node, "timeout_ms", 1.0, 600000.0);
   d.retries = node.Integer("retries", 0, 100);
@@ -75,6 +75,8 @@ DetectSettings ParseDetect(const ConfigNode& node) {
   if (node.Has("same_grasp_yaw_deg"))
     d.same_grasp_yaw = Radians(node.NumberIn("same_grasp_yaw_deg", 0.0, 90.0));
   if (node.Has("prefer_untried_logs")) d.prefer_untried_logs = node.Boolean("prefer_untried_logs");
+  if (node.Has("max_tries_per_log"))
+    d.max_tries_per_log = node.Integer("max_tries_per_log", 0, 100);
   if (node.Has("same_log_length_m"))
     d.same_log_length = node.NumberIn("same_log_length_m", 0.0, 20.0);
   return d;

@@ -72,8 +72,9 @@ int TriesAt(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candid
   return tries;
 }
 
-bool OnATriedLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
+int TriesOnLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
                  const DetectSettings& detect) {
+  int tries = 0;
   for (const DetectedGrasp& earlier : tried) {
     if (std::abs(kinematics::GraspYawDifference(earlier.grasp.yaw, candidate.grasp.yaw)) >
         detect.same_grasp_yaw) {
@@ -85,10 +86,15 @@ bool OnATriedLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& c
     const double near = 0.5 * earlier.diameter + detect.same_grasp_radius;
     if (std::abs(d.head<2>().dot(closing)) <= near && std::abs(d.z()) <= near &&
         std::abs(d.head<2>().dot(axis)) <= detect.same_log_length) {
-      return true;
+      ++tries;
     }
   }
-  return false;
+  return tries;
+}
+
+bool OnATriedLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
+                 const DetectSettings& detect) {
+  return TriesOnLog(tried, candidate, detect) > 0;
 }
 
 std::vector<int> ChoiceOrder(const std::vector<DetectedGrasp>& tried,
@@ -111,6 +117,11 @@ std::string SkipBeforePlanning(const std::vector<DetectedGrasp>& tried,
   }
   if (const int tries = TriesAt(tried, candidate, detect); tries >= detect.max_tries_per_grasp) {
     return "the same grasp was tried " + std::to_string(tries) + " times in this run";
+  }
+  if (detect.max_tries_per_log > 0) {
+    if (const int tries = TriesOnLog(tried, candidate, detect); tries >= detect.max_tries_per_log) {
+      return "its log was tried " + std::to_string(tries) + " times in this run";
+    }
   }
   return {};
 }

@@ -40,6 +40,10 @@ int TriesAt(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candid
 bool OnATriedLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
                  const DetectSettings& detect);
 
+/// How many of the grasps in `tried` lie on the log of `candidate`, as OnATriedLog counts one.
+int TriesOnLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
+               const DetectSettings& detect);
+
 /// The order in which the sequencer considers `candidates`: detection's own (best first), with
 /// detect.prefer_untried_logs those on a log already tried in the run (OnATriedLog) after all the
 /// others, each part in detection's order.
@@ -48,8 +52,10 @@ std::vector<int> ChoiceOrder(const std::vector<DetectedGrasp>& tried,
                              const DetectSettings& detect);
 
 /// Why the sequencer passes over `candidate` before planning its motion: it failed detection's
-/// sanity checks (when detect.sanity_checks is on), or the same grasp was tried
-/// detect.max_tries_per_grasp times already (TriesAt over `tried`). Empty when it may be planned.
+/// sanity checks (when detect.sanity_checks is on), the same grasp was tried
+/// detect.max_tries_per_grasp times already (TriesAt over `tried`), or, with
+/// detect.max_tries_per_log > 0, its log that many times (TriesOnLog). Empty when it may be
+/// planned.
 std::string SkipBeforePlanning(const std::vector<DetectedGrasp>& tried,
                                const DetectedGrasp& candidate, const DetectSettings& detect);
 

@@ -130,7 +130,10 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
                          "blocked_needs_foreground",
                          "footprint_tolerance_m",
                          "footprint_width_m",
-                         "landing_limit_below_top_m"});
+                         "landing_limit_below_top_m",
+                         "jaw_path_below_top_diameters",
+                         "jaw_path_below_top_m",
+                         "jaw_path_beyond_tip_m"});
   detection::PipelineSettings& p = config.pipeline;
   p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
   p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
@@ -161,6 +164,9 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   optional("footprint_tolerance_m", p.footprint_tolerance_m, 0.0, 0.5);
   optional("footprint_width_m", p.footprint_width_m, 0.0, 1.0);
   optional("landing_limit_below_top_m", p.landing_limit_below_top_m, 0.0, 0.5);
+  optional("jaw_path_below_top_diameters", p.jaw_path_below_top_diameters, 0.0, 2.0);
+  optional("jaw_path_below_top_m", p.jaw_path_below_top_m, 0.0, 0.5);
+  optional("jaw_path_beyond_tip_m", p.jaw_path_beyond_tip_m, 0.0, 0.5);
   if (checks.Has("require_trace")) p.require_trace = checks.Boolean("require_trace");
   if (checks.Has("trace_from_grasp")) p.trace_from_grasp = checks.Boolean("trace_from_grasp");
   if (checks.Has("blocked_needs_foreground")) {

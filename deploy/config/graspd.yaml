@@ -56,6 +56,10 @@ checks:
                              # stereo carries a log's height onto the floor beside it
   footprint_tolerance_m: 0.02  # ...and nothing more than this above the log's top from one open
   footprint_width_m: 0.12      # tip to the other, this far along the log (the grapple lands on it)
+  jaw_path_below_top_diameters: 0.5  # ...and each jaw's path, from the zone's start to...
+  jaw_path_beyond_tip_m: 0.0125      # ...this beyond its open tip, free down to the log's axis...
+  jaw_path_below_top_m: 0.0125       # ...less this (half the jaw's thickness): a lower
+                             # neighbour there holds the jaws up before their tips reach the axis
   min_depth_fraction: 0.5    # checks 4, 5: less depth than this in a zone or ring fails (unseen)
   grapple_max_opening_m: 0.30
   covered_ring_m: 0.02       # check 5: the ring around the mask where nothing may rise above...

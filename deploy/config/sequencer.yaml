@@ -57,6 +57,7 @@ detect:
   same_grasp_yaw_deg: 15    # ...and this close in yaw (modulo 180 deg)
   prefer_untried_logs: true # candidates on a log already tried in the run come after all others
   same_log_length_m: 1.0    # ...a candidate on that log's axis, this far along it at most, is on it
+  max_tries_per_log: 2      # ...and a log tried this often is left for a person (0: no limit)
 
 # Where G goes down to at the pick. Detection's grasp point lies on the log's visible surface; G
 # is where the log's axis sits when held.

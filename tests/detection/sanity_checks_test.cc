@@ -209,6 +209,48 @@ TEST(SanityChecks, LandingZoneBlockedOnlyByWhatRisesAboveTheLog) {
   EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, {}, true).passed);
 }
 
+TEST(SanityChecks, ALowerLogInTheJawsPathFailsItBeyondTheOpenTipItDoesNot) {
+  // This log: top 8 cm up, axis 4 cm. A lower log beside it, top 6 cm up, first where the jaw
+  // comes down (between the zone's start and its open tip), then beyond the open tip by more than
+  // the jaw path's reach (1.25 cm, 4 px at this depth) but inside the 4 cm zone.
+  const double r = 0.04;
+  LogScene s = MakeLogScene(r, 239.5, 200, 440);
+  const GraspRectangle grasp = AcrossTheLog(260.0, 239.5);
+  const GraspAnalysis clear = AnalyseGrasp(s.frame, grasp, s.mask, {}, true);
+  ASSERT_TRUE(clear.passed) << clear.rejection;
+  const double px_per_m = 530.0 / (kCameraHeightM - r);
+  const double tip_row = 239.5 + clear.checks.opening_px / 2.0;  // the lower jaw's open tip
+  const int reach_px = static_cast<int>(std::ceil(0.0125 * px_per_m));
+  const cv::Rect in_path(250, static_cast<int>(tip_row) - 3, 20, 5);
+  const cv::Rect beyond_tip(250, static_cast<int>(tip_row) + reach_px + 2, 20, 6);
+  PipelineSettings path;
+  path.jaw_path_below_top_diameters = 0.5;  // the axis...
+  path.jaw_path_below_top_m = 0.0125;       // ...less the reach: 2.75 cm up
+  path.jaw_path_beyond_tip_m = 0.0125;
+
+  s.frame.depth(in_path).setTo(kCameraHeightM - 0.06);
+  // The zone's own limit (the top, + 1 cm) lets a lower log be; the jaw's path does not.
+  EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, {}, true).passed);
+  const GraspAnalysis met = AnalyseGrasp(s.frame, grasp, s.mask, path, true);
+  EXPECT_FALSE(met.passed);
+  EXPECT_FALSE(met.checks.landing_zones_free);
+  EXPECT_NE(met.rejection.find("the jaw behind the grasp centre meets something lower"),
+            std::string::npos)
+      << met.rejection;
+  // A log lower than where the tips close (2 cm up) is not in the way.
+  s.frame.depth(in_path).setTo(kCameraHeightM - 0.02);
+  EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, path, true).passed);
+
+  // Beyond the open tip and its reach the jaw never comes: the zone's limit alone counts there.
+  s.frame.depth(in_path).setTo(kCameraHeightM);
+  s.frame.depth(beyond_tip).setTo(kCameraHeightM - 0.06);
+  const GraspAnalysis beyond = AnalyseGrasp(s.frame, grasp, s.mask, path, true);
+  EXPECT_TRUE(beyond.passed) << beyond.rejection;
+  // ...unless the path is said to reach further.
+  path.jaw_path_beyond_tip_m = 0.03;
+  EXPECT_FALSE(AnalyseGrasp(s.frame, grasp, s.mask, path, true).passed);
+}
+
 TEST(SanityChecks, EdgeSmearIsShorterOnTheLeftOfAnEdge) {
   PipelineSettings settings;
   settings.edge_smear_px = 10.0;

@@ -188,6 +188,7 @@ TEST(SequencerConfigTest, ShippedConfigLoads) {
   EXPECT_EQ(config.recovery.resume_after_link_loss, 0) << "shipped: a run stops held";
   EXPECT_TRUE(config.detect.prefer_untried_logs);
   EXPECT_NEAR(config.detect.same_log_length, 1.0, 1e-12);
+  EXPECT_EQ(config.detect.max_tries_per_log, 2);
   const plc::ClientOptions options = MakeClientOptions(config, model);
   EXPECT_EQ(options.max[5], model.grapple.max_opening);
   EXPECT_EQ(options.rate_hz, 100.0);
@@ -226,6 +227,8 @@ TEST(SequencerConfigTest, BadValuesAreNamed) {
               HasSubstr("detect.prefer_untried_logs: must be true or false"));
   EXPECT_THAT(error("same_log_length_m: 1.0", "same_log_length_m: -1"),
               HasSubstr("detect.same_log_length_m"));
+  EXPECT_THAT(error("max_tries_per_log: 2", "max_tries_per_log: -1"),
+              HasSubstr("detect.max_tries_per_log"));
   EXPECT_THAT(error("port: 5020", "port: 70000"), HasSubstr("plc.port"));
   EXPECT_THAT(error("resume_after_link_loss: 0", "resume_after_link_loss: -1"),
               HasSubstr("recovery.resume_after_link_loss"));

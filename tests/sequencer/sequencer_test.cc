@@ -282,6 +282,7 @@ TEST_F(SequencerRunTest, EndsAtTheAttemptLimit) {
 
 TEST_F(SequencerRunTest, TriesTheSameGraspOnlyAsOftenAsConfigured) {
   config_.detect.max_tries_per_grasp = 2;
+  config_.detect.max_tries_per_log = 0;  // the limit under test is the grasp's, not the log's
   // The empty world never changes, so the detector offers the same grasp for ever (up to a few
   // mm and degrees of detection noise); a second candidate a log's width away stays usable once.
   const DetectedGrasp same = Grasp({1.25, 0.10, 0.04}, 30 * kDeg);
@@ -326,6 +327,42 @@ TEST(ChoiceOrder, CandidatesOnATriedLogComeAfterTheOthers) {
   detect.prefer_untried_logs = true;
   EXPECT_EQ(ChoiceOrder(tried, candidates, detect), (std::vector<int>{1, 2, 3, 4, 0}));
   EXPECT_EQ(ChoiceOrder({}, candidates, detect), (std::vector<int>{0, 1, 2, 3, 4}));
+}
+
+TEST(TriesOnLog, CountsTheEarlierGraspsOnTheCandidatesLogAndSkipsItAtTheLimit) {
+  DetectSettings detect;
+  // Two earlier tries on one log (running along W y), one on its neighbour.
+  const std::vector<DetectedGrasp> tried = {Grasp({1.25, 0.10, 0.04}, 0.0),
+                                            Grasp({1.25, 0.35, 0.04}, 0.0),
+                                            Grasp({1.40, 0.10, 0.04}, 0.0)};
+  const DetectedGrasp on_it = Grasp({1.25, -0.15, 0.04}, 0.0);
+  const DetectedGrasp beside = Grasp({1.40, 0.30, 0.04}, 0.0);
+  const DetectedGrasp elsewhere = Grasp({1.60, 0.10, 0.04}, 0.0);
+  EXPECT_EQ(TriesOnLog(tried, on_it, detect), 2);
+  EXPECT_EQ(TriesOnLog(tried, beside, detect), 1);
+  EXPECT_EQ(TriesOnLog(tried, elsewhere, detect), 0);
+  // Off (the default) nothing is skipped for its log; at 2 only the log tried twice is.
+  EXPECT_EQ(SkipBeforePlanning(tried, on_it, detect), "");
+  detect.max_tries_per_log = 2;
+  EXPECT_EQ(SkipBeforePlanning(tried, on_it, detect), "its log was tried 2 times in this run");
+  EXPECT_EQ(SkipBeforePlanning(tried, beside, detect), "");
+  EXPECT_EQ(SkipBeforePlanning(tried, elsewhere, detect), "");
+}
+
+TEST_F(SequencerRunTest, ALogTriedAsOftenAsAllowedIsLeftAndTheRunEndsForAPerson) {
+  config_.max_attempts = 5;
+  config_.detect.max_tries_per_log = 2;
+  // The empty world never changes: the detector offers the one log at a new point along it every
+  // time (no grasp is the same twice).
+  ScriptedDetector detector({Found({Grasp({1.25, 0.10, 0.04}, 0.0)}),
+                             Found({Grasp({1.25, 0.25, 0.04}, 0.0)}),
+                             Found({Grasp({1.25, -0.05, 0.04}, 0.0)})},
+                            /*repeat=*/true);
+  Make(detector);
+  const RunResult result = RunToEnd();
+  ASSERT_EQ(result.attempts.size(), 2u) << result.detail;
+  EXPECT_EQ(result.reason, EndReason::kNoUsableCandidate) << result.detail;
+  EXPECT_THAT(result.detail, HasSubstr("its log was tried 2 times"));
 }
 
 TEST_F(SequencerRunTest, WithPreferUntriedLogsAnotherLogIsTakenBeforeTheTriedOneAgain) {

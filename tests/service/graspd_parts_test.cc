@@ -52,6 +52,9 @@ TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
   EXPECT_TRUE(config.pipeline.blocked_needs_foreground);
   EXPECT_DOUBLE_EQ(config.pipeline.footprint_tolerance_m, 0.02);
   EXPECT_DOUBLE_EQ(config.pipeline.footprint_width_m, 0.12);
+  EXPECT_DOUBLE_EQ(config.pipeline.jaw_path_below_top_diameters, 0.5);
+  EXPECT_DOUBLE_EQ(config.pipeline.jaw_path_below_top_m, 0.0125);
+  EXPECT_DOUBLE_EQ(config.pipeline.jaw_path_beyond_tip_m, 0.0125);
   EXPECT_TRUE(std::filesystem::exists(config.model_dir / "manifest.json"));
 }
 
@@ -114,6 +117,10 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_THAT(
       error("footprint_width_m: 0.12", "footprint_width_m: 0.12\n  landing_limit_below_top_m: 0.6"),
       HasSubstr("graspd.yaml: checks.landing_limit_below_top_m: must lie in [0, 0.5]"));
+  EXPECT_THAT(error("jaw_path_below_top_diameters: 0.5", "jaw_path_below_top_diameters: 3"),
+              HasSubstr("graspd.yaml: checks.jaw_path_below_top_diameters: must lie in [0, 2]"));
+  EXPECT_THAT(error("jaw_path_beyond_tip_m: 0.0125", "jaw_path_beyond_tip_m: -0.01"),
+              HasSubstr("graspd.yaml: checks.jaw_path_beyond_tip_m"));
   EXPECT_THAT(
       error("convolution: auto", "convolution: avx512"),
       HasSubstr("graspd.yaml: model.convolution: 'avx512' is not one of auto, opencv, fast"));
@@ -142,7 +149,8 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
         "  covered_free_near_grasp_m: 0.20", "  require_trace: true", "  trace_from_grasp: true",
         "  convolution: auto", "  frame_id: zed-ceiling", "  max_stamp_skew_s: 5.0",
         "  refine_masks: true", "  blocked_needs_foreground: true", "  footprint_tolerance_m: 0.02",
-        "  footprint_width_m: 0.12"}) {
+        "  footprint_width_m: 0.12", "  jaw_path_below_top_diameters: 0.5",
+        "  jaw_path_beyond_tip_m: 0.0125", "  jaw_path_below_top_m: 0.0125"}) {
     const std::size_t at = older.find(key);
     ASSERT_NE(at, std::string::npos) << key;
     older.erase(at, older.find('\n', at) + 1 - at);
@@ -161,6 +169,7 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_TRUE(defaults.pipeline.refine_masks) << "without the key: as the model ships";
   EXPECT_FALSE(defaults.pipeline.blocked_needs_foreground);
   EXPECT_DOUBLE_EQ(defaults.pipeline.footprint_tolerance_m, 0.0);
+  EXPECT_DOUBLE_EQ(defaults.pipeline.jaw_path_below_top_diameters, 0.0);
   EXPECT_DOUBLE_EQ(defaults.pipeline.footprint_width_m, 0.0);
   EXPECT_EQ(defaults.frame_id, "");
   EXPECT_EQ(defaults.max_stamp_skew.count(), 0);
