@@ -20,7 +20,11 @@
 ///    log, hold no valid depth point more than `height_tolerance_m` above the log's top (heights
 ///    in W; or above a limit `landing_limit_below_top_diameters` diameters lower), apart from
 ///    `max_blocked_fraction` of noise, and lie inside the image. A zone with valid depth on less
-///    than `min_depth_fraction` of its pixels fails as unseen: a hole is never free space.
+///    than `min_depth_fraction` of its pixels fails as unseen: a hole is never free space. With
+///    `jaw_path_below_top_diameters` > 0 the part of each zone the jaw passes through (to
+///    `jaw_path_beyond_tip_m` beyond the open tip) must also be free down to that many diameters
+///    (and `jaw_path_below_top_m`) below the log's top; with `footprint_tolerance_m` > 0 the
+///    grapple's footprint, tip to tip, nothing that much above the top.
 /// 5. Nothing lies on the log (`covered_ring_m` > 0): of the valid points in a ring that wide
 ///    around the mask, at most `max_covered_fraction` lie more than `covered_tolerance_m` above the
 ///    log's top. A log lying across this one, or over its end, rises above it right at the mask's
