@@ -614,8 +614,8 @@ struct Closing {
 /// foreground says. Why the first that is not free fails; empty when all are.
 std::string CheckLandingZones(const RgbdFrame& frame, const cv::Mat& foreground,
                               const PipelineSettings& settings, const Closing& g, double opening_px,
-                              double axis_depth_m, double limit_height_W_m, double path_limit_height_W_m,
-                              double top_height_W_m) {
+                              double axis_depth_m, double limit_height_W_m,
+                              double path_limit_height_W_m, double top_height_W_m) {
   const double outer_px = opening_px / 2.0 + settings.landing_zone_depth_m / g.m_per_px;
   const double along_m_per_px = MetresPerPixel(frame.intrinsics, {-g.u.y, g.u.x}, axis_depth_m);
   const double zone_width_px = settings.landing_zone_width_m / along_m_per_px;
@@ -633,12 +633,12 @@ std::string CheckLandingZones(const RgbdFrame& frame, const cv::Mat& foreground,
       return LandingZoneFailure(side, zone, settings);
     }
     if (settings.jaw_path_below_top_diameters <= 0.0) continue;
-    const double path_outer_px = std::max(
-        inner_px, opening_px / 2.0 + settings.jaw_path_beyond_tip_m / g.m_per_px);
-    const LandingZone path = CheckLandingZone(
-        frame, g.centre + g.u * (side * (inner_px + path_outer_px) / 2.0), g.u,
-        path_outer_px - inner_px, zone_width_px, path_limit_height_W_m, 0.0,
-        settings.blocked_needs_foreground ? foreground : cv::Mat());
+    const double path_outer_px =
+        std::max(inner_px, opening_px / 2.0 + settings.jaw_path_beyond_tip_m / g.m_per_px);
+    const LandingZone path =
+        CheckLandingZone(frame, g.centre + g.u * (side * (inner_px + path_outer_px) / 2.0), g.u,
+                         path_outer_px - inner_px, zone_width_px, path_limit_height_W_m, 0.0,
+                         settings.blocked_needs_foreground ? foreground : cv::Mat());
     if (path.blocked_px > settings.max_blocked_fraction * path.valid_px) {
       return "the jaw " + std::string(side < 0 ? "behind" : "ahead of") +
              " the grasp centre meets something lower beside the log before its tips reach the "

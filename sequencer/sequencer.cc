@@ -73,7 +73,7 @@ int TriesAt(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candid
 }
 
 int TriesOnLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
-                 const DetectSettings& detect) {
+               const DetectSettings& detect) {
   int tries = 0;
   for (const DetectedGrasp& earlier : tried) {
     if (std::abs(kinematics::GraspYawDifference(earlier.grasp.yaw, candidate.grasp.yaw)) >

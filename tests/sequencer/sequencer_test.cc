@@ -354,10 +354,10 @@ TEST_F(SequencerRunTest, ALogTriedAsOftenAsAllowedIsLeftAndTheRunEndsForAPerson)
   config_.detect.max_tries_per_log = 2;
   // The empty world never changes: the detector offers the one log at a new point along it every
   // time (no grasp is the same twice).
-  ScriptedDetector detector({Found({Grasp({1.25, 0.10, 0.04}, 0.0)}),
-                             Found({Grasp({1.25, 0.25, 0.04}, 0.0)}),
-                             Found({Grasp({1.25, -0.05, 0.04}, 0.0)})},
-                            /*repeat=*/true);
+  ScriptedDetector detector(
+      {Found({Grasp({1.25, 0.10, 0.04}, 0.0)}), Found({Grasp({1.25, 0.25, 0.04}, 0.0)}),
+       Found({Grasp({1.25, -0.05, 0.04}, 0.0)})},
+      /*repeat=*/true);
   Make(detector);
   const RunResult result = RunToEnd();
   ASSERT_EQ(result.attempts.size(), 2u) << result.detail;
