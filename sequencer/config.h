@@ -66,9 +66,9 @@ struct DetectSettings {
   /// ...a candidate counting as on that log when it lies on the earlier grasp's log axis (within
   /// half its diameter and same_grasp_radius, across and in height), at most this far along it, m.
   double same_log_length = 1.0;
-  /// > 0: a candidate on a log tried this often in the run (TriesOnLog) is skipped: a log pinned
-  /// under another fails wherever along it it is taken, and every try costs a pick's time and a
-  /// disturbed pile. 0: no limit.
+  /// > 0: a candidate on a log tried this often in a row (TriesOnLogInARow: no attempt on another
+  /// log since, which may have freed it) is skipped: a log pinned under another fails wherever
+  /// along it it is taken, and every try costs a pick's time and a disturbed pile. 0: no limit.
   int max_tries_per_log = 0;
 };
 

@@ -72,29 +72,40 @@ int TriesAt(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candid
   return tries;
 }
 
-int TriesOnLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
-               const DetectSettings& detect) {
-  int tries = 0;
-  for (const DetectedGrasp& earlier : tried) {
-    if (std::abs(kinematics::GraspYawDifference(earlier.grasp.yaw, candidate.grasp.yaw)) >
-        detect.same_grasp_yaw) {
-      continue;
-    }
-    const Eigen::Vector3d d = candidate.grasp.p_WG - earlier.grasp.p_WG;
-    const Eigen::Vector2d closing(std::cos(earlier.grasp.yaw), std::sin(earlier.grasp.yaw));
-    const Eigen::Vector2d axis(-closing.y(), closing.x());
-    const double near = 0.5 * earlier.diameter + detect.same_grasp_radius;
-    if (std::abs(d.head<2>().dot(closing)) <= near && std::abs(d.z()) <= near &&
-        std::abs(d.head<2>().dot(axis)) <= detect.same_log_length) {
-      ++tries;
-    }
+namespace {
+
+/// Whether `candidate` lies on the log of the earlier grasp `earlier` (OnATriedLog's test).
+bool OnTheLogOf(const DetectedGrasp& earlier, const DetectedGrasp& candidate,
+                const DetectSettings& detect) {
+  if (std::abs(kinematics::GraspYawDifference(earlier.grasp.yaw, candidate.grasp.yaw)) >
+      detect.same_grasp_yaw) {
+    return false;
   }
-  return tries;
+  const Eigen::Vector3d d = candidate.grasp.p_WG - earlier.grasp.p_WG;
+  const Eigen::Vector2d closing(std::cos(earlier.grasp.yaw), std::sin(earlier.grasp.yaw));
+  const Eigen::Vector2d axis(-closing.y(), closing.x());
+  const double near = 0.5 * earlier.diameter + detect.same_grasp_radius;
+  return std::abs(d.head<2>().dot(closing)) <= near && std::abs(d.z()) <= near &&
+         std::abs(d.head<2>().dot(axis)) <= detect.same_log_length;
 }
+
+}  // namespace
 
 bool OnATriedLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
                  const DetectSettings& detect) {
-  return TriesOnLog(tried, candidate, detect) > 0;
+  return std::any_of(tried.begin(), tried.end(), [&](const DetectedGrasp& earlier) {
+    return OnTheLogOf(earlier, candidate, detect);
+  });
+}
+
+int TriesOnLogInARow(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
+                     const DetectSettings& detect) {
+  int tries = 0;
+  for (auto earlier = tried.rbegin(); earlier != tried.rend(); ++earlier) {
+    if (!OnTheLogOf(*earlier, candidate, detect)) break;
+    ++tries;
+  }
+  return tries;
 }
 
 std::vector<int> ChoiceOrder(const std::vector<DetectedGrasp>& tried,
@@ -119,8 +130,9 @@ std::string SkipBeforePlanning(const std::vector<DetectedGrasp>& tried,
     return "the same grasp was tried " + std::to_string(tries) + " times in this run";
   }
   if (detect.max_tries_per_log > 0) {
-    if (const int tries = TriesOnLog(tried, candidate, detect); tries >= detect.max_tries_per_log) {
-      return "its log was tried " + std::to_string(tries) + " times in this run";
+    if (const int tries = TriesOnLogInARow(tried, candidate, detect);
+        tries >= detect.max_tries_per_log) {
+      return "its log was tried " + std::to_string(tries) + " times in a row";
     }
   }
   return {};

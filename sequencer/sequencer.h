@@ -40,9 +40,10 @@ int TriesAt(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candid
 bool OnATriedLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
                  const DetectSettings& detect);
 
-/// How many of the grasps in `tried` lie on the log of `candidate`, as OnATriedLog counts one.
-int TriesOnLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
-               const DetectSettings& detect);
+/// How many of the last grasps in `tried`, counted back from the latest to the first on another
+/// log, lie on the log of `candidate` (as OnATriedLog recognises it).
+int TriesOnLogInARow(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
+                     const DetectSettings& detect);
 
 /// The order in which the sequencer considers `candidates`: detection's own (best first), with
 /// detect.prefer_untried_logs those on a log already tried in the run (OnATriedLog) after all the
@@ -54,8 +55,8 @@ std::vector<int> ChoiceOrder(const std::vector<DetectedGrasp>& tried,
 /// Why the sequencer passes over `candidate` before planning its motion: it failed detection's
 /// sanity checks (when detect.sanity_checks is on), the same grasp was tried
 /// detect.max_tries_per_grasp times already (TriesAt over `tried`), or, with
-/// detect.max_tries_per_log > 0, its log that many times (TriesOnLog). Empty when it may be
-/// planned.
+/// detect.max_tries_per_log > 0, its log that many times in a row (TriesOnLogInARow). Empty
+/// when it may be planned.
 std::string SkipBeforePlanning(const std::vector<DetectedGrasp>& tried,
                                const DetectedGrasp& candidate, const DetectSettings& detect);
 

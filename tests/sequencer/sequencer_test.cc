@@ -329,24 +329,30 @@ TEST(ChoiceOrder, CandidatesOnATriedLogComeAfterTheOthers) {
   EXPECT_EQ(ChoiceOrder({}, candidates, detect), (std::vector<int>{0, 1, 2, 3, 4}));
 }
 
-TEST(TriesOnLog, CountsTheEarlierGraspsOnTheCandidatesLogAndSkipsItAtTheLimit) {
+TEST(TriesOnLogInARow, CountsTheLatestTriesOnTheCandidatesLogAndSkipsItAtTheLimit) {
   DetectSettings detect;
-  // Two earlier tries on one log (running along W y), one on its neighbour.
-  const std::vector<DetectedGrasp> tried = {Grasp({1.25, 0.10, 0.04}, 0.0),
-                                            Grasp({1.25, 0.35, 0.04}, 0.0),
-                                            Grasp({1.40, 0.10, 0.04}, 0.0)};
+  // One log running along W y, tried at 0.10, then its neighbour, then the log twice more.
+  const DetectedGrasp log_at_10 = Grasp({1.25, 0.10, 0.04}, 0.0);
+  const DetectedGrasp neighbour = Grasp({1.40, 0.10, 0.04}, 0.0);
+  std::vector<DetectedGrasp> tried = {log_at_10, neighbour, Grasp({1.25, 0.35, 0.04}, 0.0),
+                                      Grasp({1.25, 0.20, 0.04}, 0.0)};
   const DetectedGrasp on_it = Grasp({1.25, -0.15, 0.04}, 0.0);
   const DetectedGrasp beside = Grasp({1.40, 0.30, 0.04}, 0.0);
   const DetectedGrasp elsewhere = Grasp({1.60, 0.10, 0.04}, 0.0);
-  EXPECT_EQ(TriesOnLog(tried, on_it, detect), 2);
-  EXPECT_EQ(TriesOnLog(tried, beside, detect), 1);
-  EXPECT_EQ(TriesOnLog(tried, elsewhere, detect), 0);
-  // Off (the default) nothing is skipped for its log; at 2 only the log tried twice is.
+  EXPECT_EQ(TriesOnLogInARow(tried, on_it, detect), 2);  // the try before the neighbour's not
+  EXPECT_EQ(TriesOnLogInARow(tried, beside, detect), 0);
+  EXPECT_EQ(TriesOnLogInARow(tried, elsewhere, detect), 0);
+  EXPECT_EQ(TriesOnLogInARow({}, on_it, detect), 0);
+  // Off (the default) nothing is skipped for its log; at 2 the log tried twice in a row is.
   EXPECT_EQ(SkipBeforePlanning(tried, on_it, detect), "");
   detect.max_tries_per_log = 2;
-  EXPECT_EQ(SkipBeforePlanning(tried, on_it, detect), "its log was tried 2 times in this run");
+  EXPECT_EQ(SkipBeforePlanning(tried, on_it, detect), "its log was tried 2 times in a row");
   EXPECT_EQ(SkipBeforePlanning(tried, beside, detect), "");
   EXPECT_EQ(SkipBeforePlanning(tried, elsewhere, detect), "");
+  // An attempt on another log since (it may have freed this one) lets the log be tried again.
+  tried.push_back(elsewhere);
+  EXPECT_EQ(TriesOnLogInARow(tried, on_it, detect), 0);
+  EXPECT_EQ(SkipBeforePlanning(tried, on_it, detect), "");
 }
 
 TEST_F(SequencerRunTest, ALogTriedAsOftenAsAllowedIsLeftAndTheRunEndsForAPerson) {
@@ -362,7 +368,7 @@ TEST_F(SequencerRunTest, ALogTriedAsOftenAsAllowedIsLeftAndTheRunEndsForAPerson)
   const RunResult result = RunToEnd();
   ASSERT_EQ(result.attempts.size(), 2u) << result.detail;
   EXPECT_EQ(result.reason, EndReason::kNoUsableCandidate) << result.detail;
-  EXPECT_THAT(result.detail, HasSubstr("its log was tried 2 times"));
+  EXPECT_THAT(result.detail, HasSubstr("its log was tried 2 times in a row"));
 }
 
 TEST_F(SequencerRunTest, WithPreferUntriedLogsAnotherLogIsTakenBeforeTheTriedOneAgain) {
