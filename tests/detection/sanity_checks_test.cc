@@ -6,6 +6,7 @@
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
@@ -163,15 +164,31 @@ TEST(SanityChecks, SplitMaskIsOccluded) {
   EXPECT_TRUE(lax.passed);
 }
 
+/// The candidate failed check 4, and its rejection says `why`.
+void ExpectLandingRefused(const GraspAnalysis& a, const std::string& why) {
+  EXPECT_FALSE(a.passed);
+  EXPECT_FALSE(a.checks.landing_zones_free);
+  EXPECT_NE(a.rejection.find(why), std::string::npos) << a.rejection;
+}
+
+/// A log 8 cm thick along the image rows (columns 200..440, axis on row 239.5), a grasp across
+/// it at column 260 and the checks' figures on it with nothing around; px_per_m at its axis depth.
+struct LogAndGraspAcross {
+  static constexpr double kRadius = 0.04;
+  LogScene s = MakeLogScene(kRadius, 239.5, 200, 440);
+  GraspRectangle grasp = AcrossTheLog(260.0, 239.5);
+  GraspAnalysis clear = AnalyseGrasp(s.frame, grasp, s.mask, {}, true);
+  double px_per_m = 530.0 / (kCameraHeightM - kRadius);
+};
+
 TEST(SanityChecks, LandingZoneBlockedOnlyByWhatRisesAboveTheLog) {
-  const double r = 0.04;
-  LogScene s = MakeLogScene(r, 239.5, 200, 440);
-  const GraspRectangle grasp = AcrossTheLog(260.0, 239.5);
-  const GraspAnalysis clear = AnalyseGrasp(s.frame, grasp, s.mask, {}, true);
-  ASSERT_TRUE(clear.passed) << clear.rejection;
+  LogAndGraspAcross scene;
+  ASSERT_TRUE(scene.clear.passed) << scene.clear.rejection;
+  LogScene& s = scene.s;
+  const GraspRectangle& grasp = scene.grasp;
   // The jaw moving down on screen lands 20..33 px below the axis row (opening/2 then 4 cm).
-  const double px_per_m = 530.0 / (kCameraHeightM - r);
-  const int first = static_cast<int>(239.5 + clear.checks.opening_px / 2.0) + 2;
+  const double px_per_m = scene.px_per_m;
+  const int first = static_cast<int>(239.5 + scene.clear.checks.opening_px / 2.0) + 2;
   const cv::Rect in_zone(250, first, 20, static_cast<int>(0.03 * px_per_m));
 
   // A lower log there (top 6 cm, below this log's 8 cm top) leaves the zone free...
@@ -213,14 +230,12 @@ TEST(SanityChecks, ALowerLogInTheJawsPathFailsItBeyondTheOpenTipItDoesNot) {
   // This log: top 8 cm up, axis 4 cm. A lower log beside it, top 6 cm up, first where the jaw
   // comes down (between the zone's start and its open tip), then beyond the open tip by more than
   // the jaw path's reach (1.25 cm, 4 px at this depth) but inside the 4 cm zone.
-  const double r = 0.04;
-  LogScene s = MakeLogScene(r, 239.5, 200, 440);
-  const GraspRectangle grasp = AcrossTheLog(260.0, 239.5);
-  const GraspAnalysis clear = AnalyseGrasp(s.frame, grasp, s.mask, {}, true);
-  ASSERT_TRUE(clear.passed) << clear.rejection;
-  const double px_per_m = 530.0 / (kCameraHeightM - r);
-  const double tip_row = 239.5 + clear.checks.opening_px / 2.0;  // the lower jaw's open tip
-  const int reach_px = static_cast<int>(std::ceil(0.0125 * px_per_m));
+  LogAndGraspAcross scene;
+  ASSERT_TRUE(scene.clear.passed) << scene.clear.rejection;
+  const double tip_row = 239.5 + scene.clear.checks.opening_px / 2.0;  // the lower jaw's open tip
+  const int reach_px = static_cast<int>(std::ceil(0.0125 * scene.px_per_m));
+  LogScene& s = scene.s;
+  const GraspRectangle& grasp = scene.grasp;
   const cv::Rect in_path(250, static_cast<int>(tip_row) - 3, 20, 5);
   const cv::Rect beyond_tip(250, static_cast<int>(tip_row) + reach_px + 2, 20, 6);
   PipelineSettings path;
@@ -231,12 +246,8 @@ TEST(SanityChecks, ALowerLogInTheJawsPathFailsItBeyondTheOpenTipItDoesNot) {
   s.frame.depth(in_path).setTo(kCameraHeightM - 0.06);
   // The zone's own limit (the top, + 1 cm) lets a lower log be; the jaw's path does not.
   EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, {}, true).passed);
-  const GraspAnalysis met = AnalyseGrasp(s.frame, grasp, s.mask, path, true);
-  EXPECT_FALSE(met.passed);
-  EXPECT_FALSE(met.checks.landing_zones_free);
-  EXPECT_NE(met.rejection.find("the jaw behind the grasp centre meets something lower"),
-            std::string::npos)
-      << met.rejection;
+  ExpectLandingRefused(AnalyseGrasp(s.frame, grasp, s.mask, path, true),
+                       "the jaw behind the grasp centre meets something lower");
   // A log lower than where the tips close (2 cm up) is not in the way.
   s.frame.depth(in_path).setTo(kCameraHeightM - 0.02);
   EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, path, true).passed);
@@ -347,12 +358,8 @@ TEST(SanityChecks, ALogHigherWhereTheGrappleComesDownFailsTheFootprint) {
   settings.footprint_tolerance_m = 0.02;
   EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, settings, true).passed);
   settings.footprint_width_m = 0.12;
-  const GraspAnalysis footprint = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
-  EXPECT_FALSE(footprint.passed);
-  EXPECT_FALSE(footprint.checks.landing_zones_free);
-  EXPECT_NE(footprint.rejection.find("higher than the log where the grapple comes down"),
-            std::string::npos)
-      << footprint.rejection;
+  ExpectLandingRefused(AnalyseGrasp(s.frame, grasp, s.mask, settings, true),
+                       "higher than the log where the grapple comes down");
   // The foreground does not gate it: the image agreeing there is floor changes nothing.
   settings.blocked_needs_foreground = true;
   EXPECT_FALSE(AnalyseGrasp(s.frame, s.mask.clone(), grasp, s.mask, settings, true).passed);
