@@ -75,9 +75,10 @@ struct PipelineSettings {
   double landing_limit_below_top_m = 0.0;
   /// > 0: each jaw's path, from where its zone starts to jaw_path_beyond_tip_m beyond the open
   /// tip, must also be free down to this many diameters below the log's top (and
-  /// jaw_path_below_top_m further): where the tips close (the axis, 0.5, and the grip depth below
-  /// it), less the reach of the jaw's thickness. A lower neighbour within the jaws' path holds the
-  /// grapple up; one beyond the open tip does not. 0: off.
+  /// jaw_path_below_top_m further): 0.5 is the log's axis, and the metres half the jaw's
+  /// thickness, the reach at which it meets a log (the grapple is sent lower than its tips must
+  /// close). A lower neighbour within the jaws' path holds the grapple up; one beyond the open
+  /// tip does not. 0: off.
   double jaw_path_below_top_diameters = 0.0;
   double jaw_path_below_top_m = 0.0;
   double jaw_path_beyond_tip_m = 0.0;
