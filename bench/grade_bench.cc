@@ -304,7 +304,7 @@ class Grader final {
       }
     }
     if (!options_.overlays.empty() && world.logs_left() > 0) {
-      WriteOverlay(pile, attempts, 0, "-end-" + end);  // the last detection, in its own order
+      WriteOverlay(pile, attempts, -1, "-end-" + end);
     }
     totals.attempts += attempts;
     totals.logs_left += world.logs_left();
@@ -317,11 +317,14 @@ class Grader final {
   }
 
  private:
-  /// The last detection's picture with the chosen candidate first (drawn as the selected one).
+  /// The last detection's picture with the chosen candidate first (drawn as the selected one);
+  /// `chosen` < 0: in the detection's own order (which may hold no candidate at all).
   void WriteOverlay(int pile, int attempt, int chosen, const std::string& suffix) {
     messaging::DetectReply reply = last_reply_;
-    std::rotate(reply.candidates.begin(), reply.candidates.begin() + chosen,
-                reply.candidates.begin() + chosen + 1);
+    if (chosen > 0) {
+      std::rotate(reply.candidates.begin(), reply.candidates.begin() + chosen,
+                  reply.candidates.begin() + chosen + 1);
+    }
     const std::string file = options_.overlays + "/pile-" + std::to_string(pile + 1) + "-attempt-" +
                              std::to_string(attempt) + suffix + ".png";
     if (!cv::imwrite(file, service::DrawDetections(last_bgr_, reply))) {

@@ -22,6 +22,21 @@ using kinematics::JointVector;
 
 constexpr int kGrapple = static_cast<int>(plc::Axis::kGrapple);
 
+/// Whether `candidate` lies on the log of the earlier grasp `earlier` (OnATriedLog's test).
+bool OnTheLogOf(const DetectedGrasp& earlier, const DetectedGrasp& candidate,
+                const DetectSettings& detect) {
+  if (std::abs(kinematics::GraspYawDifference(earlier.grasp.yaw, candidate.grasp.yaw)) >
+      detect.same_grasp_yaw) {
+    return false;
+  }
+  const Eigen::Vector3d d = candidate.grasp.p_WG - earlier.grasp.p_WG;
+  const Eigen::Vector2d closing(std::cos(earlier.grasp.yaw), std::sin(earlier.grasp.yaw));
+  const Eigen::Vector2d axis(-closing.y(), closing.x());
+  const double near = 0.5 * earlier.diameter + detect.same_grasp_radius;
+  return std::abs(d.head<2>().dot(closing)) <= near && std::abs(d.z()) <= near &&
+         std::abs(d.head<2>().dot(axis)) <= detect.same_log_length;
+}
+
 /// The pick event a segment's start announces, if any.
 std::string_view PhaseOfSegment(const MotionSegment& segment) {
   if (segment.grapple == GrappleCommand::kClose) return "close";
@@ -71,25 +86,6 @@ int TriesAt(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candid
   }
   return tries;
 }
-
-namespace {
-
-/// Whether `candidate` lies on the log of the earlier grasp `earlier` (OnATriedLog's test).
-bool OnTheLogOf(const DetectedGrasp& earlier, const DetectedGrasp& candidate,
-                const DetectSettings& detect) {
-  if (std::abs(kinematics::GraspYawDifference(earlier.grasp.yaw, candidate.grasp.yaw)) >
-      detect.same_grasp_yaw) {
-    return false;
-  }
-  const Eigen::Vector3d d = candidate.grasp.p_WG - earlier.grasp.p_WG;
-  const Eigen::Vector2d closing(std::cos(earlier.grasp.yaw), std::sin(earlier.grasp.yaw));
-  const Eigen::Vector2d axis(-closing.y(), closing.x());
-  const double near = 0.5 * earlier.diameter + detect.same_grasp_radius;
-  return std::abs(d.head<2>().dot(closing)) <= near && std::abs(d.z()) <= near &&
-         std::abs(d.head<2>().dot(axis)) <= detect.same_log_length;
-}
-
-}  // namespace
 
 bool OnATriedLog(const std::vector<DetectedGrasp>& tried, const DetectedGrasp& candidate,
                  const DetectSettings& detect) {
