@@ -119,6 +119,9 @@ struct Judged {
   double log_length_m = std::numeric_limits<double>::quiet_NaN();
   double middle_error_m = std::numeric_limits<double>::quiet_NaN();
   int log_id = -1;  ///< the world's id of that log; -1: none
+  /// Where the jaws clamp the log (held, pinned, slip): the load's moment about them on the lift
+  /// in the world, N·m; NaN otherwise.
+  double load_moment_nm = std::numeric_limits<double>::quiet_NaN();
 };
 
 sim::CommandedGrasp ToWorld(const kinematics::GraspInW& commanded, int attempt) {
@@ -245,6 +248,7 @@ class Grader final {
           if (outcome.log_id >= 1) {  // ids are 1…N, in the order of World::logs()
             const sim::Log& log = world.logs()[static_cast<std::size_t>(outcome.log_id - 1)];
             judged.back().log_id = outcome.log_id;
+            if (outcome.clamps()) judged.back().load_moment_nm = outcome.load_moment;
             judged.back().log_length_m = log.length;
             judged.back().middle_error_m =
                 std::abs((candidate.grasp.p_W_centroid - log.p_W()).dot(log.axis_W()));
@@ -400,7 +404,10 @@ class Grader final {
             << (i < last_checks_.size() ? Fixed(last_checks_[i].traced_beyond_mask_m, 4) : "")
             << ','
             << (i < last_checks_.size() ? (last_checks_[i].traced_under_higher ? "1" : "0") : "")
-            << ',' << (judged[i].log_id >= 1 ? std::to_string(judged[i].log_id) : "") << '\n';
+            << ',' << (judged[i].log_id >= 1 ? std::to_string(judged[i].log_id) : "") << ','
+            << figure(judged[i].load_moment_nm) << ','
+            << (i < last_checks_.size() ? Fixed(last_checks_[i].own_moment_nm, 3) : "") << ','
+            << (i < last_checks_.size() ? Fixed(last_checks_[i].load_moment_nm, 3) : "") << '\n';
     }
   }
 
@@ -433,7 +440,8 @@ int Run(const Options& options) {
     *csv << "pile,attempt,detection,candidate,score,passed,rejection,chosen,centroid_offset_m,"
             "diameter_m,opening_m,commanded_z_m,ideal_reason,ideal_detail,skipped,covered_fraction,"
             "traced_length_px,axis_angle_deg,log_length_m,middle_error_m,traced_length_m,"
-            "traced_beyond_mask_m,traced_under_higher,log_id\n";
+            "traced_beyond_mask_m,traced_under_higher,log_id,world_moment_nm,own_moment_nm,"
+            "load_moment_nm\n";
   }
   Grader grader(options, setup, csv ? &*csv : nullptr);
   const std::vector<int> sizes = sim::PileSizes(options.experiment);

@@ -102,6 +102,12 @@ void CheckSettings(const PipelineSettings& s) {
   non_negative("jaw_path_below_top_diameters", s.jaw_path_below_top_diameters);
   non_negative("jaw_path_below_top_m", s.jaw_path_below_top_m);
   non_negative("jaw_path_beyond_tip_m", s.jaw_path_beyond_tip_m);
+  non_negative("covered_load_length_m", s.covered_load_length_m);
+  non_negative("max_load_moment_nm", s.max_load_moment_nm);
+  if (!(s.wood_density_kg_m3 > 0.0 && std::isfinite(s.wood_density_kg_m3))) {
+    throw std::invalid_argument("PipelineSettings.wood_density_kg_m3 must be finite and > 0, got " +
+                                std::to_string(s.wood_density_kg_m3));
+  }
   if (!(s.max_covered_fraction >= 0.0 && s.max_covered_fraction <= 1.0)) {
     throw std::invalid_argument("PipelineSettings.max_covered_fraction must lie in [0, 1], got " +
                                 std::to_string(s.max_covered_fraction));

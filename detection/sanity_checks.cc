@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <sstream>
 #include <stdexcept>
 #include <tuple>
@@ -532,6 +533,10 @@ struct TracedLog {
   cv::Mat mask;
   cv::Point2d middle_px;
   std::string untraced;  ///< why the trace is not used; empty where it is
+  /// Where it is used: the log's top along its axis (the line fitted to the mask's top), from the
+  /// traced middle.
+  std::optional<double> middle_top_height_W_m;
+  Slope top_slope;
 };
 
 /// The log beyond its mask's ends (trace_tolerance_m > 0): its middle stands for the centroid
@@ -541,12 +546,16 @@ TracedLog TraceBeyondMask(const RgbdFrame& frame, const cv::Mat& mask,
                           const PipelineSettings& settings, cv::Point2d centre,
                           const LogGeometry& geometry, const std::vector<double>& heights,
                           GraspAnalysis& a) {
-  TracedLog traced{mask, a.checks.centroid_px, "no width across the mask's axis"};
+  TracedLog traced{mask, a.checks.centroid_px, "no width across the mask's axis", std::nullopt, {}};
   if (settings.trace_tolerance_m > 0.0 && geometry.has_width) {
     const TraceRun run = RunTrace(frame, mask, settings, centre, a.checks.centroid_px, geometry);
     traced.untraced = TraceRefusal(run, heights, geometry.diameter_m, settings);
     if (traced.untraced.empty()) {
       traced.middle_px = run.trace->middle_px;
+      traced.middle_top_height_W_m = run.trace->middle_height_W_m;
+      const double axis_norm = std::hypot(run.axis.x, run.axis.y);
+      traced.top_slope = Slope{run.trace->middle_px, run.axis * (1.0 / axis_norm),
+                               run.trace->top_slope_m_per_px};
       RecordTrace(frame, run, geometry, a);
       traced.mask = TracedMask(mask, run, geometry.width_px);
     }
@@ -678,32 +687,85 @@ Band CoveredBand(const PipelineSettings& settings, cv::Point2d centroid_px, cv::
   return band;
 }
 
-/// Check 5's outcome: the share of the ring's valid points above the log's top, and why the check
-/// fails (empty when it passes).
+/// Check 5's outcome: the share of the ring's valid points above the log's top, the moments about
+/// the grasp (covered_load_length_m > 0), and why the check fails (empty when it passes).
 struct CoveredCheck {
   double fraction = 0.0;
+  double own_moment_nm = 0.0;
+  double load_moment_nm = 0.0;
   std::string failure;
 };
 
+/// The log whose weight check 5's moment takes about the grasp: where it lies (its middle, px),
+/// how long and thick it is (m; length 0 where it was not traced).
+struct LogWeight {
+  cv::Point2d middle_px;
+  double length_m = 0.0;
+  double diameter_m = 0.0;
+};
+
+/// The weight of a log `length_m` long and `diameter_m` thick of `density_kg_m3`, N.
+double LogWeightN(double density_kg_m3, double length_m, double diameter_m) {
+  constexpr double kGravity = 9.81;
+  return density_kg_m3 * kGravity * (std::numbers::pi / 4.0) * diameter_m * diameter_m * length_m;
+}
+
+/// The moments of check 5 (N·m about the grasp, signed along `lever.dir`): the log's own weight
+/// at its middle, and the ring's higher points read as logs crossing this one. A log of diameter
+/// D across the ring rises above the top by D/2 + its half-section, D·(1 + π/4)/2 on average,
+/// over D of the ring's width on each side: its points sum to ring·D²·(1 + π/4) of height ×
+/// area, so the sum over lever gives D² × lever.
+void LoadMoments(const PipelineSettings& settings, const CoveredRing& ring, const Lever& lever,
+                 const LogWeight& log, CoveredCheck& result) {
+  const double own_lever_m = (log.middle_px - lever.origin).dot(lever.dir) * lever.along_m_per_px;
+  result.own_moment_nm =
+      LogWeightN(settings.wood_density_kg_m3, log.length_m, log.diameter_m) * own_lever_m;
+  const double d2_lever_m3 =
+      ring.excess_lever_m4 / (settings.covered_ring_m * (1.0 + std::numbers::pi / 4.0));
+  result.load_moment_nm = LogWeightN(settings.wood_density_kg_m3, settings.covered_load_length_m,
+                                     1.0) * d2_lever_m3;
+}
+
 /// Check 5 (with covered_ring_m > 0): nothing higher than the log's top `top_height_W_m` (m, the
-/// whole mask's) right around the log's `traced_mask`; the ring is covered_ring_m wide at the axis
-/// depth (`m_per_px` along the closing direction).
+/// whole mask's, or the traced top at `slope`'s point, changing by `slope` along the log) right
+/// around the log's `traced_mask`; the ring is covered_ring_m wide at the axis depth (`m_per_px`
+/// along the closing direction). With covered_load_length_m > 0 the moments about `lever` of
+/// `log` and of what the ring shows lying on it, which exempt a ring above the fraction where
+/// max_load_moment_nm > 0 holds them.
 CoveredCheck CheckCovered(const RgbdFrame& frame, const PipelineSettings& settings,
                           const cv::Mat& traced_mask, const Band& band, double m_per_px,
-                          double top_height_W_m) {
+                          double top_height_W_m, const Slope& slope, const Lever& lever,
+                          const LogWeight& log) {
   CoveredCheck result;
-  const CoveredRing ring = CheckCoveredRing(frame, traced_mask, settings.covered_ring_m / m_per_px,
-                                            top_height_W_m, settings.covered_tolerance_m, band);
+  const bool by_moment = settings.covered_load_length_m > 0.0;
+  const CoveredRing ring =
+      CheckCoveredRing(frame, traced_mask, settings.covered_ring_m / m_per_px, top_height_W_m,
+                       settings.covered_tolerance_m, band, by_moment ? lever : Lever{}, slope);
   result.fraction = ring.Fraction();
+  if (by_moment) LoadMoments(settings, ring, lever, log, result);
   if (ring.valid_px < settings.min_depth_fraction * ring.ring_px) {
     result.failure = "the ring around the log unseen (depth on " + std::to_string(ring.valid_px) +
                      " of " + std::to_string(ring.ring_px) +
                      " pixels): whether it is pinned is unknown";
-  } else if (ring.Fraction() > settings.max_covered_fraction) {
-    result.failure = "something higher lies against the log (" + std::to_string(ring.higher_px) +
-                     " of " + std::to_string(ring.valid_px) +
-                     " points around it above its top): likely pinned";
+    return result;
   }
+  if (ring.Fraction() <= settings.max_covered_fraction) return result;
+  const std::string against = "something higher lies against the log (" +
+                              std::to_string(ring.higher_px) + " of " +
+                              std::to_string(ring.valid_px) + " points around it above its top)";
+  if (!by_moment || settings.max_load_moment_nm <= 0.0) {
+    result.failure = against + ": likely pinned";
+    return result;
+  }
+  // What lies there is held when its lever and the log's own weight stay within the hold.
+  const double moment_nm = std::abs(result.own_moment_nm + result.load_moment_nm);
+  if (moment_nm <= settings.max_load_moment_nm) return result;
+  std::ostringstream os;
+  os.precision(3);
+  os << against << ", the load about the jaws " << moment_nm << " N·m (its own weight "
+     << result.own_moment_nm << ", what lies on it " << result.load_moment_nm << ") above "
+     << settings.max_load_moment_nm << " N·m: likely pinned";
+  result.failure = os.str();
   return result;
 }
 
@@ -775,10 +837,19 @@ ClosingChecks CheckAlongClosing(const RgbdFrame& frame, const cv::Mat& foregroun
       depth.top_height_W_m);
   a.checks.landing_zones_free = result.blocked.empty();
   if (settings.covered_ring_m > 0.0) {
+    const Lever lever{centre, geometry.axis, geometry.along_m_per_px,
+                      geometry.along_m_per_px * m_per_px};
+    // The log's top where each ring point lies, where the log was traced: a log lying on a
+    // sloping one rises above its top there, not above the whole mask's highest part.
+    const bool along = settings.covered_top_along_log && traced.middle_top_height_W_m.has_value();
     const CoveredCheck covered = CheckCovered(
         frame, settings, traced.mask, CoveredBand(settings, a.checks.centroid_px, centre, geometry),
-        m_per_px, depth.whole_top_height_W_m);
+        m_per_px, along ? *traced.middle_top_height_W_m : depth.whole_top_height_W_m,
+        along ? traced.top_slope : Slope{}, lever,
+        LogWeight{traced.middle_px, a.checks.traced_length_m, a.diameter_m});
     a.checks.covered_fraction = covered.fraction;
+    a.checks.own_moment_nm = covered.own_moment_nm;
+    a.checks.load_moment_nm = covered.load_moment_nm;
     result.covered = covered.failure;
   }
   return result;
@@ -886,7 +957,8 @@ LandingZone CheckLandingZone(const RgbdFrame& frame, cv::Point2d centre, cv::Poi
 }
 
 CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double ring_px,
-                             double limit_height_W_m, double tolerance_m, const Band& band) {
+                             double limit_height_W_m, double tolerance_m, const Band& band,
+                             const Lever& lever, const Slope& slope) {
   CoveredRing result;
   const int r = std::max(1, static_cast<int>(std::lround(ring_px)));
   const cv::Rect image(0, 0, mask.cols, mask.rows);
@@ -904,12 +976,19 @@ CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double
     const auto* z = frame.depth.ptr<float>(window.y + row) + window.x;
     for (int col = 0; col < window.width; ++col) {
       if (g[col] == 0 || m[col] != 0) continue;
-      if (!band.Contains({double(window.x + col), double(window.y + row)})) continue;
-      ++result.ring_px;
+      const cv::Point2d p(window.x + col, window.y + row);
+      if (!band.InStrip(p)) continue;
+      const bool counted = !band.InGap(p);
+      if (counted) ++result.ring_px;
       if (!ValidDepth(z[col])) continue;
-      ++result.valid_px;
-      if (height_W(window.x + col, window.y + row, z[col]) > limit_height_W_m + tolerance_m) {
-        ++result.higher_px;
+      if (counted) ++result.valid_px;
+      const double excess =
+          height_W(window.x + col, window.y + row, z[col]) - limit_height_W_m - slope.At(p);
+      if (excess <= tolerance_m) continue;
+      if (counted) ++result.higher_px;
+      if (lever.pixel_area_m2 > 0.0) {
+        result.excess_lever_m4 += excess * (p - lever.origin).dot(lever.dir) *
+                                  lever.along_m_per_px * lever.pixel_area_m2;
       }
     }
   }
@@ -950,6 +1029,7 @@ std::optional<LogTrace> TraceLog(const RgbdFrame& frame, const cv::Mat& mask,
   const double mid = (trace.lo_px + trace.hi_px) / 2.0;
   trace.middle_px = ax.OnAxis(mid);
   trace.middle_height_W_m = line.At(mid);
+  trace.top_slope_m_per_px = line.beta;
   return trace;
 }
 

@@ -35,7 +35,13 @@
 ///    gap of the mask), while a higher neighbour beside it only rises beyond its long edges. With
 ///    `covered_free_near_grasp_m` > 0 the ring points within that of the grasp centre along the
 ///    axis do not count. A ring with valid depth on less than `min_depth_fraction` of its pixels
-///    fails as unseen.
+///    fails as unseen. With `covered_top_along_log` the ring is compared with the traced log's top
+///    where each point lies (the line fitted to the mask's top) instead of the whole mask's top.
+///    With `covered_load_length_m` > 0 the moments about the grasp are estimated (the log's own
+///    weight at its traced middle; the higher points of the band's strip, its gap included, read
+///    as logs crossing this one, LoadMoments), and with `max_load_moment_nm` > 0 a ring above
+///    `max_covered_fraction` passes where their sum stays within that: what lies there levers
+///    too little to tip the log out of the jaws.
 /// 7. The grasp crosses its mask's log (`max_axis_angle_deg` > 0): the closing direction lies at
 ///    most that far off the normal of the mask's principal axis in the image.
 ///
@@ -113,6 +119,10 @@ struct CoveredRing {
   int ring_px = 0;    ///< ring pixels inside the image (and the band)
   int valid_px = 0;   ///< of those, with valid depth
   int higher_px = 0;  ///< of those, higher in W than `limit_height_W_m + tolerance_m`
+  /// Over the higher points in the band's strip (its gap included: the lever says how much a
+  /// point there weighs), the sum of height above `limit_height_W_m` × signed distance along the
+  /// Lever × the area of a pixel, m⁴; 0 without a Lever.
+  double excess_lever_m4 = 0.0;
   double Fraction() const { return valid_px > 0 ? double(higher_px) / valid_px : 0.0; }
 };
 
@@ -124,16 +134,41 @@ struct Band {
   double half_width_px = 0.0;  ///< <= 0: no limit (every point is in the band)
   cv::Point2d gap_centre;
   double gap_half_px = 0.0;  ///< <= 0: no gap
-  bool Contains(cv::Point2d p) const {
-    if (gap_half_px > 0.0 && std::abs((p - gap_centre).dot(dir)) < gap_half_px) return false;
+  /// Within half_width_px of the line (everywhere without a limit).
+  bool InStrip(cv::Point2d p) const {
     return half_width_px <= 0.0 || std::abs((p - point).cross(dir)) <= half_width_px;
   }
+  /// Within gap_half_px of gap_centre along the line.
+  bool InGap(cv::Point2d p) const {
+    return gap_half_px > 0.0 && std::abs((p - gap_centre).dot(dir)) < gap_half_px;
+  }
+  bool Contains(cv::Point2d p) const { return InStrip(p) && !InGap(p); }
+};
+
+/// Where check 5's load is measured from: the grasp centre, along the log's axis (unit, in the
+/// image), with the metres per pixel along it and the area of a pixel, both at the axis depth.
+struct Lever {
+  cv::Point2d origin;
+  cv::Point2d dir{1.0, 0.0};
+  double along_m_per_px = 0.0;
+  double pixel_area_m2 = 0.0;  ///< 0: no lever
+};
+
+/// How the limit of check 5's ring changes along the log: by `m_per_px` per pixel along the unit
+/// `dir` from `point` (where it is the limit given); 0: level.
+struct Slope {
+  cv::Point2d point;
+  cv::Point2d dir{1.0, 0.0};
+  double m_per_px = 0.0;
+  double At(cv::Point2d p) const { return m_per_px * (p - point).dot(dir); }
 };
 
 /// Which points of the ring around `mask` (its dilation by `ring_px`, the mask itself left out)
-/// that lie in `band` lie higher in W than `limit_height_W_m + tolerance_m`.
+/// that lie in `band` lie higher in W than `limit_height_W_m + tolerance_m` (the limit rising by
+/// `slope` along the log); with a `lever`, their excess_lever_m4 over the band's strip.
 CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double ring_px,
-                             double limit_height_W_m, double tolerance_m, const Band& band = {});
+                             double limit_height_W_m, double tolerance_m, const Band& band = {},
+                             const Lever& lever = {}, const Slope& slope = {});
 
 /// The log traced along its axis in the depth image, beyond the ends of its mask: an instance
 /// mask often stops short of the log's end (or at a log lying over it), while the depth image
@@ -148,6 +183,7 @@ struct LogTrace {
   bool hi_under_higher = false;
   cv::Point2d middle_px;           ///< the traced extent's middle, on the axis
   double middle_height_W_m = 0.0;  ///< the log's top there (the line fitted to the mask's top)
+  double top_slope_m_per_px = 0.0;  ///< that line's rise per pixel along the axis (lo to hi)
 };
 
 /// Fits a line to the heights in W of the mask's valid points near its axis (within a quarter

@@ -115,6 +115,19 @@ struct PipelineSettings {
   /// ...and not those within this of the grasp centre along the axis (m; 0 = none): a log lying
   /// on this one right beside the jaws gives its weight little lever about them.
   double covered_free_near_grasp_m = 0.0;
+  /// Check 5 by moment (covered_load_length_m > 0): the moment about the grasp centre of the
+  /// log's own weight (its traced middle, length and diameter, `wood_density_kg_m3`) and of what
+  /// lies on it, estimated from the ring's higher points as logs crossing it (each point's height
+  /// above the top × its lever along the axis, summed into d² of a log this long resting on it).
+  /// With max_load_moment_nm > 0, a grasp whose summed moment exceeds it fails: the jaws cannot
+  /// hold that about their plates on the lift.
+  /// Check 5 compares the ring with the log's top along its axis where the log was traced (the
+  /// line fitted to the mask's top), not with the whole mask's top: a sloping log's high end
+  /// hides what lies on its low part.
+  bool covered_top_along_log = false;
+  double covered_load_length_m = 0.0;
+  double wood_density_kg_m3 = 800.0;
+  double max_load_moment_nm = 0.0;
   /// > 0: the log is traced in the depth image beyond its mask's ends while its top stays within
   /// this of the line fitted to the mask's top; the traced log's middle then stands for the mask
   /// centroid (check 3 and the centroid in W) and check 5's ring goes around the traced log.
@@ -149,6 +162,10 @@ struct SanityChecks {
   /// Check 5: share of the valid points in the ring around the mask that lie higher than the
   /// log's top (a log lying on it, or leaning against it).
   double covered_fraction = 0.0;
+  /// Check 5 by moment (covered_load_length_m > 0): about the grasp centre, N·m, signed along the
+  /// mask's axis: the log's own weight, and the estimate of what lies on it.
+  double own_moment_nm = 0.0;
+  double load_moment_nm = 0.0;
   /// Check 7: the closing direction's angle off the mask axis's normal, deg in [0, 90].
   double axis_angle_deg = 0.0;
   /// The log's middle: the traced log's (trace_tolerance_m > 0), else the mask centroid, px.

@@ -133,7 +133,11 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
                          "landing_limit_below_top_m",
                          "jaw_path_below_top_diameters",
                          "jaw_path_below_top_m",
-                         "jaw_path_beyond_tip_m"});
+                         "jaw_path_beyond_tip_m",
+                         "covered_load_length_m",
+                         "wood_density_kg_m3",
+                         "max_load_moment_nm",
+                         "covered_top_along_log"});
   detection::PipelineSettings& p = config.pipeline;
   p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
   p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
@@ -167,8 +171,14 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   optional("jaw_path_below_top_diameters", p.jaw_path_below_top_diameters, 0.0, 2.0);
   optional("jaw_path_below_top_m", p.jaw_path_below_top_m, 0.0, 0.5);
   optional("jaw_path_beyond_tip_m", p.jaw_path_beyond_tip_m, 0.0, 0.5);
+  optional("covered_load_length_m", p.covered_load_length_m, 0.0, 20.0);
+  optional("wood_density_kg_m3", p.wood_density_kg_m3, 100.0, 1500.0);
+  optional("max_load_moment_nm", p.max_load_moment_nm, 0.0, 1.0e5);
   if (checks.Has("require_trace")) p.require_trace = checks.Boolean("require_trace");
   if (checks.Has("trace_from_grasp")) p.trace_from_grasp = checks.Boolean("trace_from_grasp");
+  if (checks.Has("covered_top_along_log")) {
+    p.covered_top_along_log = checks.Boolean("covered_top_along_log");
+  }
   if (checks.Has("blocked_needs_foreground")) {
     p.blocked_needs_foreground = checks.Boolean("blocked_needs_foreground");
   }

@@ -67,6 +67,11 @@ checks:
   max_covered_fraction: 0.02 # ...on more than this share of its points (0 ring = off)...
   covered_band_diameters: 0.5  # ...counting the ring's points within this of the log's axis...
   covered_free_near_grasp_m: 0.20  # ...and farther than this from the grasp along it
+  covered_top_along_log: true  # ...above the traced log's top where each point lies, not the
+                             # whole mask's (a sloping log's high end hid what lay on its low part)
+  covered_load_length_m: 1.0 # ...and what rises there, read as logs crossing it this long, with
+  wood_density_kg_m3: 800    # the log's own weight, is held when its moment about the jaws...
+  max_load_moment_nm: 2.0    # ...stays within this (the world's grapple holds 6 N·m)
   # the log traced in the depth image beyond its mask's ends while its top stays within this of
   # the mask's: its middle for check 3 and the release, check 5's ring around all of it
   trace_tolerance_m: 0.02

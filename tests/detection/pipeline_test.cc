@@ -475,6 +475,17 @@ TEST(PipelineModel, RefusesSettingsOutOfRange) {
   s = {};
   s.max_centroid_moment_m3 = -1e-3;
   EXPECT_THROW(Pipeline(DefaultModel(), s), std::invalid_argument);
+  s = {};
+  s.max_load_moment_nm = -1.0;
+  EXPECT_THROW(Pipeline(DefaultModel(), s), std::invalid_argument);
+  s = {};
+  s.wood_density_kg_m3 = 0.0;  // no weight: every moment would pass
+  try {
+    Pipeline pipeline(DefaultModel(), s);
+    ADD_FAILURE() << "a wood density of 0 was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("wood_density_kg_m3"), std::string::npos) << e.what();
+  }
 }
 
 std::string FrameErrorOf(const std::function<void(RgbdFrame&)>& edit) {

@@ -486,6 +486,130 @@ TEST(SanityChecks, CoveredRingCountsOnlyTheRingAroundTheMask) {
       CheckCoveredRing(s.frame, cv::Mat::zeros(s.mask.size(), CV_8U), 10.0, top, 0.02).valid_px, 0);
 }
 
+TEST(SanityChecks, CoveredRingSumsTheHigherPointsLeverAndFollowsTheLogsSlope) {
+  // The block of the test above just beside the long edge (columns 300..319, 4 rows), 0.42 m
+  // above the log's top: each point's excess × its distance along +x from column 250 × 3 mm ×
+  // 1e-5 m², summed: 0.42 × 4 × (50 + … + 69) × 3e-8.
+  const double r = 0.04;
+  LogScene s = MakeLogScene(r, 239.5, 200, 440);
+  const cv::Rect on = cv::boundingRect(s.mask);
+  s.frame.depth(cv::Rect(300, on.y - 5, 20, 4)).setTo(kCameraHeightM - 0.5);
+  const double top = 2.0 * r;
+  const Lever lever{{250.0, 239.5}, {1.0, 0.0}, 0.003, 1e-5};
+  const CoveredRing level = CheckCoveredRing(s.frame, s.mask, 10.0, top, 0.02, {}, lever);
+  EXPECT_EQ(level.higher_px, 80);
+  EXPECT_NEAR(level.excess_lever_m4, 0.42 * 4 * 1190 * 3e-8, 1e-9);
+  // Without a lever the sum is not made; a gap in the band leaves the points out of the count but
+  // not out of the sum (their lever says what they weigh).
+  EXPECT_EQ(CheckCoveredRing(s.frame, s.mask, 10.0, top, 0.02).excess_lever_m4, 0.0);
+  const Band gap{{}, {1.0, 0.0}, 0.0, {310.0, 239.5}, 20.0};
+  const CoveredRing gapped = CheckCoveredRing(s.frame, s.mask, 10.0, top, 0.02, gap, lever);
+  EXPECT_EQ(gapped.higher_px, 0);
+  EXPECT_NEAR(gapped.excess_lever_m4, level.excess_lever_m4, 1e-12);
+  // The limit rising 3.8 mm a column from column 200 (the floor stays below it): the block is
+  // more than 0.02 m above it only where 0.42 − 0.0038 × (col − 200) > 0.02, columns 300..305.
+  const Slope slope{{200.0, 239.5}, {1.0, 0.0}, 0.0038};
+  const CoveredRing sloped = CheckCoveredRing(s.frame, s.mask, 10.0, top, 0.02, {}, {}, slope);
+  EXPECT_EQ(sloped.higher_px, 6 * 4);
+}
+
+TEST(SanityChecks, CheckFiveByMomentLetsALoadNearTheJawsBeAndRefusesOneFarOut) {
+  // A log over the end of this one (its top 14 cm up at columns 420..450; this log's mask stops
+  // at 420): check 5's ring sees it whichever the grasp. By moment, its weight about the jaws
+  // grows with its lever, from the grasp to columns 420..427 (the ring beyond the mask's end):
+  // about 7 to 9 times as much from column 240 as from column 400. A limit between the two
+  // passes the near grasp and refuses the far one, naming the moment.
+  const double r = 0.04;
+  LogScene s = MakeLogScene(r, 239.5, 200, 440);
+  s.mask(cv::Rect(420, 0, s.mask.cols - 420, s.mask.rows)).setTo(0);
+  s.frame.depth(cv::Rect(420, 200, 30, 80)).setTo(kCameraHeightM - 0.14);
+  const GraspRectangle near = AcrossTheLog(400.0, 239.5);
+  const GraspRectangle far = AcrossTheLog(240.0, 239.5);
+  PipelineSettings settings;
+  settings.covered_ring_m = 0.02;
+  EXPECT_FALSE(AnalyseGrasp(s.frame, near, s.mask, settings, true).passed);
+  EXPECT_FALSE(AnalyseGrasp(s.frame, far, s.mask, settings, true).passed);
+
+  settings.covered_load_length_m = 1.0;  // the figures, not yet the check
+  const GraspAnalysis near_figures = AnalyseGrasp(s.frame, near, s.mask, settings, true);
+  const GraspAnalysis far_figures = AnalyseGrasp(s.frame, far, s.mask, settings, true);
+  EXPECT_FALSE(near_figures.passed);
+  EXPECT_EQ(near_figures.checks.own_moment_nm, 0.0);  // not traced: its length is unknown
+  const double near_nm = std::abs(near_figures.checks.load_moment_nm);
+  const double far_nm = std::abs(far_figures.checks.load_moment_nm);
+  EXPECT_GT(near_nm, 0.0);
+  EXPECT_GT(far_nm / near_nm, 6.5);
+  EXPECT_LT(far_nm / near_nm, 9.5);
+  // The same side of both grasps: the same sign.
+  EXPECT_GT(near_figures.checks.load_moment_nm * far_figures.checks.load_moment_nm, 0.0);
+
+  settings.max_load_moment_nm = std::sqrt(near_nm * far_nm);
+  const GraspAnalysis near_checked = AnalyseGrasp(s.frame, near, s.mask, settings, true);
+  EXPECT_TRUE(near_checked.passed) << near_checked.rejection;
+  const GraspAnalysis far_checked = AnalyseGrasp(s.frame, far, s.mask, settings, true);
+  EXPECT_FALSE(far_checked.passed);
+  EXPECT_NE(far_checked.rejection.find("the load about the jaws"), std::string::npos)
+      << far_checked.rejection;
+  EXPECT_NE(far_checked.rejection.find("likely pinned"), std::string::npos);
+}
+
+TEST(SanityChecks, CheckFiveByMomentAddsTheLogsOwnWeightAboutTheJaws) {
+  // The plain log (columns 200..440), traced: its own weight, 800 kg/m³ × g × π/4 × d² × the
+  // traced length, at its middle's lever from the grasp along the axis (m at the axis depth).
+  const double r = 0.04;
+  const LogScene s = MakeLogScene(r, 239.5, 200, 440);
+  const GraspRectangle grasp = AcrossTheLog(260.0, 239.5);
+  PipelineSettings settings;
+  settings.covered_ring_m = 0.02;
+  settings.trace_tolerance_m = 0.02;
+  settings.covered_load_length_m = 1.0;
+  const GraspAnalysis a = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
+  ASSERT_TRUE(a.passed) << a.rejection;
+  EXPECT_EQ(a.checks.load_moment_nm, 0.0);  // nothing higher around it
+  const double m_per_px = (kCameraHeightM - r) / 530.0;
+  const double lever_m = std::abs(a.checks.log_middle_px.x - 260.0) * m_per_px;
+  const double weight_n = 800.0 * 9.81 * kPi / 4.0 * a.diameter_m * a.diameter_m *
+                          a.checks.traced_length_m;
+  EXPECT_GT(lever_m, 0.15);
+  EXPECT_NEAR(std::abs(a.checks.own_moment_nm), weight_n * lever_m, 0.02 * weight_n * lever_m);
+  // A limit below it refuses nothing: the moment only weighs what lies on the log, and the ring
+  // sees nothing (check 3 limits the log's own weight).
+  settings.max_load_moment_nm = 0.5 * std::abs(a.checks.own_moment_nm);
+  EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, settings, true).passed);
+}
+
+TEST(SanityChecks, CheckFiveAlongTheLogSeesWhatLiesOnTheLowEndOfASlopingLog) {
+  // The log rises 0.10 m from column 200 to 440 and a block lies over its low end (columns
+  // 200..229, 14 cm up; the mask starts at 230, where the log's top is about 9 cm up). The whole
+  // mask's top (its high end, about 17 cm) hides the block; the log's top along its axis does not.
+  const double r = 0.04;
+  LogScene s = MakeLogScene(r, 239.5, 200, 440);
+  for (int row = 0; row < s.mask.rows; ++row) {
+    for (int col = 200; col <= 440; ++col) {
+      if (s.mask.at<unsigned char>(row, col) != 0) {
+        s.frame.depth.at<float>(row, col) -= static_cast<float>(0.10 * (col - 200) / 240.0);
+      }
+    }
+  }
+  s.mask(cv::Rect(0, 0, 230, s.mask.rows)).setTo(0);
+  s.frame.depth(cv::Rect(200, 200, 30, 80)).setTo(kCameraHeightM - 0.14);
+  const GraspRectangle grasp = AcrossTheLog(400.0, 239.5);
+  PipelineSettings settings;
+  settings.covered_ring_m = 0.02;
+  settings.trace_tolerance_m = 0.02;
+  const GraspAnalysis whole = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
+  EXPECT_TRUE(whole.passed) << whole.rejection;
+  EXPECT_EQ(whole.checks.covered_fraction, 0.0);
+  settings.covered_top_along_log = true;
+  const GraspAnalysis along = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
+  EXPECT_FALSE(along.passed);
+  EXPECT_GT(along.checks.covered_fraction, settings.max_covered_fraction);
+  EXPECT_NE(along.rejection.find("likely pinned"), std::string::npos) << along.rejection;
+  // Untraced, the log's line is unknown and the whole mask's top stands.
+  settings.trace_tolerance_m = 0.0;
+  EXPECT_EQ(AnalyseGrasp(s.frame, grasp, s.mask, settings, true).checks.covered_fraction, 0.0);
+}
+
 TEST(SanityChecks, LandingZoneCoversTheGapBetweenTheLogAndTheOpenJaw) {
   // The grasp centre 8 px below the axis row: the opening reaches the upper edge (21 px away) and
   // the lower jaw opens 21 px + margin below the centre, 16 px beyond the log's lower edge.

@@ -55,6 +55,10 @@ TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
   EXPECT_DOUBLE_EQ(config.pipeline.jaw_path_below_top_diameters, 0.5);
   EXPECT_DOUBLE_EQ(config.pipeline.jaw_path_below_top_m, 0.0125);
   EXPECT_DOUBLE_EQ(config.pipeline.jaw_path_beyond_tip_m, 0.0125);
+  EXPECT_TRUE(config.pipeline.covered_top_along_log);
+  EXPECT_DOUBLE_EQ(config.pipeline.covered_load_length_m, 1.0);
+  EXPECT_DOUBLE_EQ(config.pipeline.wood_density_kg_m3, 800.0);
+  EXPECT_DOUBLE_EQ(config.pipeline.max_load_moment_nm, 2.0);
   EXPECT_TRUE(std::filesystem::exists(config.model_dir / "manifest.json"));
 }
 
@@ -121,6 +125,14 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
               HasSubstr("graspd.yaml: checks.jaw_path_below_top_diameters: must lie in [0, 2]"));
   EXPECT_THAT(error("jaw_path_beyond_tip_m: 0.0125", "jaw_path_beyond_tip_m: -0.01"),
               HasSubstr("graspd.yaml: checks.jaw_path_beyond_tip_m"));
+  EXPECT_THAT(error("covered_top_along_log: true", "covered_top_along_log: 0"),
+              HasSubstr("graspd.yaml: checks.covered_top_along_log: must be true or false"));
+  EXPECT_THAT(error("wood_density_kg_m3: 800", "wood_density_kg_m3: 0"),
+              HasSubstr("graspd.yaml: checks.wood_density_kg_m3: must lie in [100, 1500]"));
+  EXPECT_THAT(error("max_load_moment_nm: 2.0", "max_load_moment_nm: -2"),
+              HasSubstr("graspd.yaml: checks.max_load_moment_nm"));
+  EXPECT_THAT(error("covered_load_length_m: 1.0", "covered_load_length_m: 1e9"),
+              HasSubstr("graspd.yaml: checks.covered_load_length_m"));
   EXPECT_THAT(
       error("convolution: auto", "convolution: avx512"),
       HasSubstr("graspd.yaml: model.convolution: 'avx512' is not one of auto, opencv, fast"));
@@ -150,7 +162,9 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
         "  convolution: auto", "  frame_id: zed-ceiling", "  max_stamp_skew_s: 5.0",
         "  refine_masks: true", "  blocked_needs_foreground: true", "  footprint_tolerance_m: 0.02",
         "  footprint_width_m: 0.12", "  jaw_path_below_top_diameters: 0.5",
-        "  jaw_path_beyond_tip_m: 0.0125", "  jaw_path_below_top_m: 0.0125"}) {
+        "  jaw_path_beyond_tip_m: 0.0125", "  jaw_path_below_top_m: 0.0125",
+        "  covered_top_along_log: true", "  covered_load_length_m: 1.0",
+        "  wood_density_kg_m3: 800", "  max_load_moment_nm: 2.0"}) {
     const std::size_t at = older.find(key);
     ASSERT_NE(at, std::string::npos) << key;
     older.erase(at, older.find('\n', at) + 1 - at);
@@ -171,6 +185,10 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_DOUBLE_EQ(defaults.pipeline.footprint_tolerance_m, 0.0);
   EXPECT_DOUBLE_EQ(defaults.pipeline.jaw_path_below_top_diameters, 0.0);
   EXPECT_DOUBLE_EQ(defaults.pipeline.footprint_width_m, 0.0);
+  EXPECT_FALSE(defaults.pipeline.covered_top_along_log);
+  EXPECT_DOUBLE_EQ(defaults.pipeline.covered_load_length_m, 0.0);
+  EXPECT_DOUBLE_EQ(defaults.pipeline.wood_density_kg_m3, 800.0);
+  EXPECT_DOUBLE_EQ(defaults.pipeline.max_load_moment_nm, 0.0);
   EXPECT_EQ(defaults.frame_id, "");
   EXPECT_EQ(defaults.max_stamp_skew.count(), 0);
   EXPECT_EQ(ParseFrameSourceKind("inline"), FrameSourceKind::kInline);
