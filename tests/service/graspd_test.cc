@@ -52,7 +52,10 @@ void ExpectPlausibleOkReply(const messaging::DetectReply& reply) {
 
 TEST(Graspd, GraspctlDetectsOnTheFilesSourceAndPings) {
   TempDir dir;
-  RenderScene(dir / "scene", 2);
+  // A pile where the shipped checks pass some candidate (5 of 16), so that the reply is OK. The
+  // pile of seed 2 served until check 5 compared the ring with the log's top along its axis
+  // (2026-12-24): now all 22 of its candidates fail, a NO_GRASP reply this test does not test.
+  RenderScene(dir / "scene", 9);
   GraspdProcess graspd(kDomainGraspctlFiles,
                        {"--source", "files", "--frames-dir", (dir / "scene").string()},
                        dir / "graspd.log");
