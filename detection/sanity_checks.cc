@@ -554,8 +554,8 @@ TracedLog TraceBeyondMask(const RgbdFrame& frame, const cv::Mat& mask,
       traced.middle_px = run.trace->middle_px;
       traced.middle_top_height_W_m = run.trace->middle_height_W_m;
       const double axis_norm = std::hypot(run.axis.x, run.axis.y);
-      traced.top_slope = Slope{run.trace->middle_px, run.axis * (1.0 / axis_norm),
-                               run.trace->top_slope_m_per_px};
+      traced.top_slope =
+          Slope{run.trace->middle_px, run.axis * (1.0 / axis_norm), run.trace->top_slope_m_per_px};
       RecordTrace(frame, run, geometry, a);
       traced.mask = TracedMask(mask, run, geometry.width_px);
     }
@@ -722,8 +722,8 @@ void LoadMoments(const PipelineSettings& settings, const CoveredRing& ring, cons
       LogWeightN(settings.wood_density_kg_m3, log.length_m, log.diameter_m) * own_lever_m;
   const double d2_lever_m3 =
       ring.excess_lever_m4 / (settings.covered_ring_m * (1.0 + std::numbers::pi / 4.0));
-  result.load_moment_nm = LogWeightN(settings.wood_density_kg_m3, settings.covered_load_length_m,
-                                     1.0) * d2_lever_m3;
+  result.load_moment_nm =
+      LogWeightN(settings.wood_density_kg_m3, settings.covered_load_length_m, 1.0) * d2_lever_m3;
 }
 
 /// Check 5 (with covered_ring_m > 0): nothing higher than the log's top `top_height_W_m` (m, the
@@ -987,8 +987,8 @@ CoveredRing CheckCoveredRing(const RgbdFrame& frame, const cv::Mat& mask, double
       if (excess <= tolerance_m) continue;
       if (counted) ++result.higher_px;
       if (lever.pixel_area_m2 > 0.0) {
-        result.excess_lever_m4 += excess * (p - lever.origin).dot(lever.dir) *
-                                  lever.along_m_per_px * lever.pixel_area_m2;
+        result.excess_lever_m4 +=
+            excess * (p - lever.origin).dot(lever.dir) * lever.along_m_per_px * lever.pixel_area_m2;
       }
     }
   }

@@ -181,8 +181,8 @@ struct LogTrace {
   double hi_px = 0.0;
   bool lo_under_higher = false;  ///< the trace stopped at something higher than the log (that end)
   bool hi_under_higher = false;
-  cv::Point2d middle_px;           ///< the traced extent's middle, on the axis
-  double middle_height_W_m = 0.0;  ///< the log's top there (the line fitted to the mask's top)
+  cv::Point2d middle_px;            ///< the traced extent's middle, on the axis
+  double middle_height_W_m = 0.0;   ///< the log's top there (the line fitted to the mask's top)
   double top_slope_m_per_px = 0.0;  ///< that line's rise per pixel along the axis (lo to hi)
 };
 

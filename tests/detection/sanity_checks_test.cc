@@ -568,8 +568,8 @@ TEST(SanityChecks, CheckFiveByMomentAddsTheLogsOwnWeightAboutTheJaws) {
   EXPECT_EQ(a.checks.load_moment_nm, 0.0);  // nothing higher around it
   const double m_per_px = (kCameraHeightM - r) / 530.0;
   const double lever_m = std::abs(a.checks.log_middle_px.x - 260.0) * m_per_px;
-  const double weight_n = 800.0 * 9.81 * kPi / 4.0 * a.diameter_m * a.diameter_m *
-                          a.checks.traced_length_m;
+  const double weight_n =
+      800.0 * 9.81 * kPi / 4.0 * a.diameter_m * a.diameter_m * a.checks.traced_length_m;
   EXPECT_GT(lever_m, 0.15);
   EXPECT_NEAR(std::abs(a.checks.own_moment_nm), weight_n * lever_m, 0.02 * weight_n * lever_m);
   // A limit below it refuses nothing: the moment only weighs what lies on the log, and the ring

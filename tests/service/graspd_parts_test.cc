@@ -155,16 +155,28 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
   EXPECT_EQ(convolution("fast"), detection::Convolution::kFast);
   // The keys added with check 5 are optional: a config without them keeps the defaults.
   std::string older = text;
-  for (const char* key :
-       {"  covered_ring_m: 0.02", "  landing_zone_gap_m: 0.01", "  trace_tolerance_m: 0.02",
-        "  max_centroid_moment_m3: 0.0007", "  covered_band_diameters: 0.5",
-        "  covered_free_near_grasp_m: 0.20", "  require_trace: true", "  trace_from_grasp: true",
-        "  convolution: auto", "  frame_id: zed-ceiling", "  max_stamp_skew_s: 5.0",
-        "  refine_masks: true", "  blocked_needs_foreground: true", "  footprint_tolerance_m: 0.02",
-        "  footprint_width_m: 0.12", "  jaw_path_below_top_diameters: 0.5",
-        "  jaw_path_beyond_tip_m: 0.0125", "  jaw_path_below_top_m: 0.0125",
-        "  covered_top_along_log: true", "  covered_load_length_m: 1.0",
-        "  wood_density_kg_m3: 800", "  max_load_moment_nm: 2.0"}) {
+  for (const char* key : {"  covered_ring_m: 0.02",
+                          "  landing_zone_gap_m: 0.01",
+                          "  trace_tolerance_m: 0.02",
+                          "  max_centroid_moment_m3: 0.0007",
+                          "  covered_band_diameters: 0.5",
+                          "  covered_free_near_grasp_m: 0.20",
+                          "  require_trace: true",
+                          "  trace_from_grasp: true",
+                          "  convolution: auto",
+                          "  frame_id: zed-ceiling",
+                          "  max_stamp_skew_s: 5.0",
+                          "  refine_masks: true",
+                          "  blocked_needs_foreground: true",
+                          "  footprint_tolerance_m: 0.02",
+                          "  footprint_width_m: 0.12",
+                          "  jaw_path_below_top_diameters: 0.5",
+                          "  jaw_path_beyond_tip_m: 0.0125",
+                          "  jaw_path_below_top_m: 0.0125",
+                          "  covered_top_along_log: true",
+                          "  covered_load_length_m: 1.0",
+                          "  wood_density_kg_m3: 800",
+                          "  max_load_moment_nm: 2.0"}) {
     const std::size_t at = older.find(key);
     ASSERT_NE(at, std::string::npos) << key;
     older.erase(at, older.find('\n', at) + 1 - at);
