@@ -115,16 +115,16 @@ struct PipelineSettings {
   /// ...and not those within this of the grasp centre along the axis (m; 0 = none): a log lying
   /// on this one right beside the jaws gives its weight little lever about them.
   double covered_free_near_grasp_m = 0.0;
-  /// Check 5 by moment (covered_load_length_m > 0): the moment about the grasp centre of the
-  /// log's own weight (its traced middle, length and diameter, `wood_density_kg_m3`) and of what
-  /// lies on it, estimated from the ring's higher points as logs crossing it (each point's height
-  /// above the top × its lever along the axis, summed into d² of a log this long resting on it).
-  /// With max_load_moment_nm > 0, a grasp whose summed moment exceeds it fails: the jaws cannot
-  /// hold that about their plates on the lift.
   /// Check 5 compares the ring with the log's top along its axis where the log was traced (the
   /// line fitted to the mask's top), not with the whole mask's top: a sloping log's high end
   /// hides what lies on its low part.
   bool covered_top_along_log = false;
+  /// Check 5 by moment (covered_load_length_m > 0): the moment about the grasp centre of the
+  /// log's own weight (its traced middle, length and diameter, `wood_density_kg_m3`) and of what
+  /// lies on it, estimated from the ring's higher points as logs crossing it (each point's height
+  /// above the top × its lever along the axis, summed into d² of a log this long resting on it).
+  /// With max_load_moment_nm > 0, a ring above max_covered_fraction still passes where the summed
+  /// moment stays within it: what lies there levers too little to tip the log out of the jaws.
   double covered_load_length_m = 0.0;
   double wood_density_kg_m3 = 800.0;
   double max_load_moment_nm = 0.0;
