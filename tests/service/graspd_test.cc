@@ -190,13 +190,20 @@ TEST(Graspd, EightConcurrentClientsEachGetTheirOwnReplies) {
   }
   EXPECT_EQ(guids.size(), static_cast<std::size_t>(kClients)) << "distinct client guids";
   EXPECT_TRUE(graspd.process().Running());
-  const std::string log = graspd.Log();
-  std::size_t ok_lines = 0;
-  for (std::size_t at = log.find(": OK,"); at != std::string::npos;
-       at = log.find(": OK,", at + 1)) {
-    ++ok_lines;
-  }
-  EXPECT_EQ(ok_lines, static_cast<std::size_t>(kClients * kRequestsEach)) << log;
+  // graspd logs a request's line after sending its reply: the last line may come a moment after
+  // the last reply (seen once in make test on a loaded machine: 15 of 16 when read at once).
+  const auto ok_lines = [&graspd] {
+    const std::string log = graspd.Log();
+    std::size_t lines = 0;
+    for (std::size_t at = log.find(": OK,"); at != std::string::npos;
+         at = log.find(": OK,", at + 1)) {
+      ++lines;
+    }
+    return lines;
+  };
+  const std::size_t expected = static_cast<std::size_t>(kClients * kRequestsEach);
+  WaitFor([&] { return ok_lines() >= expected; }, 10s);
+  EXPECT_EQ(ok_lines(), expected) << graspd.Log();
 }
 
 TEST(Graspd, KilledGraspdTimesOutTheClientWhichSucceedsAfterRestart) {
