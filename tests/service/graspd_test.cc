@@ -201,7 +201,7 @@ TEST(Graspd, EightConcurrentClientsEachGetTheirOwnReplies) {
     }
     return lines;
   };
-  const std::size_t expected = static_cast<std::size_t>(kClients * kRequestsEach);
+  const std::size_t expected = static_cast<std::size_t>(kClients) * kRequestsEach;
   WaitFor([&] { return ok_lines() >= expected; }, 10s);
   EXPECT_EQ(ok_lines(), expected) << graspd.Log();
 }
