@@ -533,10 +533,13 @@ struct TracedLog {
   cv::Mat mask;
   cv::Point2d middle_px;
   std::string untraced;  ///< why the trace is not used; empty where it is
-  /// Where it is used: the log's top along its axis (the line fitted to the mask's top), from the
-  /// traced middle.
-  std::optional<double> middle_top_height_W_m;
-  Slope top_slope;
+  /// Where it is used: the log's top along its axis (the line fitted to the mask's top), its
+  /// height at the traced middle and its slope from there.
+  struct Top {
+    double middle_height_W_m = 0.0;
+    Slope slope;
+  };
+  std::optional<Top> top;
 };
 
 /// The log beyond its mask's ends (trace_tolerance_m > 0): its middle stands for the centroid
@@ -546,16 +549,16 @@ TracedLog TraceBeyondMask(const RgbdFrame& frame, const cv::Mat& mask,
                           const PipelineSettings& settings, cv::Point2d centre,
                           const LogGeometry& geometry, const std::vector<double>& heights,
                           GraspAnalysis& a) {
-  TracedLog traced{mask, a.checks.centroid_px, "no width across the mask's axis", std::nullopt, {}};
+  TracedLog traced{mask, a.checks.centroid_px, "no width across the mask's axis", std::nullopt};
   if (settings.trace_tolerance_m > 0.0 && geometry.has_width) {
     const TraceRun run = RunTrace(frame, mask, settings, centre, a.checks.centroid_px, geometry);
     traced.untraced = TraceRefusal(run, heights, geometry.diameter_m, settings);
     if (traced.untraced.empty()) {
       traced.middle_px = run.trace->middle_px;
-      traced.middle_top_height_W_m = run.trace->middle_height_W_m;
-      const double axis_norm = std::hypot(run.axis.x, run.axis.y);
-      traced.top_slope =
-          Slope{run.trace->middle_px, run.axis * (1.0 / axis_norm), run.trace->top_slope_m_per_px};
+      // run.axis is unit (MaskAxis, AxisNear), as the trace's positions along it.
+      traced.top =
+          TracedLog::Top{run.trace->middle_height_W_m,
+                         Slope{run.trace->middle_px, run.axis, run.trace->top_slope_m_per_px}};
       RecordTrace(frame, run, geometry, a);
       traced.mask = TracedMask(mask, run, geometry.width_px);
     }
@@ -841,11 +844,11 @@ ClosingChecks CheckAlongClosing(const RgbdFrame& frame, const cv::Mat& foregroun
                       geometry.along_m_per_px * m_per_px};
     // The log's top where each ring point lies, where the log was traced: a log lying on a
     // sloping one rises above its top there, not above the whole mask's highest part.
-    const bool along = settings.covered_top_along_log && traced.middle_top_height_W_m.has_value();
+    const bool along = settings.covered_top_along_log && traced.top.has_value();
     const CoveredCheck covered = CheckCovered(
         frame, settings, traced.mask, CoveredBand(settings, a.checks.centroid_px, centre, geometry),
-        m_per_px, along ? *traced.middle_top_height_W_m : depth.whole_top_height_W_m,
-        along ? traced.top_slope : Slope{}, lever,
+        m_per_px, along ? traced.top->middle_height_W_m : depth.whole_top_height_W_m,
+        along ? traced.top->slope : Slope{}, lever,
         LogWeight{traced.middle_px, a.checks.traced_length_m, a.diameter_m});
     a.checks.covered_fraction = covered.fraction;
     a.checks.own_moment_nm = covered.own_moment_nm;
