@@ -31,6 +31,9 @@ constexpr double kJawReach = 0.35;
 constexpr double kGravity = 9.81;
 /// Openings at which the jaw sweep's outline takes the tips.
 constexpr int kSweepSteps = 6;
+/// A cut end's disc in the jaw-sweep test: rings, and samples on the outer one.
+constexpr int kDiscRings = 6;
+constexpr int kDiscRimSamples = 72;
 
 std::string Format(const char* format, double a, double b = 0.0, double c = 0.0) {
   std::array<char, 160> buffer{};
@@ -288,22 +291,53 @@ class JawSweep {
     sweep_ = ConvexHull(outline);
   }
 
-  /// Does the sweep, with G `lift` higher, run into `other` (given in the world, X_GW to G)?
+  /// Does the sweep, with G `lift` higher, run into `other` (given in the world, X_GW to G)? The
+  /// log is the solid cylinder it is drawn as: a ball of its radius around each sample of its
+  /// axis stands for it where the ball lies between the end planes; within a radius of an end the
+  /// ball would reach past the flat cut into air, so there the cross-section disc is taken.
   bool Meets(const Log& other, const Eigen::Isometry3d& X_GW, double lift) const {
     const Eigen::Vector3d a = X_GW * other.End(-1.0);
     const Eigen::Vector3d b = X_GW * other.End(1.0);
     const int samples = 1 + static_cast<int>(std::ceil(other.length / kSampleStep));
     for (int k = 0; k <= samples; ++k) {
-      const Eigen::Vector3d p = a + (b - a) * (static_cast<double>(k) / samples);
-      const double dy = std::max(0.0, std::abs(p.y()) - 0.5 * shape_.plate_width);
-      if (dy >= other.radius + reach_) continue;
-      const double dxz = DistanceToPolygon(sweep_, {p.x(), p.z() - lift});
-      if (std::hypot(dxz, dy) < other.radius + reach_) return true;
+      const double along = static_cast<double>(k) / samples;
+      const Eigen::Vector3d p = a + (b - a) * along;
+      if (Distance(p, lift) >= other.radius + reach_) continue;
+      const double to_end = other.length * std::min(along, 1.0 - along);
+      if (to_end >= other.radius) return true;
+      if (DiscMeets(p, (b - a) / other.length, other.radius, lift)) return true;
     }
     return false;
   }
 
  private:
+  /// From `p` (in G) to the sweep with G `lift` higher, the plates' width included, m.
+  double Distance(const Eigen::Vector3d& p, double lift) const {
+    const double dy = std::max(0.0, std::abs(p.y()) - 0.5 * shape_.plate_width);
+    return std::hypot(DistanceToPolygon(sweep_, {p.x(), p.z() - lift}), dy);
+  }
+
+  /// Whether the disc of `radius` around `centre` across the unit `axis` (in G) comes within the
+  /// jaws' reach of the sweep: sampled on rings, the outer one every 2πr/kDiscRimSamples (so the
+  /// reach, a radius of curvature the sweep's boundary never goes under, hides at most a fraction
+  /// of a millimetre between two samples).
+  bool DiscMeets(const Eigen::Vector3d& centre, const Eigen::Vector3d& axis, double radius,
+                 double lift) const {
+    const Eigen::Vector3d u = axis.unitOrthogonal();
+    const Eigen::Vector3d v = axis.cross(u);
+    if (Distance(centre, lift) < reach_) return true;
+    for (int ring = 1; ring <= kDiscRings; ++ring) {
+      const double rho = radius * ring / kDiscRings;
+      const int around = kDiscRimSamples * ring / kDiscRings;
+      for (int j = 0; j < around; ++j) {
+        const double phi = 2.0 * kPi * j / around;
+        const Eigen::Vector3d q = centre + rho * (std::cos(phi) * u + std::sin(phi) * v);
+        if (Distance(q, lift) < reach_) return true;
+      }
+    }
+    return false;
+  }
+
   const kinematics::GrappleGeometry& shape_;
   double reach_;
   Polygon sweep_;

@@ -149,6 +149,23 @@ TEST(GraspOutcome, JawsLandOnANeighbour) {
   EXPECT_EQ(EvaluateGrasp(apart, Closing({1.2, 0.0, 0.02}), Grapple()).reason, GraspReason::kHeld);
 }
 
+TEST(GraspOutcome, JawsPassACutEndBeyondTheirReachAndLandOnOneWithinIt) {
+  // The neighbour of JawsLandOnANeighbour, 60 mm beside, now ending in a flat cut along the log:
+  // the plates reach 25 mm along it either side of G, and a jaw 12.5 mm more. Cut 5 mm beyond
+  // that, the jaw passes (a capsule round the log would have reached 20 mm over it); cut 5 mm
+  // short of it, the jaw lands on the log's end.
+  const auto cut_at = [](double end_y) {
+    return LogAt(2, {1.26, end_y + 0.3, 0.02}, 0.5 * kPi, 0.0, 0.02, 0.6);
+  };
+  const std::vector<Log> beyond = {FloorLog(1), cut_at(0.025 + 0.0125 + 0.005)};
+  const GraspOutcome passes = EvaluateGrasp(beyond, Closing({1.2, 0.0, 0.02}), Grapple());
+  EXPECT_EQ(passes.reason, GraspReason::kHeld) << passes.detail;
+  const std::vector<Log> short_of = {FloorLog(1), cut_at(0.025 + 0.0125 - 0.005)};
+  const GraspOutcome lands = EvaluateGrasp(short_of, Closing({1.2, 0.0, 0.02}), Grapple());
+  EXPECT_EQ(lands.reason, GraspReason::kJawsOnOtherLog) << lands.detail;
+  EXPECT_THAT(lands.detail, HasSubstr("log 2"));
+}
+
 TEST(GraspOutcome, HoldsAtACrossingWithTheJawsOnTheLogBelow) {
   // Taken right at the crossing: the jaws stand on the lower log and close along its top, under
   // the upper log's widest point.
