@@ -390,24 +390,22 @@ class Grader final {
             << Fixed(c.diameter, 4) << ',' << Fixed(c.grasp.opening, 4) << ','
             << Fixed(commanded[i].p_WG.z(), 4) << ',' << judged[i].reason << ','
             << Quoted(judged[i].detail) << ',' << Quoted(skipped[i]);
-      if (i < last_checks_.size()) {
-        const detection::SanityChecks& k = last_checks_[i];
-        *csv_ << ',' << Fixed(k.covered_fraction, 4) << ',' << Fixed(k.traced_length_px, 1) << ','
-              << Fixed(k.axis_angle_deg, 1);
-      } else {
-        *csv_ << ",,,";
-      }
+      // The sanity checks' figures, where this detection ran them in process (empty otherwise).
+      const detection::SanityChecks* k = i < last_checks_.size() ? &last_checks_[i] : nullptr;
+      using Checks = detection::SanityChecks;
+      const auto check = [k](double Checks::*field, int digits) {
+        return k != nullptr ? Fixed(k->*field, digits) : std::string();
+      };
       const auto figure = [](double v) { return std::isnan(v) ? std::string() : Fixed(v, 4); };
-      *csv_ << ',' << figure(judged[i].log_length_m) << ',' << figure(judged[i].middle_error_m)
-            << ',' << (i < last_checks_.size() ? Fixed(last_checks_[i].traced_length_m, 4) : "")
-            << ','
-            << (i < last_checks_.size() ? Fixed(last_checks_[i].traced_beyond_mask_m, 4) : "")
-            << ','
-            << (i < last_checks_.size() ? (last_checks_[i].traced_under_higher ? "1" : "0") : "")
-            << ',' << (judged[i].log_id >= 1 ? std::to_string(judged[i].log_id) : "") << ','
-            << figure(judged[i].load_moment_nm) << ','
-            << (i < last_checks_.size() ? Fixed(last_checks_[i].own_moment_nm, 3) : "") << ','
-            << (i < last_checks_.size() ? Fixed(last_checks_[i].load_moment_nm, 3) : "") << '\n';
+      *csv_ << ',' << check(&Checks::covered_fraction, 4) << ','
+            << check(&Checks::traced_length_px, 1) << ',' << check(&Checks::axis_angle_deg, 1)
+            << ',' << figure(judged[i].log_length_m) << ',' << figure(judged[i].middle_error_m)
+            << ',' << check(&Checks::traced_length_m, 4) << ','
+            << check(&Checks::traced_beyond_mask_m, 4) << ','
+            << (k != nullptr ? (k->traced_under_higher ? "1" : "0") : "") << ','
+            << (judged[i].log_id >= 1 ? std::to_string(judged[i].log_id) : "") << ','
+            << figure(judged[i].load_moment_nm) << ',' << check(&Checks::own_moment_nm, 3) << ','
+            << check(&Checks::load_moment_nm, 3) << '\n';
     }
   }
 
