@@ -152,8 +152,8 @@ TEST(GraspOutcome, JawsLandOnANeighbour) {
 TEST(GraspOutcome, JawsPassACutEndBeyondTheirReachAndLandOnOneWithinIt) {
   // The neighbour of JawsLandOnANeighbour, 60 mm beside, now ending in a flat cut along the log:
   // the plates reach 25 mm along it either side of G, and a jaw 12.5 mm more. Cut 5 mm beyond
-  // that, the jaw passes (a capsule round the log would have reached 20 mm over it); cut 5 mm
-  // short of it, the jaw lands on the log's end.
+  // that, the jaw passes (a capsule round the log reaches its 20 mm radius past the cut, into the
+  // jaw's way); cut 5 mm short of it, the jaw lands on the log's end.
   const auto cut_at = [](double end_y) {
     return LogAt(2, {1.26, end_y + 0.3, 0.02}, 0.5 * kPi, 0.0, 0.02, 0.6);
   };
