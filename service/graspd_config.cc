@@ -137,7 +137,8 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
                          "covered_load_length_m",
                          "wood_density_kg_m3",
                          "max_load_moment_nm",
-                         "covered_top_along_log"});
+                         "covered_top_along_log",
+                         "landing_top_along_log"});
   detection::PipelineSettings& p = config.pipeline;
   p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
   p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
@@ -179,6 +180,9 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   if (checks.Has("covered_top_along_log")) {
     p.covered_top_along_log = checks.Boolean("covered_top_along_log");
   }
+  if (checks.Has("landing_top_along_log")) {
+    p.landing_top_along_log = checks.Boolean("landing_top_along_log");
+  }
   if (checks.Has("blocked_needs_foreground")) {
     p.blocked_needs_foreground = checks.Boolean("blocked_needs_foreground");
   }
@@ -195,8 +199,11 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   // Optional, so that a graspd.yaml kept from before it (a changed conffile) still loads.
   if (root.Has("memory")) {
     const ConfigNode memory = root.Child("memory");
-    memory.ExpectOnlyKeys({"trim_when_idle_s"});
+    memory.ExpectOnlyKeys({"trim_when_idle_s", "large_buffers_in_heap"});
     config.trim_when_idle = Milliseconds(memory, "trim_when_idle_s", 0.0, 3600.0);
+    if (memory.Has("large_buffers_in_heap")) {
+      config.large_buffers_in_heap = memory.Boolean("large_buffers_in_heap");
+    }
   }
   return config;
 }

@@ -63,6 +63,13 @@ struct GraspdConfig {
   /// next request pays for the pages again (+23 ms on this machine). 0: never. Section `memory`,
   /// optional (this default without it).
   std::chrono::milliseconds trim_when_idle{1000};
+
+  /// The allocator keeps large buffers (up to 64 MB) in the heap rather than mapping pages for
+  /// each and trims the heap only above 512 MB free (mallopt, before the model loads): a request
+  /// allocates and frees megabytes whose sizes change with every mask, and mapping them afresh
+  /// cost an eighth of a request here. false: glibc's defaults. Section `memory`, optional (true
+  /// without it, as graspd was before the key).
+  bool large_buffers_in_heap = true;
 };
 
 /// Reads `file`. Relative paths in it are taken from the file's directory. Throws ConfigError

@@ -34,8 +34,10 @@ int Serve(const cranepick::service::GraspdConfig& config, const sigset_t& signal
   // for each and trimming the heap after each free; that cost an eighth of a request on the
   // development VM (docs/benchmarks.md "The landing zones ask the image too"). What the requests
   // freed goes back to the system when graspd idles (memory.trim_when_idle_s: malloc_trim).
-  mallopt(M_MMAP_THRESHOLD, 64 << 20);
-  mallopt(M_TRIM_THRESHOLD, 512 << 20);
+  if (config.large_buffers_in_heap) {
+    mallopt(M_MMAP_THRESHOLD, 64 << 20);
+    mallopt(M_TRIM_THRESHOLD, 512 << 20);
+  }
   Log(LogPriority::kInfo, "loading model " + config.model_dir.string());
   cranepick::detection::Pipeline pipeline(config.model_dir, config.pipeline);
   cranepick::service::GraspServer server(config, pipeline);

@@ -88,3 +88,5 @@ memory:
   trim_when_idle_s: 1        # freed memory back to the system after this long without a request,
                              # so the resident set between requests is what graspd holds (the
                              # next request pays ~23 ms for the pages here); 0: never
+  large_buffers_in_heap: true  # large buffers kept in the heap, not mapped afresh for each
+                             # request (an eighth of a request here); false: glibc's defaults

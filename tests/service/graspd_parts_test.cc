@@ -35,6 +35,7 @@ TEST(GraspdConfig, ShippedConfigLoadsWithPathsFromItsDirectory) {
   EXPECT_EQ(config.camera_file, cranepick::testing::RepoFile("deploy/config/camera.yaml"));
   EXPECT_EQ(config.max_frame_age, 1000ms);
   EXPECT_EQ(config.trim_when_idle, 1000ms);
+  EXPECT_TRUE(config.large_buffers_in_heap);
   EXPECT_DOUBLE_EQ(config.pipeline.safety_margin_m, 0.02);
   EXPECT_DOUBLE_EQ(config.pipeline.covered_ring_m, 0.02);  // check 5 on
   EXPECT_DOUBLE_EQ(config.pipeline.max_centroid_offset_m, 0.35);
@@ -70,9 +71,16 @@ TEST(GraspdConfig, AConfigFromBeforeTheMemorySectionLoadsWithItsDefault) {
   text.resize(at + 1);  // the section is the file's last
   const GraspdConfig kept = ParseGraspdConfig(ConfigNode::Parse(text, "graspd.yaml"), "/etc");
   EXPECT_EQ(kept.trim_when_idle, 1000ms);
+  EXPECT_TRUE(kept.large_buffers_in_heap);
   const GraspdConfig never = ParseGraspdConfig(
       ConfigNode::Parse(text + "memory:\n  trim_when_idle_s: 0\n", "graspd.yaml"), "/etc");
   EXPECT_EQ(never.trim_when_idle, 0ms);
+  EXPECT_TRUE(never.large_buffers_in_heap);
+  const GraspdConfig glibc = ParseGraspdConfig(
+      ConfigNode::Parse(text + "memory:\n  trim_when_idle_s: 1\n  large_buffers_in_heap: false\n",
+                        "graspd.yaml"),
+      "/etc");
+  EXPECT_FALSE(glibc.large_buffers_in_heap);
 }
 
 TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
@@ -138,6 +146,8 @@ TEST(GraspdConfig, ErrorsNameFileKeyAndProblem) {
       HasSubstr("graspd.yaml: model.convolution: 'avx512' is not one of auto, opencv, fast"));
   EXPECT_THAT(error("refine_masks: true", "refine_masks: off"),
               HasSubstr("graspd.yaml: model.refine_masks: must be true or false"));
+  EXPECT_THAT(error("large_buffers_in_heap: true", "large_buffers_in_heap: yes please"),
+              HasSubstr("graspd.yaml: memory.large_buffers_in_heap: must be true or false"));
   EXPECT_THAT(error("stuck_after_s: 60", "stuck_after_s: 2"),
               HasSubstr("graspd.yaml: watchdog.stuck_after_s: must be longer than frames.wait_s "
                         "(2000 ms)"));
