@@ -830,20 +830,14 @@ ClosingChecks CheckAlongClosing(const RgbdFrame& frame, const cv::Mat& foregroun
   ClosingChecks result;
   if (!chord) return result;
   result.centre_on_mask = true;
-  // The log's top at the grasp: the traced top line there where asked for and traced, else the
-  // mask's points near the grasp.
-  const double top_W_m = settings.landing_top_along_log && traced.top.has_value()
-                             ? traced.top->middle_height_W_m + traced.top->slope.At(centre)
-                             : depth.top_height_W_m;
-  a.checks.landing_top_height_W_m = top_W_m;
   result.blocked = CheckLandingZones(
       frame, foreground, settings, Closing{centre, u, *chord, m_per_px}, a.checks.opening_px,
       geometry.axis_depth_m,
-      top_W_m - settings.landing_limit_below_top_diameters * a.diameter_m -
+      depth.top_height_W_m - settings.landing_limit_below_top_diameters * a.diameter_m -
           settings.landing_limit_below_top_m,
-      top_W_m - settings.jaw_path_below_top_diameters * a.diameter_m -
+      depth.top_height_W_m - settings.jaw_path_below_top_diameters * a.diameter_m -
           settings.jaw_path_below_top_m,
-      top_W_m);
+      depth.top_height_W_m);
   a.checks.landing_zones_free = result.blocked.empty();
   if (settings.covered_ring_m > 0.0) {
     const Lever lever{centre, geometry.axis, geometry.along_m_per_px,

@@ -119,12 +119,6 @@ struct PipelineSettings {
   /// line fitted to the mask's top), not with the whole mask's top: a sloping log's high end
   /// hides what lies on its low part.
   bool covered_top_along_log = false;
-  /// Check 4 measures its limits (zones, jaw paths, footprint) from the traced log's top at the
-  /// grasp centre (the line fitted to the mask's top, robust to a few high points), not from the
-  /// mask's 90th height percentile near the grasp, where the log was traced: a mask that takes in
-  /// the end of another log lying between the jaws is lifted to that end's top there, and the
-  /// footprint then measures that end from itself.
-  bool landing_top_along_log = false;
   /// Check 5 by moment (covered_load_length_m > 0): the moment about the grasp centre of the
   /// log's own weight (its traced middle, length and diameter, `wood_density_kg_m3`) and of what
   /// lies on it, estimated from the ring's higher points as logs crossing it (each point's height
@@ -161,8 +155,6 @@ struct PipelineSettings {
 struct SanityChecks {
   bool single_piece = false;        ///< check 1: the mask is one connected piece (else occluded)
   bool landing_zones_free = false;  ///< both jaws land beside the log, nothing higher than its top
-  /// Check 4's reference: the log's top at the grasp centre, z in W (m; landing_top_along_log).
-  double landing_top_height_W_m = 0.0;
   double opening_px = 0.0;          ///< check 2: mask extent along the closing direction + margins
   double opening_m = 0.0;           ///< the same in metres
   cv::Point2d centroid_px;          ///< check 3: mask centroid, camera pixels

@@ -137,8 +137,7 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
                          "covered_load_length_m",
                          "wood_density_kg_m3",
                          "max_load_moment_nm",
-                         "covered_top_along_log",
-                         "landing_top_along_log"});
+                         "covered_top_along_log"});
   detection::PipelineSettings& p = config.pipeline;
   p.safety_margin_m = checks.NumberIn("safety_margin_m", 0.0, 0.5);
   p.landing_zone_depth_m = checks.NumberIn("landing_zone_depth_m", 0.0, 0.5);
@@ -179,9 +178,6 @@ GraspdConfig ParseGraspdConfig(const ConfigNode& root, const std::filesystem::pa
   if (checks.Has("trace_from_grasp")) p.trace_from_grasp = checks.Boolean("trace_from_grasp");
   if (checks.Has("covered_top_along_log")) {
     p.covered_top_along_log = checks.Boolean("covered_top_along_log");
-  }
-  if (checks.Has("landing_top_along_log")) {
-    p.landing_top_along_log = checks.Boolean("landing_top_along_log");
   }
   if (checks.Has("blocked_needs_foreground")) {
     p.blocked_needs_foreground = checks.Boolean("blocked_needs_foreground");

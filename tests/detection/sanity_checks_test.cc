@@ -369,38 +369,6 @@ TEST(SanityChecks, ALogHigherWhereTheGrappleComesDownFailsTheFootprint) {
   EXPECT_TRUE(level.passed) << level.rejection;
 }
 
-TEST(SanityChecks, TheFootprintMeasuredFromTheTracedTopSeesAnEndTheMaskTookIn) {
-  // A thin log on the floor (columns 100..400, top 5 cm up); the end of another log rests on it
-  // just beside the grasp (columns 255..268, 10 cm up), and the mask took that end in. A third of
-  // the mask's points within 5 cm of the grasp are that end's, so their 90th height percentile is
-  // its top: the footprint, measured from there, sees nothing above it. The top line traced along
-  // the log leaves the end out, and the footprint measured from it sees the end in the way.
-  const double r = 0.025;
-  LogScene s = MakeLogScene(r, 239.5, 100, 400);
-  const cv::Rect end(255, 0, 14, 480);
-  s.frame.depth(end).setTo(kCameraHeightM - 0.10, s.mask(end));
-  const GraspRectangle grasp = AcrossTheLog(250.0, 239.5);
-  PipelineSettings settings;
-  settings.trace_tolerance_m = 0.02;
-  settings.footprint_tolerance_m = 0.02;
-  settings.footprint_width_m = 0.12;
-  const GraspAnalysis near = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
-  EXPECT_TRUE(near.passed) << near.rejection;
-  EXPECT_NEAR(near.checks.landing_top_height_W_m, 0.10, 0.005);
-  settings.landing_top_along_log = true;
-  const GraspAnalysis along = AnalyseGrasp(s.frame, grasp, s.mask, settings, true);
-  ASSERT_GT(along.checks.traced_length_px, 0.0);
-  EXPECT_NEAR(along.checks.landing_top_height_W_m, 2 * r, 0.005);
-  ExpectLandingRefused(along, "higher than the log where the grapple comes down");
-  // Without the end there the traced top changes nothing: the grasp passes.
-  const LogScene clear = MakeLogScene(r, 239.5, 100, 400);
-  const GraspAnalysis clear_along = AnalyseGrasp(clear.frame, grasp, clear.mask, settings, true);
-  EXPECT_TRUE(clear_along.passed) << clear_along.rejection;
-  // Untraced (no trace asked for), the mask's points near the grasp stand as before.
-  settings.trace_tolerance_m = 0.0;
-  EXPECT_TRUE(AnalyseGrasp(s.frame, grasp, s.mask, settings, true).passed);
-}
-
 TEST(SanityChecks, ALogLyingOverTheEndFailsCheckFive) {
   // A log over the end of this one (columns 200..440): it covers columns 420..450 of this log's
   // rows and beyond, its top 14 cm up where this log's top is 8 cm; this log's mask stops at 420.
