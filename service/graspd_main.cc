@@ -46,7 +46,8 @@ int Serve(const cranepick::service::GraspdConfig& config, const sigset_t& signal
                             cranepick::service::ToString(config.source) + ", DDS domain " +
                             std::to_string(config.domain) + ", convolution " +
                             (pipeline.fast_convolution() ? "cranepick AVX-512F" : "OpenCV") +
-                            (pipeline.refines_masks() ? ", masks refined" : ", coarse masks");
+                            (pipeline.refines_masks() ? ", masks refined" : ", coarse masks") +
+                            (config.large_buffers_in_heap ? "" : ", allocator defaults");
   cranepick::service::Notify("READY=1\nSTATUS=serving: " + ready);
   Log(LogPriority::kNotice, "ready: " + ready);
 
